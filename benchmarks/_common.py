@@ -1,0 +1,62 @@
+"""Shared helpers for the benchmarks: machine info, timing, results files."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+RESULTS = Path(__file__).resolve().parent / "results"
+DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def machine_info():
+    import numpy
+    import scipy
+    import sklearn
+
+    info = {
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "scikit-learn": sklearn.__version__,
+    }
+    for mod in ("numba", "torch", "skorch", "open3d", "sklearn_mls"):
+        try:
+            info[mod] = __import__(mod).__version__
+        except Exception:  # noqa: BLE001 - optional peers
+            info[mod] = None
+    return info
+
+
+def print_machine(info=None):
+    info = info or machine_info()
+    print("machine: " + ", ".join(f"{k}={v}" for k, v in info.items()))
+    return info
+
+
+def best_time(func, repeat=3, number=1):
+    """Best wall time of ``repeat`` runs of ``number`` calls (seconds per call)."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            func()
+        best = min(best, (time.perf_counter() - t0) / number)
+    return best
+
+
+def save_results(topic, results, markdown):
+    RESULTS.mkdir(exist_ok=True)
+    (RESULTS / f"{topic}.json").write_text(
+        json.dumps(results, indent=2, default=str) + "\n"
+    )
+    (RESULTS / f"{topic}.md").write_text(markdown)
+    print(markdown)

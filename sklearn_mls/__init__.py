@@ -1,0 +1,50 @@
+"""sklearn_mls: classify objects in mobile-lidar street scans with few labels.
+
+Public estimators and containers are importable from here. Importing the
+package is cheap (heavy modules such as the torch-based ``deep`` estimators load
+on first access) and changes no global configuration: metadata routing stays
+as the user set it.
+"""
+
+from importlib import import_module
+
+from ._domain import UNLABELED, UNLABELED_STR
+from ._segments import RaggedArray, SegmentArray, check_segments
+from ._version import __version__
+
+# public name -> private module that defines it (loaded on first access)
+_LAZY = {
+    "GlobalShapeFeatures": "._shape",
+    "PFHExtractor": "._pfh",
+    "BagOfFeaturesEncoder": "._bof",
+    "TwoStepHierarchicalClassifier": "._hierarchical",
+    "VoxelGridTransformer": "._voxel",
+    "VoxNetFeaturizer": ".deep",
+    "CDANClassifier": ".deep",
+    "MultiClassTrAdaBoostClassifier": "._tradaboost",
+    "GroundFilter": "._scene",
+    "ConnectedComponentSegmenter": "._scene",
+    "SceneSegmenter": "._scene",
+}
+
+__all__ = [
+    "UNLABELED",
+    "UNLABELED_STR",
+    "RaggedArray",
+    "SegmentArray",
+    "__version__",
+    "check_segments",
+    *sorted(_LAZY),
+]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

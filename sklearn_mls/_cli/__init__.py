@@ -1,0 +1,58 @@
+"""The ``sklearn-mls`` command line: files in, files out.
+
+Each subcommand lives in its own module of this package and defines
+``add_parser(subparsers)`` (which sets ``func`` on its parser) — a module added
+here is picked up without editing this file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pkgutil
+import sys
+from importlib import import_module
+
+from .._version import __version__
+
+__all__ = ["main", "build_parser"]
+
+
+class CLIError(Exception):
+    """An error the user can act on: printed without a traceback, exit 2."""
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="sklearn-mls",
+        description=(
+            "Classify objects in mobile-lidar street scans (segment, train, "
+            "predict, evaluate) with scikit-learn-compatible estimators."
+        ),
+    )
+    parser.add_argument(
+        "--version", action="version", version=f"%(prog)s {__version__}"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):
+            continue
+        module = import_module(f"{__name__}.{info.name}")
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv=None):
+    """Run the command line; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args.func(args) or 0)
+    except CLIError as exc:
+        print(f"sklearn-mls {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:  # pragma: no cover
+        print("interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,43 @@
+"""Datasets: the simulated scanner, object-collection loaders, scene IO.
+
+Names load lazily from their private modules on first access.
+"""
+
+from importlib import import_module
+
+# public name -> private module that defines it
+_LAZY = {
+    # simulated mobile-lidar scanner (issue 3)
+    "make_street_objects": "._simulate",
+    "make_street_scene": "._simulate",
+    "CLASSES": "._simulate",
+    "SensorProfile": "._simulate",
+    "get_sensor": "._simulate",
+    # scene IO (issue 4)
+    "read_las": "._io",
+    "write_las": "._io",
+    "iter_las_chunks": "._io",
+    "read_xyz": "._io",
+    "write_xyz": "._io",
+    # object collections (issue 4)
+    "load_object_folder": "._loaders",
+    "load_lidarnet": "._loaders",
+    "load_dales_objects": "._loaders",
+    "load_sydney_urban_objects": "._loaders",
+    "fetch_sydney_urban_objects": "._loaders",
+    "read_sydney_bin": "._loaders",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

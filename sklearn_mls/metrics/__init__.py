@@ -1,0 +1,33 @@
+"""Reporting as the field reports it: per-class precision/recall/F1, macro and
+weighted F1, confusion matrices, fold-wise cross-validation, and plots
+(matplotlib, the ``plot`` extra)."""
+
+from importlib import import_module
+
+from ._cv import CrossValReport, cross_val_report
+from ._report import (
+    ClassificationReport,
+    classification_report,
+    confusion_matrix_report,
+    format_table,
+)
+
+_LAZY = {}  # plotting functions (matplotlib) load on first access
+
+__all__ = [
+    "ClassificationReport",
+    "CrossValReport",
+    "classification_report",
+    "confusion_matrix_report",
+    "cross_val_report",
+    "format_table",
+    *sorted(_LAZY),
+]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

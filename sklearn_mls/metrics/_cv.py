@@ -1,0 +1,156 @@
+"""Fold-wise cross-validated reports."""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+from joblib import Parallel, delayed
+from sklearn.base import clone, is_classifier
+from sklearn.model_selection import check_cv
+
+from ..utils._sklearn import _safe_indexing
+from ._report import classification_report, format_table
+
+__all__ = ["CrossValReport", "cross_val_report"]
+
+
+class CrossValReport:
+    """Result of :func:`cross_val_report`.
+
+    Attributes
+    ----------
+    fold_reports : list of ClassificationReport
+        One per fold, on that fold's test samples.
+    report : ClassificationReport
+        All out-of-fold predictions pooled.
+    y_pred : ndarray
+        The out-of-fold prediction of each sample (NaN-free only where every
+        sample was tested once; samples in no test fold keep ``None``).
+    test_mask : ndarray of bool
+        Samples that were in a test fold.
+    """
+
+    def __init__(self, fold_reports, report, y_pred, test_mask):
+        self.fold_reports = fold_reports
+        self.report = report
+        self.y_pred = y_pred
+        self.test_mask = test_mask
+
+    @property
+    def fold_macro_f1(self):
+        return np.array([r.macro_f1 for r in self.fold_reports])
+
+    @property
+    def fold_weighted_f1(self):
+        return np.array([r.weighted_f1 for r in self.fold_reports])
+
+    @property
+    def fold_accuracy(self):
+        return np.array([r.accuracy for r in self.fold_reports])
+
+    def summary(self, fmt="text"):
+        """Per-fold macro/weighted F1 and accuracy, then mean and std."""
+        rows = [
+            [f"fold {i}", r.macro_f1, r.weighted_f1, r.accuracy, int(r.support.sum())]
+            for i, r in enumerate(self.fold_reports)
+        ]
+        for name, fn in (("mean", np.mean), ("std", np.std)):
+            rows.append(
+                [
+                    name,
+                    fn(self.fold_macro_f1),
+                    fn(self.fold_weighted_f1),
+                    fn(self.fold_accuracy),
+                    "",
+                ]
+            )
+        return format_table(
+            rows, ["fold", "macro F1", "weighted F1", "accuracy", "n test"], fmt=fmt
+        )
+
+    def __str__(self):
+        return self.report.to_string() + "\n" + self.summary()
+
+
+def _fit_predict(estimator, X, y, train, test, params):
+    est = clone(estimator)
+    fit_params = {k: _safe_indexing(v, train) for k, v in params.items()}
+    est.fit(_safe_indexing(X, train), _safe_indexing(y, train), **fit_params)
+    return est.predict(_safe_indexing(X, test))
+
+
+def cross_val_report(
+    estimator,
+    X,
+    y,
+    *,
+    cv=5,
+    params=None,
+    split_params=None,
+    labels=None,
+    n_jobs=None,
+    verbose=0,
+):
+    """Cross-validate ``estimator`` and report per fold and pooled.
+
+    Parameters
+    ----------
+    estimator : classifier
+    X : array-like or SegmentArray
+    y : array-like of shape (n_samples,)
+    cv : int, splitter or iterable, default=5
+        As in scikit-learn (stratified K-fold for an int and a classifier);
+        domain-aware splitters from :mod:`sklearn_mls.model_selection` work
+        with ``split_params={"sample_domain": sd}``.
+    params : dict, default=None
+        Per-sample fit parameters (e.g. ``sample_domain``, ``sample_weight``),
+        indexed per fold and passed to ``fit``.
+    split_params : dict, default=None
+        Passed to ``cv.split`` (e.g. ``sample_domain``).
+    labels : array-like, default=None
+        Classes to report.
+    n_jobs : int, default=None
+        Folds in parallel through joblib.
+    verbose : int, default=0
+
+    Returns
+    -------
+    CrossValReport
+
+    Examples
+    --------
+    >>> from sklearn.datasets import load_iris
+    >>> from sklearn.tree import DecisionTreeClassifier
+    >>> from sklearn_mls.metrics import cross_val_report
+    >>> X, y = load_iris(return_X_y=True)
+    >>> rep = cross_val_report(DecisionTreeClassifier(random_state=0), X, y, cv=3)
+    >>> len(rep.fold_reports), rep.report.accuracy > 0.9
+    (3, True)
+    """
+    y = np.asarray(y)
+    params = dict(params or {})
+    split_params = dict(split_params or {})
+    cv = check_cv(cv, y, classifier=is_classifier(estimator))
+    sig = inspect.signature(cv.split).parameters
+    unknown = set(split_params) - set(sig)
+    if unknown:
+        raise ValueError(f"cv.split does not accept {sorted(unknown)}")
+    splits = list(cv.split(X, y, **split_params))
+    preds = Parallel(n_jobs=n_jobs, verbose=verbose)(
+        delayed(_fit_predict)(estimator, X, y, train, test, params)
+        for train, test in splits
+    )
+    if labels is None:
+        labels = np.unique(y)
+    y_pred = np.empty(len(y), dtype=object)
+    test_mask = np.zeros(len(y), dtype=bool)
+    folds = []
+    for (_, test), pred in zip(splits, preds):
+        folds.append(classification_report(y[test], pred, labels=labels))
+        y_pred[test] = pred
+        test_mask[test] = True
+    pooled = classification_report(
+        y[test_mask], np.asarray(list(y_pred[test_mask])).astype(y.dtype), labels=labels
+    )
+    return CrossValReport(folds, pooled, y_pred, test_mask)
