@@ -12,7 +12,18 @@ from ._report import (
     format_table,
 )
 
-_LAZY = {}  # plotting functions (matplotlib) load on first access
+# plotting functions (matplotlib) load on first access
+_LAZY = {
+    name: "._plot"
+    for name in (
+        "plot_accuracy_vs_vocabulary",
+        "plot_confusion_matrix",
+        "plot_learning_curves",
+        "plot_per_class_bars",
+        "plot_segments",
+        "plot_weight_drift",
+    )
+}
 
 __all__ = [
     "ClassificationReport",

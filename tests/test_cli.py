@@ -1,0 +1,40 @@
+"""The command line's shared behaviour (subcommands have their own tests)."""
+
+import subprocess
+import sys
+
+import pytest
+
+from sklearn_mls import __version__
+from sklearn_mls._cli import build_parser, main
+
+
+def test_version_and_help(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert __version__ in capsys.readouterr().out
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    assert "demo" in out and "usage" in out.lower()
+
+
+def test_subcommands_are_discovered():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")
+    assert "demo" in sub.choices
+
+
+def test_python_dash_m_entry_point():
+    out = subprocess.run(
+        [sys.executable, "-m", "sklearn_mls", "--version"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 0 and __version__ in out.stdout
+
+
+def test_unknown_subcommand_exits_2():
+    with pytest.raises(SystemExit) as exc:
+        main(["no-such-command"])
+    assert exc.value.code == 2

@@ -1,0 +1,125 @@
+"""Reports: per-class precision/recall/F1, macro/weighted F1, fold-wise CV."""
+
+import numpy as np
+import pytest
+from sklearn.datasets import make_classification
+from sklearn.metrics import f1_score, precision_score, recall_score
+from sklearn.model_selection import StratifiedKFold
+from sklearn.tree import DecisionTreeClassifier
+
+from sklearn_mls.metrics import (
+    classification_report,
+    confusion_matrix_report,
+    cross_val_report,
+    format_table,
+)
+
+
+def _labels():
+    rng = np.random.default_rng(0)
+    y = rng.choice(["car", "tree", "pole", "sign"], 200, p=[0.5, 0.3, 0.15, 0.05])
+    pred = np.where(rng.random(200) < 0.7, y, rng.choice(["car", "tree", "pole"], 200))
+    return y, pred
+
+
+def test_report_matches_sklearn():
+    y, pred = _labels()
+    rep = classification_report(y, pred)
+    labels = list(rep.labels)
+    np.testing.assert_allclose(
+        rep.precision,
+        precision_score(y, pred, labels=labels, average=None, zero_division=0),
+    )
+    np.testing.assert_allclose(
+        rep.recall, recall_score(y, pred, labels=labels, average=None)
+    )
+    assert rep.macro_f1 == pytest.approx(f1_score(y, pred, average="macro"))
+    assert rep.weighted_f1 == pytest.approx(f1_score(y, pred, average="weighted"))
+    assert rep.correct.sum() == (y == pred).sum()
+    assert rep.accuracy == pytest.approx((y == pred).mean())
+
+
+def test_report_renderings():
+    y, pred = _labels()
+    rep = classification_report(y, pred, labels=["car", "pole", "sign", "tree"])
+    text, md, csv = rep.to_string(), rep.to_string("markdown"), rep.to_string("csv")
+    assert "macro avg" in text and "weighted avg" in text
+    assert md.splitlines()[1].startswith("|:")
+    assert csv.splitlines()[0] == "class,precision,recall,f1,support,correct"
+    assert len(csv.splitlines()) == 1 + 4 + 3
+    d = rep.to_dict()
+    assert d["car"]["support"] == (y == "car").sum()
+    assert d["macro avg"]["f1"] == pytest.approx(rep.macro_f1)
+    df = rep.to_frame()
+    assert df.loc["car", "support"] == (y == "car").sum()
+    cm = confusion_matrix_report(y, pred, fmt="csv")
+    assert cm.splitlines()[0].startswith("true \\ pred")
+    with pytest.raises(ValueError, match="fmt"):
+        format_table([[1]], ["a"], fmt="html")
+
+
+def test_report_save(tmp_path):
+    y, pred = _labels()
+    rep = classification_report(y, pred)
+    rep.save(tmp_path / "r.csv")
+    rep.save(tmp_path / "r.md")
+    assert (tmp_path / "r.csv").read_text().startswith("class,")
+    assert (tmp_path / "r.md").read_text().startswith("| class")
+
+
+def test_cross_val_report_is_fold_wise():
+    X, y = make_classification(120, 6, n_informative=4, n_classes=3, random_state=0)
+    cv = StratifiedKFold(4, shuffle=True, random_state=0)
+    rep = cross_val_report(DecisionTreeClassifier(random_state=0), X, y, cv=cv)
+    assert len(rep.fold_reports) == 4
+    assert rep.test_mask.all()
+    assert all(r.support.sum() == 30 for r in rep.fold_reports)
+    pooled = (rep.y_pred.astype(int) == y).mean()
+    assert rep.report.accuracy == pytest.approx(pooled)
+    assert "mean" in rep.summary() and rep.fold_macro_f1.shape == (4,)
+    with pytest.raises(ValueError, match="does not accept"):
+        cross_val_report(DecisionTreeClassifier(), X, y, cv=cv, split_params={"x": 1})
+
+
+def test_plots_write_pngs(tmp_path):
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from types import SimpleNamespace
+
+    import matplotlib.pyplot as plt
+
+    from sklearn_mls.metrics import (
+        plot_accuracy_vs_vocabulary,
+        plot_confusion_matrix,
+        plot_learning_curves,
+        plot_per_class_bars,
+        plot_segments,
+        plot_weight_drift,
+    )
+    from sklearn_mls.utils.estimator_checks import make_check_segments
+
+    y, pred = _labels()
+    reps = {"svm": classification_report(y, pred), "rf": classification_report(y, y)}
+    axes = [
+        plot_confusion_matrix(y, pred),
+        plot_per_class_bars(reps, metric="precision"),
+        plot_accuracy_vs_vocabulary([15, 30, 50], {"svm": [0.7, 0.8, 0.82]}),
+        plot_learning_curves(
+            [5, 10, 20], {"tr": np.random.default_rng(0).random((3, 4))}
+        ),
+        plot_weight_drift(SimpleNamespace(source_weight_share_=[0.5, 0.4, 0.3])),
+    ]
+    assert axes[1].get_ylabel() == "precision"
+    assert len(axes[0].texts) == 16
+    X, labels = make_check_segments(2)
+    fig = plot_segments(X, labels)
+    assert len(fig.axes) == 6
+    for i, ax in enumerate(axes):
+        ax.figure.savefig(tmp_path / f"p{i}.png")
+    fig.savefig(tmp_path / "seg.png")
+    assert all(p.stat().st_size > 1000 for p in tmp_path.glob("*.png"))
+    with pytest.raises(ValueError, match="metric"):
+        plot_per_class_bars(reps, metric="auc")
+    plt.close("all")
