@@ -16,6 +16,7 @@ from ._version import __version__
 _LAZY = {
     "GlobalShapeFeatures": "._shape",
     "PFHExtractor": "._pfh",
+    "estimate_normals": "._normals",
     "BagOfFeaturesEncoder": "._bof",
     "TwoStepHierarchicalClassifier": "._hierarchical",
     "VoxelGridTransformer": "._voxel",

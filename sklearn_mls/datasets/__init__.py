@@ -16,16 +16,23 @@ _LAZY = {
     # scene IO (issue 4)
     "read_las": "._io",
     "write_las": "._io",
+    "LasWriter": "._io",
     "iter_las_chunks": "._io",
     "read_xyz": "._io",
     "write_xyz": "._io",
+    "PointCloudFileError": "._io",
+    "ASPRS_CLASSES": "._io",
+    "USER_CLASS_CODES": "._io",
     # object collections (issue 4)
     "load_object_folder": "._loaders",
     "load_lidarnet": "._loaders",
     "load_dales_objects": "._loaders",
-    "load_sydney_urban_objects": "._loaders",
-    "fetch_sydney_urban_objects": "._loaders",
-    "read_sydney_bin": "._loaders",
+    "read_object_file": "._loaders",
+    "get_data_home": "._loaders",
+    "load_sydney_urban_objects": "._sydney",
+    "fetch_sydney_urban_objects": "._sydney",
+    "read_sydney_bin": "._sydney",
+    "read_sydney_csv": "._sydney",
 }
 
 __all__ = sorted(_LAZY)
