@@ -1,0 +1,970 @@
+"""Scene IO: LAS/LAZ (laspy, LAZ through lazrs) and XYZ/CSV text.
+
+Readers return a :class:`sklearn.utils.Bunch` with
+
+- ``points``: float64 coordinates ``(n_points, 3)``, scaled and offset (the
+  real-world ``x, y, z``, in the file's unit);
+- ``attributes``: a dict of per-point arrays (intensity, return number, GPS
+  time, classification, extra dimensions, further text columns, ...);
+- ``header``: a dict of file-level information (format, counts, scales,
+  offsets, bounds, CRS as WKT when the file has one, ...);
+- ``filename``.
+
+A file that cannot be read - corrupt, truncated, not the format it claims -
+raises :class:`PointCloudFileError` (a ``ValueError``) whose message starts
+with the file name; a missing file raises the usual ``FileNotFoundError``.
+No reader returns a silently shortened point set: LAS files are checked
+against their header's point count before and after reading.
+
+Class codes written by :func:`write_las`
+----------------------------------------
+Per-point classes go to the LAS ``classification`` field as ASPRS codes where
+the ASPRS LAS 1.4 specification has one (:data:`ASPRS_CLASSES`); object
+classes without one get stable codes in the user-definable range 64-255
+(:data:`USER_CLASS_CODES`), and labels unknown to both get codes from 100 up,
+in sorted label order. The full ``code -> label`` mapping of the file is
+stored as JSON in a variable-length record (user id ``"sklearn_mls"``,
+record id 1) and comes back as ``class_names`` from :func:`read_las`. Label
+look-up ignores case and treats spaces and hyphens as underscores.
+
+=====================  ====  =======================  ====
+label                  code  label                    code
+=====================  ====  =======================  ====
+unclassified           1     car                      64
+ground                 2     pedestrian               65
+low_vegetation         3     pole                     66
+bush, medium_veg.      4     lamp_post                67
+tree, high_vegetation  5     street_light             68
+building               6     traffic_sign             69
+noise                  7     traffic_light            70
+water                  9     fence                    71
+rail                   10    bicycle ... (see table)  72+
+road, road_surface     11    other labels             100+
+=====================  ====  =======================  ====
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+from sklearn.utils import Bunch
+
+from ..utils._spatial import morton_order
+from ._errors import PointCloudFileError
+from ._textio import read_xyz, write_xyz
+
+__all__ = [
+    "ASPRS_CLASSES",
+    "LasWriter",
+    "USER_CLASS_CODES",
+    "PointCloudFileError",
+    "class_codes",
+    "iter_las_chunks",
+    "read_las",
+    "read_xyz",
+    "write_las",
+    "write_xyz",
+]
+
+
+# ASPRS LAS 1.4 R15 standard point classes (table 17).
+ASPRS_CLASSES = {
+    0: "never_classified",
+    1: "unclassified",
+    2: "ground",
+    3: "low_vegetation",
+    4: "medium_vegetation",
+    5: "high_vegetation",
+    6: "building",
+    7: "low_noise",
+    8: "model_key_point",
+    9: "water",
+    10: "rail",
+    11: "road_surface",
+    12: "overlap",
+    13: "wire_guard",
+    14: "wire_conductor",
+    15: "transmission_tower",
+    16: "wire_connector",
+    17: "bridge_deck",
+    18: "high_noise",
+}
+
+# label -> ASPRS code for labels that have one.
+_ASPRS_LABELS = {
+    "never_classified": 0,
+    "unclassified": 1,
+    "__unlabeled__": 1,
+    "unlabeled": 1,
+    "ground": 2,
+    "low_vegetation": 3,
+    "grass": 3,
+    "bush": 4,
+    "shrub": 4,
+    "medium_vegetation": 4,
+    "tree": 5,
+    "high_vegetation": 5,
+    "vegetation": 5,
+    "building": 6,
+    "noise": 7,
+    "low_noise": 7,
+    "water": 9,
+    "rail": 10,
+    "road": 11,
+    "road_surface": 11,
+    "wire": 14,
+    "wire_conductor": 14,
+    "transmission_tower": 15,
+    "bridge": 17,
+    "bridge_deck": 17,
+    "high_noise": 18,
+}
+
+# Stable user-range codes (64-255) for street objects without an ASPRS code.
+USER_CLASS_CODES = {
+    "car": 64,
+    "pedestrian": 65,
+    "pole": 66,
+    "lamp_post": 67,
+    "street_light": 68,
+    "traffic_sign": 69,
+    "traffic_light": 70,
+    "fence": 71,
+    "bicycle": 72,
+    "cyclist": 73,
+    "bus": 74,
+    "truck": 75,
+    "van": 76,
+    "motorcycle": 77,
+    "bench": 78,
+    "trash_can": 79,
+    "post": 80,
+    "pillar": 81,
+    "trunk": 82,
+    "bollard": 83,
+    "hydrant": 84,
+    "ticket_machine": 85,
+    "umbrella": 86,
+    "wall": 87,
+    "curb": 88,
+}
+_FIRST_FREE_CODE = 100
+_CLASS_VLR_USER_ID = "sklearn_mls"
+_CLASS_VLR_RECORD_ID = 1
+
+DEFAULT_LAS_ATTRIBUTES = (
+    "intensity",
+    "return_number",
+    "number_of_returns",
+    "gps_time",
+    "classification",
+)
+
+
+def _factorize_labels(labels, max_distinct=32):
+    """``(sorted distinct labels, inverse)`` of a str array, exact.
+
+    A scan has few classes: one vectorised comparison per distinct label
+    (up to ``max_distinct``) is several times faster than ``np.unique``'s
+    string sort on millions of points; more labels fall back to it.
+    """
+    arr = np.asarray(labels)
+    if arr.dtype.kind != "U":
+        arr = arr.astype(str)
+    arr = arr.reshape(-1)
+    inv = np.full(arr.size, -1, dtype=np.int64)
+    found, nxt = [], 0 if arr.size else None
+    while nxt is not None:
+        if len(found) >= max_distinct:
+            uniq, inverse = np.unique(arr, return_inverse=True)
+            return uniq, inverse.reshape(-1)
+        inv[arr == arr[nxt]] = len(found)
+        found.append(arr[nxt])
+        rest = np.flatnonzero(inv[nxt:] < 0)
+        nxt = nxt + int(rest[0]) if rest.size else None
+    found = np.asarray(found, dtype=arr.dtype)
+    order = np.argsort(found)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return found[order], rank[inv]
+
+
+def _norm_label(label):
+    return re.sub(r"[\s\-]+", "_", str(label).strip().lower())
+
+
+def class_codes(labels, class_codes=None):
+    """LAS class code of each label (the mapping :func:`write_las` uses).
+
+    Parameters
+    ----------
+    labels : iterable of str
+        Class labels.
+    class_codes : dict of {str: int}, default=None
+        Explicit codes that take precedence over the defaults.
+
+    Returns
+    -------
+    mapping : dict of {str: int}
+        Code of each distinct label: ASPRS code where one exists, else the
+        stable user code of :data:`USER_CLASS_CODES`, else a free code from
+        100 up (sorted label order).
+
+    Examples
+    --------
+    >>> from sklearn_mls.datasets._io import class_codes
+    >>> class_codes(["tree", "ground", "car", "kiosk"])
+    {'car': 64, 'ground': 2, 'kiosk': 100, 'tree': 5}
+    """
+    explicit = {}
+    for k, v in (class_codes or {}).items():
+        v = int(v)
+        if not 0 <= v <= 255:
+            raise ValueError(f"class_codes[{k!r}] = {v} is outside 0..255.")
+        explicit[str(k)] = v
+    out, pending = {}, []
+    for lab in sorted({str(lab) for lab in labels}):
+        key = _norm_label(lab)
+        if lab in explicit:
+            out[lab] = explicit[lab]
+        elif key in _ASPRS_LABELS:
+            out[lab] = _ASPRS_LABELS[key]
+        elif key in USER_CLASS_CODES:
+            out[lab] = USER_CLASS_CODES[key]
+        else:
+            pending.append(lab)
+    used = set(out.values()) | set(explicit.values())
+    code = _FIRST_FREE_CODE
+    for lab in pending:
+        while code in used:
+            code += 1
+        if code > 255:
+            raise ValueError(
+                f"too many distinct class labels: no free LAS class code for {lab!r}."
+            )
+        out[lab] = code
+        used.add(code)
+    return dict(sorted(out.items()))
+
+
+# --------------------------------------------------------------------- LAS
+_class_codes_fn = class_codes  # write_las's ``class_codes`` argument shadows it
+
+
+def _laspy():
+    try:
+        import laspy
+    except ImportError as exc:  # pragma: no cover - laspy is a requirement
+        raise ImportError("reading LAS/LAZ needs laspy (pip install laspy).") from exc
+    return laspy
+
+
+_PASS_THROUGH = (MemoryError, FileNotFoundError, PermissionError, IsADirectoryError)
+
+
+def _wrap(path, exc, what="not a readable LAS/LAZ file"):
+    if isinstance(exc, (*_PASS_THROUGH, PointCloudFileError)):
+        return exc
+    return PointCloudFileError(path, f"{what} ({type(exc).__name__}: {exc})")
+
+
+def _header_info(header, path):
+    crs = None
+    for vlr in list(header.vlrs) + list(getattr(header, "evlrs", None) or []):
+        if type(vlr).__name__ == "WktCoordinateSystemVlr" and getattr(
+            vlr, "string", ""
+        ):
+            crs = vlr.string
+            break
+    if crs is None:
+        try:  # GeoTIFF keys need pyproj; optional
+            parsed = header.parse_crs()
+            crs = parsed.to_wkt() if parsed is not None else None
+        except Exception:  # noqa: BLE001 - pyproj missing or keys unparsable
+            crs = None
+    class_map = {}
+    for vlr in header.vlrs:
+        if (
+            getattr(vlr, "user_id", "") == _CLASS_VLR_USER_ID
+            and getattr(vlr, "record_id", None) == _CLASS_VLR_RECORD_ID
+        ):
+            try:
+                payload = json.loads(bytes(vlr.record_data).decode("utf-8"))
+                class_map = {int(k): str(v) for k, v in payload["classes"].items()}
+            except (ValueError, KeyError, TypeError, AttributeError) as exc:
+                raise PointCloudFileError(
+                    path, f"its sklearn_mls class-code record is corrupt ({exc})"
+                ) from exc
+    pf = header.point_format
+    date = header.creation_date
+    return {
+        "version": str(header.version),
+        "point_format": int(pf.id),
+        "point_count": int(header.point_count),
+        "point_record_size": int(pf.size),
+        "dimensions": list(pf.dimension_names),
+        "extra_dimensions": list(pf.extra_dimension_names),
+        "scales": np.asarray(header.scales, dtype=np.float64).copy(),
+        "offsets": np.asarray(header.offsets, dtype=np.float64).copy(),
+        "mins": np.asarray(header.mins, dtype=np.float64).copy(),
+        "maxs": np.asarray(header.maxs, dtype=np.float64).copy(),
+        "crs": crs,
+        "system_identifier": str(header.system_identifier),
+        "generating_software": str(header.generating_software),
+        "creation_date": date.isoformat() if date is not None else None,
+        "vlrs": [(v.user_id, int(v.record_id), v.description) for v in header.vlrs],
+        "class_codes": class_map,
+        "compressed": bool(header.are_points_compressed),
+    }
+
+
+def _resolve_attributes(attributes, dims, path):
+    xyz = {"X", "Y", "Z", "x", "y", "z"}
+    if attributes is None:
+        return []
+    if isinstance(attributes, str):
+        if attributes == "default":
+            return [a for a in DEFAULT_LAS_ATTRIBUTES if a in dims]
+        if attributes == "all":
+            return [d for d in dims if d not in xyz]
+        attributes = [attributes]
+    attributes = list(attributes)
+    missing = [a for a in attributes if a not in dims]
+    if missing:
+        raise ValueError(
+            f"{path}: no dimension {missing} in this file; available: "
+            f"{[d for d in dims if d not in xyz]}."
+        )
+    return [a for a in attributes if a not in xyz]
+
+
+def _check_las_size(path, header):
+    """Reject an uncompressed LAS whose point block is shorter than declared."""
+    if header.are_points_compressed:
+        return
+    need = header.offset_to_point_data + header.point_count * header.point_format.size
+    have = os.path.getsize(path)
+    if have < need:
+        n_have = max(0, have - header.offset_to_point_data) // header.point_format.size
+        raise PointCloudFileError(
+            path,
+            f"truncated: the header declares {header.point_count} points "
+            f"({need} bytes) but the file has {have} bytes (about {n_have} points)",
+        )
+
+
+def _points_of(pts, header):
+    x = np.asarray(pts.X, dtype=np.float64) * header.scales[0] + header.offsets[0]
+    y = np.asarray(pts.Y, dtype=np.float64) * header.scales[1] + header.offsets[1]
+    z = np.asarray(pts.Z, dtype=np.float64) * header.scales[2] + header.offsets[2]
+    return np.column_stack([x, y, z])
+
+
+def _class_names(info, attrs):
+    names = {}
+    if "classification" in attrs:
+        for c in np.unique(attrs["classification"]).tolist():
+            if int(c) in ASPRS_CLASSES:
+                names[int(c)] = ASPRS_CLASSES[int(c)]
+    names.update(info["class_codes"])
+    return names
+
+
+def read_las(path, attributes="default", *, sort=None, sort_cell=None):
+    """Read a LAS or LAZ file into coordinates and per-point attributes.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.las`` or ``.laz`` file (LAZ needs the ``lazrs`` package).
+    attributes : "default", "all", None or sequence of str, default="default"
+        Dimensions to return besides the coordinates: ``"default"`` those of
+        ``intensity, return_number, number_of_returns, gps_time,
+        classification`` the file has; ``"all"`` every dimension, extra
+        dimensions included; ``None`` none; or a list of names (an unknown
+        name raises ``ValueError`` listing the available ones).
+    sort : {None, "morton"}, default=None
+        ``"morton"`` returns the points (and attributes) in Morton order,
+        which speeds up later per-point stages (DESIGN §6); ``order`` in the
+        result maps back to the file order.
+    sort_cell : float, default=None
+        Grid cell of the Morton sort (file units); ``None`` is the finest.
+
+    Returns
+    -------
+    scan : Bunch
+        ``points`` (float64, ``(n, 3)``, scaled real-world coordinates),
+        ``attributes`` (dict name -> array of the file's dtype), ``header``
+        (dict: version, point_format, point_count, scales, offsets, mins,
+        maxs, crs (WKT or None), extra_dimensions, vlrs, ...),
+        ``class_names`` (dict code -> label: ASPRS names of the codes present,
+        overridden by the mapping :func:`write_las` stores), ``order``
+        (``None``, or the file index of each returned point when sorted) and
+        ``filename``.
+
+    Raises
+    ------
+    PointCloudFileError
+        The file is corrupt, truncated or not LAS/LAZ (message names it).
+    FileNotFoundError
+        The file does not exist.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import read_las, write_las
+    >>> path = os.path.join(tempfile.mkdtemp(), "scan.las")
+    >>> pts = np.array([[0.0, 0, 0], [1, 2, 3]])
+    >>> write_las(path, pts, classification=["ground", "car"])
+    >>> scan = read_las(path)
+    >>> scan.points.tolist(), scan.attributes["classification"].tolist()
+    ([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], [2, 64])
+    >>> scan.class_names[64]
+    'car'
+    """
+    laspy = _laspy()
+    if sort not in (None, "morton"):
+        raise ValueError(f"sort must be None or 'morton', got {sort!r}.")
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
+    try:
+        reader = laspy.open(path)
+    except Exception as exc:  # noqa: BLE001 - every parser failure is reported
+        raise _wrap(path, exc) from exc
+    with reader:
+        header = reader.header
+        try:
+            info = _header_info(header, path)
+            _check_las_size(path, header)
+        except Exception as exc:  # noqa: BLE001
+            raise _wrap(path, exc) from exc
+        names = _resolve_attributes(attributes, info["dimensions"], path)
+        try:
+            pts = reader.read_points(header.point_count)
+        except Exception as exc:  # noqa: BLE001
+            raise _wrap(path, exc) from exc
+    if len(pts) != header.point_count:
+        raise PointCloudFileError(
+            path,
+            f"truncated: read {len(pts)} points, the header declares "
+            f"{header.point_count}",
+        )
+    points = _points_of(pts, header)
+    attrs = {a: np.array(pts[a]) for a in names}
+    order = None
+    if sort == "morton" and len(points):
+        order = morton_order(points, cell=sort_cell)
+        points = points[order]
+        attrs = {k: v[order] for k, v in attrs.items()}
+    return Bunch(
+        points=points,
+        attributes=attrs,
+        header=info,
+        class_names=_class_names(info, attrs),
+        order=order,
+        filename=path,
+    )
+
+
+def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
+    """Stream a LAS/LAZ file chunk by chunk (for files larger than memory).
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.las`` or ``.laz`` file.
+    chunk_size : int, default=1_000_000
+        Points per chunk (the last one may be shorter).
+    attributes : "default", "all", None or sequence of str, default="default"
+        As in :func:`read_las`.
+
+    Yields
+    ------
+    chunk : Bunch
+        ``points`` (float64 ``(n, 3)``), ``attributes`` (dict), ``start`` and
+        ``stop`` (the chunk's point range in the file), ``header`` (dict, as
+        in :func:`read_las`) and ``filename``.
+
+    Raises
+    ------
+    PointCloudFileError
+        Corrupt or truncated file. An uncompressed LAS whose point block is
+        shorter than its header declares is rejected before the first chunk;
+        a truncated LAZ raises when the damaged chunk is reached.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import iter_las_chunks, write_las
+    >>> path = os.path.join(tempfile.mkdtemp(), "scan.laz")
+    >>> write_las(path, np.random.default_rng(0).uniform(0, 10, (2500, 3)))
+    >>> [len(c.points) for c in iter_las_chunks(path, chunk_size=1000)]
+    [1000, 1000, 500]
+    """
+    laspy = _laspy()
+    chunk_size = int(chunk_size)
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
+    try:
+        reader = laspy.open(path)
+    except Exception as exc:  # noqa: BLE001
+        raise _wrap(path, exc) from exc
+    with reader:
+        header = reader.header
+        try:
+            info = _header_info(header, path)
+            _check_las_size(path, header)
+        except Exception as exc:  # noqa: BLE001
+            raise _wrap(path, exc) from exc
+        names = _resolve_attributes(attributes, info["dimensions"], path)
+        total = int(header.point_count)
+        start = 0
+        while start < total:
+            n = min(chunk_size, total - start)
+            try:
+                pts = reader.read_points(n)
+            except Exception as exc:  # noqa: BLE001
+                raise _wrap(
+                    path, exc, f"corrupt or truncated near point {start}"
+                ) from exc
+            if len(pts) != n:
+                raise PointCloudFileError(
+                    path,
+                    f"truncated: {start + len(pts)} points readable, the header "
+                    f"declares {total}",
+                )
+            yield Bunch(
+                points=_points_of(pts, header),
+                attributes={a: np.array(pts[a]) for a in names},
+                start=start,
+                stop=start + n,
+                header=info,
+                filename=path,
+            )
+            start += n
+
+
+_RGB = ("red", "green", "blue")
+_RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
+
+
+class LasWriter:
+    """Write a LAS/LAZ file chunk by chunk (scans larger than memory).
+
+    The file layout (point format, extra dimensions, class-code table) is
+    fixed by the first :meth:`write`; later chunks must carry the same
+    attributes. Use it as a context manager: leaving the block closes the
+    file, and an exception inside the block deletes the partial file, so a
+    half-written scan never looks complete.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output file; ``.laz`` writes compressed LAZ, anything else LAS 1.4.
+    labels : sequence of str, default=None
+        Every str class label the chunks may contain (their codes and the
+        stored code table are fixed up front). ``None`` takes the labels of
+        the first chunk; a later chunk with a new label then raises.
+    class_names : sequence of str, default=None
+        Names for integer class indices (``-1`` = unclassified).
+    class_codes : dict of {str: int}, default=None
+        Explicit label -> code overrides (see :func:`class_codes`).
+    scale : float or sequence of 3 floats, default=0.001
+        Coordinate resolution.
+    offset : sequence of 3 floats, default=None
+        Coordinate offset; default the floor of the first chunk's minimum.
+    point_format : int, default=None
+        LAS point format; default 6, or 7 when colours are written.
+    crs : str or pyproj.CRS, default=None
+        Coordinate reference system (stored as OGC WKT).
+
+    Attributes
+    ----------
+    n_points_ : int
+        Points written so far.
+    class_table_ : dict of {int: str}
+        The code -> label table stored in the file.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import LasWriter, read_las
+    >>> path = os.path.join(tempfile.mkdtemp(), "big.laz")
+    >>> with LasWriter(path, labels=["ground", "car"]) as w:
+    ...     for k in range(3):
+    ...         w.write(np.full((4, 3), k, dtype=float), ["ground"] * 3 + ["car"],
+    ...                 segment_id=[-1, -1, -1, k])
+    >>> scan = read_las(path, attributes=["classification", "segment_id"])
+    >>> len(scan.points), scan.attributes["segment_id"].tolist()[-4:]
+    (12, [-1, -1, -1, 2])
+    """
+
+    def __init__(
+        self,
+        path,
+        *,
+        labels=None,
+        class_names=None,
+        class_codes=None,
+        scale=0.001,
+        offset=None,
+        point_format=None,
+        crs=None,
+    ):
+        self.path = os.fspath(path)
+        self.labels = labels
+        self.class_names = class_names
+        self.class_codes = class_codes
+        self.scale = scale
+        self.offset = offset
+        self.point_format = point_format
+        self.crs = crs
+        self._writer = None
+        self._schema = None
+        self._map = None
+        self._lut = None
+        self.n_points_ = 0
+        self.class_table_ = {}
+
+    # -------------------------------------------------------------- helpers
+    def _setup_classes(self, first_cls):
+        if self.class_names is not None:
+            names = [str(c) for c in self.class_names]
+            mapping = class_codes(names, self.class_codes)
+            self._lut = np.array([mapping[n] for n in names] + [1], dtype=np.uint8)
+        elif self.labels is not None:
+            mapping = class_codes([str(c) for c in self.labels], self.class_codes)
+        elif first_cls is not None and np.asarray(first_cls).dtype.kind in "OUS":
+            mapping = class_codes(
+                np.unique(np.asarray(first_cls).astype(str)), self.class_codes
+            )
+        else:
+            mapping = {str(k): int(v) for k, v in (self.class_codes or {}).items()}
+        self._map = mapping
+        table = {}
+        for lab, code in mapping.items():
+            table[code] = f"{table[code]}|{lab}" if code in table else lab
+        self.class_table_ = dict(sorted(table.items()))
+
+    def _codes(self, classification, n):
+        if classification is None:
+            return np.ones(n, dtype=np.uint8)
+        cls = np.asarray(classification)
+        if cls.shape != (n,):
+            raise ValueError(f"classification must have shape ({n},), got {cls.shape}.")
+        if self._lut is not None:
+            if not np.issubdtype(cls.dtype, np.integer):
+                raise ValueError(
+                    "with class_names, classification must hold integer indices "
+                    "into class_names."
+                )
+            bad = (cls < -1) | (cls >= len(self._lut) - 1)
+            if np.any(bad):
+                i = int(np.flatnonzero(bad)[0])
+                raise ValueError(
+                    f"classification[{i}] = {cls[i]} is not an index into "
+                    f"class_names (length {len(self._lut) - 1}; -1 means "
+                    "unclassified)."
+                )
+            return self._lut[cls]
+        if cls.dtype.kind in "OUS":
+            labels, inverse = _factorize_labels(cls)
+            unknown = [lab for lab in labels.tolist() if lab not in self._map]
+            if unknown:
+                raise ValueError(
+                    f"class labels {unknown} were not declared: pass every label "
+                    "with labels= (the code table is written with the header)."
+                )
+            lut = np.array([self._map[lab] for lab in labels.tolist()], dtype=np.uint8)
+            return lut[inverse.reshape(-1)]
+        if cls.dtype.kind == "b" or not np.issubdtype(cls.dtype, np.integer):
+            raise ValueError(
+                "classification must be integer codes or str labels, got dtype "
+                f"{cls.dtype}."
+            )
+        if cls.size and (cls.min() < 0 or cls.max() > 255):
+            raise ValueError("integer classification codes must lie in 0..255.")
+        return cls.astype(np.uint8)
+
+    def _open(self, pts, has_seg, attributes):
+        laspy = _laspy()
+        has_rgb = any(k in attributes for k in _RGB)
+        pf = self.point_format
+        pf = (7 if has_rgb else 6) if pf is None else int(pf)
+        scale = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,)).copy()
+        if not np.all(scale > 0):
+            raise ValueError(f"scale must be positive, got {scale}.")
+        offset = self.offset
+        if offset is None:
+            offset = np.floor(pts.min(axis=0)) if len(pts) else np.zeros(3)
+        offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (3,)).copy()
+        header = laspy.LasHeader(point_format=pf, version="1.4" if pf >= 6 else "1.2")
+        header.scales, header.offsets = scale, offset
+        header.generating_software = "sklearn_mls"
+        std = set(header.point_format.dimension_names)
+        extra = []
+        if has_seg:
+            extra.append(("segment_id", np.dtype(np.int32), "segment index (-1: none)"))
+        for k, v in attributes.items():
+            if k not in std:
+                dt = np.asarray(v).dtype
+                if dt.kind not in "iuf":
+                    raise ValueError(f"attributes[{k!r}] must be numeric, got {dt}.")
+                extra.append((k, dt, k[:31]))
+        for name, dt, desc in extra:
+            header.add_extra_dim(
+                laspy.ExtraBytesParams(name=name, type=dt, description=desc)
+            )
+        payload = {
+            "format": "sklearn_mls class codes",
+            "version": 1,
+            "classes": {str(k): v for k, v in self.class_table_.items()},
+        }
+        header.vlrs.append(
+            laspy.VLR(
+                user_id=_CLASS_VLR_USER_ID,
+                record_id=_CLASS_VLR_RECORD_ID,
+                description="class code -> label (JSON)",
+                record_data=json.dumps(payload).encode("utf-8"),
+            )
+        )
+        if self.crs is not None:
+            from laspy.vlrs.known import WktCoordinateSystemVlr
+
+            wkt = self.crs if isinstance(self.crs, str) else self.crs.to_wkt()
+            header.vlrs.append(WktCoordinateSystemVlr(wkt))
+            if pf >= 6:
+                header.global_encoding.wkt = True
+        self._header = header
+        self._schema = (has_seg, tuple(sorted(attributes)))
+        compress = Path(self.path).suffix.lower() == ".laz"
+        self._writer = laspy.open(
+            self.path, mode="w", header=header, do_compress=compress
+        )
+
+    # ------------------------------------------------------------------ API
+    def write(self, points, classification=None, segment_id=None, attributes=None):
+        """Append a chunk of points.
+
+        Parameters
+        ----------
+        points : array-like of shape (n, >=3)
+            Real-world ``x, y, z``.
+        classification : array-like of shape (n,), default=None
+            str labels, indices into ``class_names``, or LAS codes (as in
+            :func:`write_las`); ``None`` writes 1 (unclassified).
+        segment_id : array-like of int, shape (n,), default=None
+            Per-point segment index (-1 = none); all chunks or none.
+        attributes : dict of {str: array-like}, default=None
+            Further dimensions; the same names in every chunk.
+        """
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] < 3:
+            raise ValueError(
+                f"points must have shape (n_points, >=3), got {pts.shape}."
+            )
+        pts = pts[:, :3]
+        n = pts.shape[0]
+        if n and not np.all(np.isfinite(pts)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
+            raise ValueError(f"points has non-finite coordinates (first at row {bad}).")
+        attributes = dict(attributes or {})
+        for k in _RESERVED:
+            if k in attributes:
+                raise ValueError(f"attributes may not contain {k!r}; use the argument.")
+        for k, v in attributes.items():
+            if np.shape(v) != (n,):
+                raise ValueError(
+                    f"attributes[{k!r}] must have shape ({n},), got {np.shape(v)}."
+                )
+        seg = None
+        if segment_id is not None:
+            seg = np.asarray(segment_id)
+            if seg.shape != (n,) or not (
+                np.issubdtype(seg.dtype, np.integer) or seg.size == 0
+            ):
+                raise ValueError(
+                    f"segment_id must be an integer array of shape ({n},), got "
+                    f"{seg.dtype} {seg.shape}."
+                )
+        if self._writer is None:
+            if self._map is None:
+                self._setup_classes(classification)
+            codes = self._codes(classification, n)
+            pf = self.point_format
+            if pf is not None and int(pf) < 6 and codes.size and codes.max() > 31:
+                raise ValueError(
+                    f"point format {int(pf)} stores class codes 0..31 only; codes up "
+                    f"to {int(codes.max())} need point format >= 6."
+                )
+            self._check_range(pts)
+            self._open(pts, seg is not None, attributes)
+        else:
+            if (seg is not None, tuple(sorted(attributes))) != self._schema:
+                raise ValueError(
+                    "every chunk must carry the same segment_id/attributes as the "
+                    f"first (segment_id, attributes) = {self._schema}."
+                )
+            codes = self._codes(classification, n)
+            if self._header.point_format.id < 6 and codes.size and codes.max() > 31:
+                raise ValueError("codes above 31 need point format >= 6.")
+            self._check_range(pts)
+        if n == 0:
+            return
+        laspy = _laspy()
+        rec = laspy.ScaleAwarePointRecord.zeros(n, header=self._header)
+        rec.x, rec.y, rec.z = pts[:, 0], pts[:, 1], pts[:, 2]
+        rec.classification = codes
+        if seg is not None:
+            rec.segment_id = seg.astype(np.int32)
+        for k, v in attributes.items():
+            rec[k] = np.asarray(v)
+        self._writer.write_points(rec)
+        self.n_points_ += n
+
+    def _check_range(self, pts):
+        if not len(pts):
+            return
+        scale = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,))
+        if self._writer is not None:
+            offset = self._header.offsets
+        elif self.offset is not None:
+            offset = np.broadcast_to(np.asarray(self.offset, dtype=np.float64), (3,))
+        else:
+            offset = np.floor(pts.min(axis=0))
+        if np.abs((pts - offset) / scale).max() >= 2**31 - 1:
+            raise ValueError(
+                f"coordinates span too far for scale {np.asarray(scale).tolist()} "
+                f"and offset {np.asarray(offset).tolist()}: use a coarser scale "
+                "(or set offset)."
+            )
+
+    def close(self):
+        """Finish the file (header counts and bounds are written)."""
+        if self._writer is None:
+            if self._map is None:
+                self._setup_classes(None)
+            self._open(np.zeros((0, 3)), False, {})
+        if not getattr(self, "_closed", False):
+            self._writer.close()
+            self._closed = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+            return False
+        try:
+            if self._writer is not None:
+                self._writer.close()
+                self._closed = True
+        finally:
+            if os.path.exists(self.path):
+                os.remove(self.path)
+        return False
+
+
+def write_las(
+    path,
+    points,
+    classification=None,
+    segment_id=None,
+    *,
+    class_names=None,
+    class_codes=None,
+    attributes=None,
+    scale=0.001,
+    offset=None,
+    point_format=None,
+    crs=None,
+):
+    """Write points, per-point classes and segment ids to a LAS or LAZ file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output file; a ``.laz`` suffix writes compressed LAZ (needs
+        ``lazrs``), anything else uncompressed LAS (version 1.4).
+    points : array-like of shape (n_points, >=3)
+        Real-world ``x, y, z`` (further columns are ignored).
+    classification : array-like of shape (n_points,), default=None
+        Per-point class: str labels (mapped to codes as documented in this
+        module: ASPRS where a code exists, ``tree`` -> 5, ``building`` -> 6,
+        ``ground`` -> 2, street objects to stable user codes 64+), integer
+        indices into ``class_names`` (-1 = unclassified), or integer LAS codes
+        0..255 written as given. ``None`` writes 1 (unclassified) everywhere.
+    segment_id : array-like of int, shape (n_points,), default=None
+        Segment index of each point (-1 = none), stored as the ``segment_id``
+        extra dimension (int32).
+    class_names : sequence of str, default=None
+        Names for integer ``classification`` indices.
+    class_codes : dict of {str: int}, default=None
+        Explicit label -> code overrides.
+    attributes : dict of {str: array-like}, default=None
+        Further per-point dimensions: standard LAS ones (intensity,
+        return_number, gps_time, red/green/blue, ...) are written into their
+        field; other names become extra dimensions of the array's dtype.
+    scale : float or sequence of 3 floats, default=0.001
+        Coordinate resolution in file units (points are stored quantised).
+    offset : sequence of 3 floats, default=None
+        Coordinate offset; default the floor of the per-axis minimum.
+    point_format : int, default=None
+        LAS point format; default 6 (7 with colours). Formats below 6 hold
+        only codes 0..31.
+    crs : str or pyproj.CRS, default=None
+        Coordinate reference system, stored as an OGC WKT record.
+
+    See Also
+    --------
+    LasWriter : the same, chunk by chunk, for scans larger than memory.
+
+    Notes
+    -----
+    The ``code -> label`` mapping of the classes is stored as JSON in a VLR
+    (user id ``"sklearn_mls"``, record id 1); :func:`read_las` returns it as
+    ``class_names``. Labels sharing a code are stored joined by ``|``.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import read_las, write_las
+    >>> path = os.path.join(tempfile.mkdtemp(), "labelled.laz")
+    >>> pts = np.array([[0.0, 0, 0], [0, 0, 5], [3, 0, 1]])
+    >>> write_las(path, pts, ["ground", "tree", "pole"], segment_id=[-1, 0, 1])
+    >>> scan = read_las(path, attributes=["classification", "segment_id"])
+    >>> scan.attributes["classification"].tolist()
+    [2, 5, 66]
+    >>> scan.attributes["segment_id"].tolist()
+    [-1, 0, 1]
+    """
+    labels = None
+    if classification is not None and class_names is None:
+        cls = np.asarray(classification)
+        if cls.dtype.kind in "OUS":
+            # encode once here (one sort of the labels), write integer codes
+            uniq, inverse = _factorize_labels(cls)
+            labels = uniq.tolist()
+            mapping = _class_codes_fn(labels, class_codes)
+            lut = np.array([mapping[lab] for lab in labels], dtype=np.uint8)
+            classification = lut[inverse.reshape(-1)]
+    with LasWriter(
+        path,
+        labels=labels,
+        class_names=class_names,
+        class_codes=class_codes,
+        scale=scale,
+        offset=offset,
+        point_format=point_format,
+        crs=crs,
+    ) as writer:
+        writer.write(points, classification, segment_id, attributes)

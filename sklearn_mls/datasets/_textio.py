@@ -1,0 +1,300 @@
+"""XYZ / CSV / TXT point files: delimiter sniffing, header handling, errors.
+
+See :mod:`sklearn_mls.datasets._io` for the common reader conventions.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from sklearn.utils import Bunch
+
+from ._errors import PointCloudFileError
+
+__all__ = ["read_xyz", "write_xyz"]
+
+
+# -------------------------------------------------------------------- text
+_DELIMS = (",", ";", "\t", "|")
+_DEFAULT_NAMES = ("x", "y", "z")
+
+
+def _is_float(tok):
+    try:
+        float(tok)
+    except ValueError:
+        return False
+    return True
+
+
+def _split(line, delim):
+    toks = line.split() if delim is None else line.split(delim)
+    return [t.strip() for t in toks]
+
+
+def _sniff(path, lines, delimiter):
+    """Delimiter (None = whitespace) splitting every sampled line alike."""
+    if delimiter is not None:
+        return None if delimiter in (" ", "whitespace") else delimiter
+    for d in _DELIMS:
+        counts = {len(_split(ln, d)) for ln in lines}
+        if len(counts) == 1 and counts.pop() > 1:
+            return d
+    counts = {len(_split(ln, None)) for ln in lines}
+    if len(counts) == 1:
+        return None
+    raise PointCloudFileError(
+        path, "cannot tell the column delimiter (rows split unevenly); pass delimiter="
+    )
+
+
+def read_xyz(
+    path,
+    *,
+    delimiter=None,
+    header="infer",
+    columns=None,
+    xyz=None,
+    comments="#",
+):
+    """Read an XYZ / CSV / TXT point file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Text file, one point per row.
+    delimiter : str, default=None
+        Column separator; ``None`` sniffs it from the first rows (comma,
+        semicolon, tab, pipe, else whitespace).
+    header : "infer", bool, default="infer"
+        Whether the first non-comment row holds column names; ``"infer"``
+        says yes when it has a token that is not a number.
+    columns : sequence of str, default=None
+        Column names for a file without a header (default ``x, y, z``, then
+        ``c3, c4, ...``); overrides the header's names when given.
+    xyz : sequence of 3 str, default=None
+        Names of the coordinate columns; default the columns named ``x, y, z``
+        (any case) when present, else the first three numeric columns.
+    comments : str, default="#"
+        Lines starting with it are skipped.
+
+    Returns
+    -------
+    cloud : Bunch
+        ``points`` (float64 ``(n, 3)``), ``attributes`` (dict of the other
+        numeric columns, float64), ``header`` (dict: columns, delimiter,
+        skipped_columns (non-numeric ones), has_header) and ``filename``.
+
+    Raises
+    ------
+    PointCloudFileError
+        Unparsable, ragged, empty or binary file, or non-finite coordinates.
+        A first line holding just the point count (Leica PTS) is checked
+        against the rows read. Other text has no length record, so a file
+        cut inside its last row is detected only when the cut leaves that row
+        short of columns.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from sklearn_mls.datasets import read_xyz
+    >>> path = os.path.join(tempfile.mkdtemp(), "obj.csv")
+    >>> _ = open(path, "w").write("x,y,z,intensity\\n0,0,0,10\\n1,2,3,20\\n")
+    >>> cloud = read_xyz(path)
+    >>> cloud.points.tolist(), cloud.attributes["intensity"].tolist()
+    ([[0.0, 0.0, 0.0], [1.0, 2.0, 3.0]], [10.0, 20.0])
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"No such point file: {path!r}")
+    head, skip = [], 0
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                s = line.strip()
+                if not head and (not s or (comments and s.startswith(comments))):
+                    skip += 1
+                    continue
+                if s and not (comments and s.startswith(comments)):
+                    head.append(s)
+                if len(head) >= 12:
+                    break
+    except UnicodeDecodeError as exc:
+        raise PointCloudFileError(
+            path, "not a text point file (binary content)"
+        ) from exc
+    if "\x00" in "".join(head):
+        raise PointCloudFileError(path, "not a text point file (binary content)")
+    if not head:
+        raise PointCloudFileError(path, "contains no points")
+    expected = None
+    if len(head) > 1 and head[0].isdigit() and len(_split(head[1], delimiter)) >= 3:
+        # Leica PTS style: a first line holding the point count
+        expected = int(head[0])
+        head = head[1:]
+        skip += 1
+    first = head[0]
+    if header == "infer":
+        d0 = _sniff(path, head[1:] or head, delimiter)
+        has_header = not all(_is_float(t) for t in _split(first, d0))
+    else:
+        has_header = bool(header)
+    data_lines = head[1:] if has_header else head
+    if not data_lines:
+        raise PointCloudFileError(path, "contains no points (header only)")
+    delim = _sniff(path, data_lines, delimiter)
+    sample = _split(data_lines[0], delim)
+    n_cols = len(sample)
+    if has_header:
+        names = _split(first, delim)
+        if len(names) != n_cols:
+            raise PointCloudFileError(
+                path, f"header has {len(names)} names, rows have {n_cols} columns"
+            )
+    else:
+        names = list(_DEFAULT_NAMES[:n_cols]) + [f"c{i}" for i in range(3, n_cols)]
+    if columns is not None:
+        columns = [str(c) for c in columns]
+        if len(columns) != n_cols:
+            raise ValueError(
+                f"{path}: columns has {len(columns)} names for {n_cols} columns."
+            )
+        names = columns
+    numeric = [i for i, t in enumerate(sample) if _is_float(t)]
+    skipped = [names[i] for i in range(n_cols) if i not in numeric]
+    num_names = [names[i] for i in numeric]
+    if xyz is None:
+        low = [n.lower() for n in num_names]
+        if all(a in low for a in "xyz"):
+            xyz_idx = [low.index(a) for a in "xyz"]
+        else:
+            xyz_idx = [0, 1, 2]
+    else:
+        xyz = [str(c) for c in xyz]
+        missing = [c for c in xyz if c not in num_names]
+        if len(xyz) != 3 or missing:
+            raise ValueError(
+                f"{path}: xyz must name 3 numeric columns of {num_names}; "
+                f"missing {missing}."
+            )
+        xyz_idx = [num_names.index(c) for c in xyz]
+    if len(num_names) < 3:
+        raise PointCloudFileError(
+            path, f"needs at least 3 numeric columns, found {len(num_names)}"
+        )
+    try:
+        arr = np.loadtxt(
+            path,
+            delimiter=delim,
+            skiprows=skip + int(has_header),
+            usecols=numeric,
+            comments=comments or None,
+            dtype=np.float64,
+            ndmin=2,
+            encoding="utf-8",
+        )
+    except (ValueError, UnicodeDecodeError, IndexError) as exc:
+        raise PointCloudFileError(path, f"unparsable point rows ({exc})") from exc
+    if arr.shape[0] == 0:
+        raise PointCloudFileError(path, "contains no points")
+    if expected is not None and arr.shape[0] != expected:
+        raise PointCloudFileError(
+            path,
+            f"truncated or padded: its first line declares {expected} points, "
+            f"the file has {arr.shape[0]} rows",
+        )
+    pts = np.ascontiguousarray(arr[:, xyz_idx])
+    if not np.all(np.isfinite(pts)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
+        raise PointCloudFileError(path, f"non-finite coordinates in data row {bad}")
+    attrs = {
+        num_names[j]: np.ascontiguousarray(arr[:, j])
+        for j in range(len(num_names))
+        if j not in xyz_idx
+    }
+    return Bunch(
+        points=pts,
+        attributes=attrs,
+        header={
+            "columns": names,
+            "delimiter": " " if delim is None else delim,
+            "has_header": has_header,
+            "skipped_columns": skipped,
+            "xyz": [num_names[j] for j in xyz_idx],
+        },
+        filename=path,
+    )
+
+
+def write_xyz(
+    path, points, attributes=None, *, delimiter=None, header=None, precision=6
+):
+    """Write points (and attribute columns) to a text file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Output file. A ``.csv`` suffix defaults to comma-separated with a
+        header row; other suffixes to space-separated without one.
+    points : array-like of shape (n_points, >=3)
+        ``x, y, z`` first; further columns are written as ``c3, c4, ...``.
+    attributes : dict of {str: array-like of shape (n_points,)}, default=None
+        Extra columns, written after the points' columns in dict order.
+    delimiter : str, default=None
+        Column separator (see ``path``).
+    header : bool, default=None
+        Write a header row of column names (see ``path``).
+    precision : int, default=6
+        Decimals for floating columns; integer columns are written exactly.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import read_xyz, write_xyz
+    >>> path = os.path.join(tempfile.mkdtemp(), "obj.xyz")
+    >>> write_xyz(path, np.array([[0.5, 1, 2]]), {"label": np.array([3])})
+    >>> open(path).read()
+    '0.500000 1.000000 2.000000 3\\n'
+    """
+    path = os.fspath(path)
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] < 3:
+        raise ValueError(f"points must have shape (n_points, >=3), got {pts.shape}.")
+    csv = Path(path).suffix.lower() == ".csv"
+    if delimiter is None:
+        delimiter = "," if csv else " "
+    if header is None:
+        header = csv
+    names = list(_DEFAULT_NAMES) + [f"c{i}" for i in range(3, pts.shape[1])]
+    cols = [pts[:, i] for i in range(pts.shape[1])]
+    for k, v in (attributes or {}).items():
+        v = np.asarray(v)
+        if v.shape != (pts.shape[0],):
+            raise ValueError(
+                f"attributes[{k!r}] must have shape ({pts.shape[0]},), got {v.shape}."
+            )
+        names.append(str(k))
+        cols.append(v)
+    fmts = []
+    for c in cols:
+        if c.dtype.kind in "iub":
+            fmts.append("%d")
+        elif c.dtype.kind == "f":
+            fmts.append(f"%.{int(precision)}f")
+        else:
+            raise ValueError(f"columns must be numeric, got dtype {c.dtype}.")
+    if all(c.dtype.kind == "f" for c in cols):
+        table = np.column_stack(cols) if cols else pts
+    else:
+        table = np.rec.fromarrays(cols)
+    np.savetxt(
+        path,
+        table,
+        fmt=fmts,
+        delimiter=delimiter,
+        header=delimiter.join(names) if header else "",
+        comments="",
+        encoding="utf-8",
+    )

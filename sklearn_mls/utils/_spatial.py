@@ -1,0 +1,159 @@
+"""Spatial ordering of points (DESIGN §6: sort once, keep the order).
+
+Per-point stages (neighbour search, voxelisation, PFH) run 2-4x faster on
+spatially sorted points than on the same points in acquisition or random
+order, because neighbours then sit close together in memory. This module
+gives the Morton (Z-order) key of each point and the permutation that sorts
+by it. The key is computed by a compiled numba loop (one pass over the
+points); a vectorised NumPy version of the same bit interleaving is the
+fallback when numba is unavailable, the path for inputs under 500,000
+points (where numba's one-off load costs more than it saves), and the
+reference in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["morton_codes", "morton_order"]
+
+_BITS = 21  # 3 * 21 = 63 bits fit an unsigned 64-bit key
+_MAX_CELL = (1 << _BITS) - 1
+_NUMBA_MIN_POINTS = 500_000
+
+
+def _part1by2(v):
+    """Spread the low 21 bits of ``v`` (uint64) so that two zeros follow each."""
+    v = v & np.uint64(0x1FFFFF)
+    v = (v | (v << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
+    v = (v | (v << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
+    v = (v | (v << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
+    v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
+    v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
+    return v
+
+
+_KERNEL = []
+
+
+def _numba_kernel():
+    """The compiled key kernel, imported on first use (None without numba)."""
+    if not _KERNEL:
+        try:  # numba is a declared dependency; NumPy is the fallback
+            from ._spatial_kernels import morton_codes_kernel
+        except ImportError:  # pragma: no cover
+            morton_codes_kernel = None
+        _KERNEL.append(morton_codes_kernel)
+    return _KERNEL[0]
+
+
+def _codes_numpy(xyz, lo, cell):
+    codes = np.zeros(xyz.shape[0], dtype=np.uint64)
+    for axis in range(3):
+        q = np.floor((xyz[:, axis] - lo[axis]) / cell)
+        np.clip(q, 0, _MAX_CELL, out=q)
+        codes |= _part1by2(q.astype(np.uint64)) << np.uint64(axis)
+    return codes
+
+
+def _check_xyz(points):
+    pts = np.asarray(points)
+    if pts.ndim != 2 or pts.shape[1] < 3:
+        raise ValueError(
+            f"points must be a 2-D array with at least 3 columns (x, y, z), got "
+            f"shape {pts.shape}."
+        )
+    xyz = pts[:, :3]
+    if not np.issubdtype(xyz.dtype, np.number):
+        raise ValueError(f"points must be numeric, got dtype {xyz.dtype}.")
+    if xyz.size and not np.all(np.isfinite(xyz)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(xyz), axis=1))[0])
+        raise ValueError(f"points has non-finite coordinates (first at row {bad}).")
+    return xyz
+
+
+def morton_codes(points, cell=None, origin=None):
+    """Morton (Z-order) key of each point's grid cell.
+
+    Parameters
+    ----------
+    points : array-like of shape (n_points, d), d >= 3
+        Points with ``x, y, z`` in the first three columns; further columns
+        are ignored.
+    cell : float, default=None
+        Edge length of the grid cells the points are quantised to. ``None``
+        picks the finest grid that fits 21 bits per axis over the points'
+        extent. A cell too small for the extent is enlarged to fit (the key
+        has 21 bits per axis).
+    origin : array-like of shape (3,), default=None
+        Grid origin; default the per-axis minimum of the points.
+
+    Returns
+    -------
+    codes : ndarray of uint64, shape (n_points,)
+        Points in the same cell share a code; sorting by code walks the cells
+        along a Z-order curve.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls.utils._spatial import morton_codes
+    >>> morton_codes(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]]), cell=1)
+    array([0, 1, 2, 4], dtype=uint64)
+    """
+    xyz = _check_xyz(points)
+    n = xyz.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.uint64)
+    xyz = xyz.astype(np.float64, copy=False)
+    lo = xyz.min(axis=0) if origin is None else np.asarray(origin, dtype=np.float64)
+    if lo.shape != (3,):
+        raise ValueError(f"origin must have shape (3,), got {lo.shape}.")
+    extent = float(np.max(xyz.max(axis=0) - lo))
+    finest = extent / _MAX_CELL if extent > 0 else 1.0
+    if cell is None:
+        cell = finest
+    else:
+        cell = float(cell)
+        if not (np.isfinite(cell) and cell > 0):
+            raise ValueError(f"cell must be a positive finite number, got {cell}.")
+        cell = max(cell, finest)
+    # the compiled kernel pays off once its one-off load (~0.5 s) is amortised
+    kernel = _numba_kernel() if n >= _NUMBA_MIN_POINTS else None
+    if kernel is None:
+        return _codes_numpy(xyz, lo, cell)
+    codes = np.empty(n, dtype=np.uint64)
+    kernel(np.ascontiguousarray(xyz), lo, cell, codes)
+    return codes
+
+
+def morton_order(points, cell=None, origin=None):
+    """Permutation that sorts points along a Morton (Z-order) curve.
+
+    Parameters
+    ----------
+    points : array-like of shape (n_points, d), d >= 3
+        Points with ``x, y, z`` first.
+    cell : float, default=None
+        Grid cell edge; see :func:`morton_codes`. The order of points that
+        share a cell is unspecified but deterministic (same input, same
+        output).
+    origin : array-like of shape (3,), default=None
+        Grid origin; default the per-axis minimum.
+
+    Returns
+    -------
+    order : ndarray of int64, shape (n_points,)
+        ``points[order]`` is spatially sorted; ``np.argsort(order)`` undoes it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls.utils._spatial import morton_order
+    >>> pts = np.array([[5.0, 5, 5], [0, 0, 0], [5, 5, 4.9], [0.1, 0, 0]])
+    >>> morton_order(pts, cell=1.0).tolist()
+    [1, 3, 2, 0]
+    """
+    codes = morton_codes(points, cell=cell, origin=origin)
+    # introsort: deterministic, and ~3x faster than a stable sort on uint64
+    return np.argsort(codes).astype(np.int64, copy=False)

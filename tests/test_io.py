@@ -1,0 +1,459 @@
+"""Scene IO: LAS/LAZ and XYZ/CSV read/write, corrupt-file errors, Morton order."""
+
+import pickle
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sklearn_mls.datasets import (
+    ASPRS_CLASSES,
+    LasWriter,
+    PointCloudFileError,
+    iter_las_chunks,
+    read_las,
+    read_xyz,
+    write_las,
+    write_xyz,
+)
+from sklearn_mls.datasets._io import _factorize_labels, class_codes
+from sklearn_mls.utils._spatial import morton_codes, morton_order
+
+DATA = Path(__file__).parents[1].parent / "shared" / "data"
+SIMPLE = DATA / "las" / "simple.las"
+AUTZEN = DATA / "las" / "autzen_trim.laz"
+needs_las = pytest.mark.skipif(
+    not SIMPLE.is_file(), reason=f"real LAS samples absent ({SIMPLE.parent})"
+)
+
+
+@pytest.fixture
+def cloud():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([1000, 2000, 10], [1100, 2100, 40], size=(3000, 3))
+    labels = rng.choice(
+        ["ground", "tree", "building", "car", "pole", "kiosk", "Traffic Sign"], 3000
+    )
+    seg = rng.integers(-1, 50, 3000)
+    return pts, labels, seg
+
+
+# ----------------------------------------------------------------- real LAS
+@pytest.mark.data
+@needs_las
+def test_read_simple_las():
+    scan = read_las(SIMPLE)
+    assert scan.points.shape == (1065, 3) and scan.points.dtype == np.float64
+    assert set(scan.attributes) == {
+        "intensity",
+        "return_number",
+        "number_of_returns",
+        "gps_time",
+        "classification",
+    }
+    assert set(np.unique(scan.attributes["classification"])) == {1, 2}
+    assert scan.class_names == {1: "unclassified", 2: "ground"}
+    h = scan.header
+    assert h["point_count"] == 1065 and h["point_format"] == 3
+    assert np.all(scan.points.min(0) >= h["mins"] - 1e-6)
+    assert np.all(scan.points.max(0) <= h["maxs"] + 1e-6)
+
+
+@pytest.mark.data
+@needs_las
+def test_read_autzen_laz_and_chunks():
+    scan = read_las(AUTZEN, attributes=["classification"])
+    assert scan.points.shape == (110000, 3)
+    assert int((scan.attributes["classification"] == 2).sum()) == 26107
+    assert scan.header["crs"] is not None and "PROJCS" in scan.header["crs"]
+    chunks = list(
+        iter_las_chunks(AUTZEN, chunk_size=40000, attributes=["classification"])
+    )
+    assert [len(c.points) for c in chunks] == [40000, 40000, 30000]
+    assert [c.start for c in chunks] == [0, 40000, 80000]
+    np.testing.assert_array_equal(np.vstack([c.points for c in chunks]), scan.points)
+    np.testing.assert_array_equal(
+        np.concatenate([c.attributes["classification"] for c in chunks]),
+        scan.attributes["classification"],
+    )
+
+
+# ------------------------------------------------------------- round trips
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_write_read_round_trip(tmp_path, cloud, suffix):
+    pts, labels, seg = cloud
+    rng = np.random.default_rng(1)
+    attrs = {
+        "intensity": rng.integers(0, 65535, len(pts)).astype(np.uint16),
+        "gps_time": rng.uniform(0, 1e5, len(pts)),
+        "return_number": rng.integers(1, 4, len(pts)).astype(np.uint8),
+        "curvature": rng.normal(size=len(pts)).astype(np.float32),
+    }
+    wkt = 'LOCAL_CS["test"]'
+    path = tmp_path / f"scan{suffix}"
+    write_las(path, pts, labels, seg, attributes=attrs, crs=wkt)
+    scan = read_las(path, attributes="all")
+    assert scan.header["compressed"] is (suffix == ".laz")
+    np.testing.assert_allclose(scan.points, pts, atol=0.0005 + 1e-9)
+    expected = {
+        "ground": 2,
+        "tree": 5,
+        "building": 6,
+        "car": 64,
+        "pole": 66,
+        "Traffic Sign": 69,
+        "kiosk": 100,
+    }
+    codes = scan.attributes["classification"]
+    for lab, code in expected.items():
+        assert np.all(codes[labels == lab] == code), lab
+        assert scan.class_names[code] == lab
+    assert scan.header["class_codes"] == {v: k for k, v in expected.items()}
+    assert scan.attributes["segment_id"].dtype == np.int32
+    np.testing.assert_array_equal(scan.attributes["segment_id"], seg)
+    np.testing.assert_array_equal(scan.attributes["intensity"], attrs["intensity"])
+    np.testing.assert_array_equal(
+        scan.attributes["return_number"], attrs["return_number"]
+    )
+    np.testing.assert_allclose(scan.attributes["gps_time"], attrs["gps_time"])
+    np.testing.assert_array_equal(scan.attributes["curvature"], attrs["curvature"])
+    assert "segment_id" in scan.header["extra_dimensions"]
+    assert scan.header["crs"] == wkt
+
+
+def test_write_las_class_names_and_codes(tmp_path):
+    pts = np.arange(12, dtype=float).reshape(4, 3)
+    path = tmp_path / "a.las"
+    write_las(path, pts, [0, 1, -1, 2], class_names=["tree", "lamp_post", "widget"])
+    scan = read_las(path)
+    assert scan.attributes["classification"].tolist() == [5, 67, 1, 100]
+    assert scan.class_names[67] == "lamp_post" and scan.class_names[100] == "widget"
+    # integer codes pass through; explicit codes override
+    write_las(path, pts, np.array([2, 6, 70, 2]))
+    assert read_las(path).attributes["classification"].tolist() == [2, 6, 70, 2]
+    write_las(path, pts, ["car", "car", "x", "ground"], class_codes={"car": 200})
+    scan = read_las(path)
+    assert scan.attributes["classification"].tolist() == [200, 200, 100, 2]
+    # no classification: unclassified
+    write_las(path, pts)
+    assert read_las(path).attributes["classification"].tolist() == [1] * 4
+    assert ASPRS_CLASSES[2] == "ground" and ASPRS_CLASSES[6] == "building"
+
+
+def test_class_codes_mapping_is_stable():
+    a = class_codes(["zeta", "alpha", "tree", "car"])
+    assert a == {"alpha": 100, "car": 64, "tree": 5, "zeta": 101}
+    assert class_codes(["bush", "Lamp Post", "street-light"]) == {
+        "Lamp Post": 67,
+        "bush": 4,
+        "street-light": 68,
+    }
+    with pytest.raises(ValueError, match="0..255"):
+        class_codes(["a"], {"a": 300})
+
+
+@pytest.mark.parametrize("k", [1, 5, 40])
+def test_factorize_labels_matches_unique(k):
+    rng = np.random.default_rng(k)
+    lab = np.array([f"c{i}" for i in range(k)])[rng.integers(0, k, 5000)]
+    for arr in (lab, lab.astype(object), lab[:0]):
+        u, inv = _factorize_labels(arr)
+        u0, inv0 = np.unique(arr.astype(str), return_inverse=True)
+        np.testing.assert_array_equal(u, u0)
+        np.testing.assert_array_equal(inv, inv0.reshape(-1))
+
+
+def test_write_las_errors(tmp_path):
+    pts = np.zeros((3, 3))
+    with pytest.raises(ValueError, match="point format 3"):
+        write_las(tmp_path / "a.las", pts, ["car"] * 3, point_format=3)
+    with pytest.raises(ValueError, match="shape"):
+        write_las(tmp_path / "a.las", np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="classification"):
+        write_las(tmp_path / "a.las", pts, [1, 2])
+    with pytest.raises(ValueError, match="segment_id"):
+        write_las(tmp_path / "a.las", pts, segment_id=[0.5, 1, 2])
+    with pytest.raises(ValueError, match="non-finite"):
+        write_las(tmp_path / "a.las", [[0, 0, np.nan]])
+    with pytest.raises(ValueError, match="coarser scale"):
+        write_las(tmp_path / "a.las", [[0, 0, 0], [1e7, 0, 0]])
+    with pytest.raises(ValueError, match="index into class_names"):
+        write_las(tmp_path / "a.las", pts, [0, 1, 5], class_names=["a", "b"])
+
+
+def test_read_las_attribute_selection_and_sort(tmp_path, cloud):
+    pts, labels, seg = cloud
+    path = tmp_path / "s.laz"
+    write_las(path, pts, labels, seg)
+    assert read_las(path, attributes=None).attributes == {}
+    assert set(read_las(path, attributes=["segment_id"]).attributes) == {"segment_id"}
+    with pytest.raises(ValueError, match="no dimension"):
+        read_las(path, attributes=["nope"])
+    plain = read_las(path, attributes=["segment_id"])
+    assert plain.order is None
+    s = read_las(path, attributes=["segment_id"], sort="morton")
+    assert sorted(s.order.tolist()) == list(range(len(pts)))
+    np.testing.assert_array_equal(s.points, plain.points[s.order])
+    np.testing.assert_array_equal(
+        s.attributes["segment_id"], plain.attributes["segment_id"][s.order]
+    )
+    codes = morton_codes(s.points)
+    assert np.all(np.diff(codes.astype(np.float64)) >= 0)
+    with pytest.raises(ValueError, match="sort"):
+        read_las(path, sort="hilbert")
+
+
+def test_iter_las_chunks_matches_read(tmp_path, cloud):
+    pts, labels, seg = cloud
+    path = tmp_path / "c.las"
+    write_las(path, pts, labels, seg)
+    full = read_las(path, attributes=["segment_id"])
+    chunks = list(iter_las_chunks(path, chunk_size=1000, attributes=["segment_id"]))
+    assert [(c.start, c.stop) for c in chunks] == [
+        (0, 1000),
+        (1000, 2000),
+        (2000, 3000),
+    ]
+    np.testing.assert_array_equal(np.vstack([c.points for c in chunks]), full.points)
+    with pytest.raises(ValueError, match="chunk_size"):
+        next(iter_las_chunks(path, chunk_size=0))
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_las_writer_chunks_equal_single_write(tmp_path, cloud, suffix):
+    pts, labels, seg = cloud
+    inten = np.arange(len(pts), dtype=np.uint16)
+    one = tmp_path / f"one{suffix}"
+    write_las(one, pts, labels, seg, attributes={"intensity": inten})
+    many = tmp_path / f"many{suffix}"
+    offset = np.floor(pts.min(axis=0))
+    with LasWriter(many, labels=np.unique(labels), offset=offset) as w:
+        for a in range(0, len(pts), 700):
+            b = a + 700
+            w.write(pts[a:b], labels[a:b], seg[a:b], {"intensity": inten[a:b]})
+    assert w.n_points_ == len(pts)
+    r1, r2 = read_las(one, attributes="all"), read_las(many, attributes="all")
+    np.testing.assert_array_equal(r1.points, r2.points)
+    for k in r1.attributes:
+        np.testing.assert_array_equal(r1.attributes[k], r2.attributes[k], err_msg=k)
+    assert r1.class_names == r2.class_names
+    np.testing.assert_allclose(r2.header["mins"], pts.min(0), atol=1e-3)
+    np.testing.assert_allclose(r2.header["maxs"], pts.max(0), atol=1e-3)
+
+
+def test_las_writer_errors(tmp_path):
+    p = tmp_path / "w.las"
+    with LasWriter(p) as w:
+        w.write(np.zeros((2, 3)), ["car", "car"])
+        with pytest.raises(ValueError, match="not declared"):
+            w.write(np.zeros((1, 3)), ["tree"])
+        with pytest.raises(ValueError, match="same segment_id"):
+            w.write(np.zeros((1, 3)), ["car"], segment_id=[0])
+    assert read_las(p).attributes["classification"].tolist() == [64, 64]
+    with pytest.raises(RuntimeError, match="stop"), LasWriter(p) as w:
+        w.write(np.zeros((2, 3)))
+        raise RuntimeError("stop")
+    assert not p.exists()  # no half-written file left behind
+    with LasWriter(tmp_path / "empty.laz"):
+        pass
+    assert read_las(tmp_path / "empty.laz").points.shape == (0, 3)
+    with LasWriter(p, class_names=["pole", "tree"]) as w:
+        w.write(np.ones((3, 3)), [1, -1, 0])
+    scan = read_las(p)
+    assert scan.attributes["classification"].tolist() == [5, 1, 66]
+
+
+# ---------------------------------------------------------- corrupt files
+def _truncated_copies(src, tmp_path, record_size=None):
+    data = src.read_bytes()
+    cuts = {"half": len(data) // 2, "tail": len(data) - 7, "header": 150}
+    if record_size:
+        cuts["boundary"] = len(data) - 10 * record_size  # laspy alone reads this
+    out = {}
+    for name, n in cuts.items():
+        p = tmp_path / f"{src.stem}_{name}{src.suffix}"
+        p.write_bytes(data[:n])
+        out[name] = p
+    return out
+
+
+def _assert_clear(exc_info, path):
+    assert str(path) in str(exc_info.value)
+    assert exc_info.value.filename == str(path)
+
+
+@pytest.mark.data
+@needs_las
+def test_truncated_real_las(tmp_path):
+    src = tmp_path / "simple.las"
+    shutil.copy(SIMPLE, src)
+    for p in _truncated_copies(src, tmp_path, record_size=34).values():
+        with pytest.raises(PointCloudFileError) as ei:
+            read_las(p)
+        _assert_clear(ei, p)
+        with pytest.raises(PointCloudFileError) as ei:
+            list(iter_las_chunks(p, chunk_size=100))
+        _assert_clear(ei, p)
+
+
+def test_truncated_and_garbage_files(tmp_path, cloud):
+    pts, labels, seg = cloud
+    for suffix in (".las", ".laz"):
+        src = tmp_path / f"mine{suffix}"
+        write_las(src, pts, labels, seg)
+        rs = None if suffix == ".laz" else read_las(src).header["point_record_size"]
+        for p in _truncated_copies(src, tmp_path, record_size=rs).values():
+            with pytest.raises(PointCloudFileError) as ei:
+                read_las(p)
+            _assert_clear(ei, p)
+            with pytest.raises(PointCloudFileError) as ei:
+                list(iter_las_chunks(p, chunk_size=500))
+            _assert_clear(ei, p)
+        # a valid header followed by garbage bytes
+        good = src.read_bytes()
+        bad = tmp_path / f"garbled{suffix}"
+        rng = np.random.default_rng(3)
+        bad.write_bytes(
+            good[:1500] + rng.integers(0, 256, 20000, dtype=np.uint8).tobytes()
+        )
+        with pytest.raises(PointCloudFileError) as ei:
+            read_las(bad)
+        _assert_clear(ei, bad)
+    noise = tmp_path / "noise.las"
+    noise.write_bytes(
+        np.random.default_rng(4).integers(0, 256, 5000, dtype=np.uint8).tobytes()
+    )
+    with pytest.raises(PointCloudFileError, match="noise.las"):
+        read_las(noise)
+    empty = tmp_path / "empty.laz"
+    empty.write_bytes(b"")
+    with pytest.raises(PointCloudFileError, match="empty.laz"):
+        read_las(empty)
+    with pytest.raises(FileNotFoundError):
+        read_las(tmp_path / "missing.las")
+    err = PointCloudFileError("f.las", "broken")
+    again = pickle.loads(pickle.dumps(err))
+    assert str(again) == "f.las: broken" and again.filename == "f.las"
+    assert isinstance(err, ValueError)
+
+
+# -------------------------------------------------------------------- text
+def test_read_xyz_formats(tmp_path):
+    cases = {
+        "a.csv": "x,y,z,intensity\n0,0,0,10\n1,2,3,20\n",
+        "b.xyz": "0 0 0\n1 2 3\n",
+        "c.txt": "# comment\nX;Y;Z\n0;0;0\n1;2;3\n",
+        "d.txt": "0\t0\t0\t5\n1\t2\t3\t6\n",
+        "e.csv": "0, 0, 0\n1, 2, 3\n",
+        "f.pts": "0 0  0 7\n1   2 3 8\n",
+        "g.pts": "2\n0 0 0 7 1 2 3\n1 2 3 8 4 5 6\n",
+    }
+    for name, text in cases.items():
+        p = tmp_path / name
+        p.write_text(text)
+        c = read_xyz(p)
+        np.testing.assert_array_equal(c.points, [[0, 0, 0], [1, 2, 3]], err_msg=name)
+    assert read_xyz(tmp_path / "a.csv").attributes["intensity"].tolist() == [10, 20]
+    assert read_xyz(tmp_path / "d.txt").attributes["c3"].tolist() == [5, 6]
+    assert read_xyz(tmp_path / "c.txt").header["has_header"]
+    p = tmp_path / "g.csv"
+    p.write_text("label,a,b,c,d\ncar,1,2,3,4\ncar,5,6,7,8\n")
+    c = read_xyz(p, xyz=("b", "c", "d"))
+    assert c.points.tolist() == [[2, 3, 4], [6, 7, 8]]
+    assert c.header["skipped_columns"] == ["label"] and list(c.attributes) == ["a"]
+    c = read_xyz(tmp_path / "b.xyz", columns=["u", "v", "w"])
+    assert c.header["columns"] == ["u", "v", "w"]
+    with pytest.raises(ValueError, match="xyz"):
+        read_xyz(p, xyz=("a", "b", "nope"))
+
+
+def test_read_xyz_bad_files(tmp_path):
+    bad = {
+        "ragged.xyz": "0 0 0\n1 2 3\n4 5\n",
+        "cut.csv": "x,y,z\n0,0,0\n1,2,3\n4,5",
+        "word.xyz": "0 0 0\n1 two 3\n",
+        "empty.xyz": "",
+        "comments.xyz": "# only\n# comments\n",
+        "header_only.csv": "x,y,z\n",
+        "nan.xyz": "0 0 0\nnan 1 1\n",
+        "two_cols.xyz": "0 0\n1 1\n",
+        "short.pts": "3\n0 0 0 7\n1 2 3 8\n",
+    }
+    for name, text in bad.items():
+        p = tmp_path / name
+        p.write_text(text)
+        with pytest.raises(PointCloudFileError) as ei:
+            read_xyz(p)
+        _assert_clear(ei, p)
+    garbage = tmp_path / "garbage.xyz"
+    garbage.write_bytes(
+        np.random.default_rng(0).integers(0, 256, 4000, dtype=np.uint8).tobytes()
+    )
+    with pytest.raises(PointCloudFileError, match="garbage.xyz"):
+        read_xyz(garbage)
+    with pytest.raises(FileNotFoundError):
+        read_xyz(tmp_path / "missing.xyz")
+
+
+@pytest.mark.parametrize("name", ["o.csv", "o.xyz", "o.txt"])
+def test_write_xyz_round_trip(tmp_path, name):
+    rng = np.random.default_rng(0)
+    pts = rng.normal(size=(50, 3)) * 100
+    lab = rng.integers(0, 9, 50)
+    inten = rng.uniform(size=50)
+    p = tmp_path / name
+    write_xyz(p, pts, {"label": lab, "intensity": inten}, precision=8)
+    c = (
+        read_xyz(p)
+        if name.endswith(".csv")
+        else read_xyz(p, columns=["x", "y", "z", "label", "intensity"])
+    )
+    np.testing.assert_allclose(c.points, pts, atol=1e-8)
+    np.testing.assert_array_equal(c.attributes["label"], lab)
+    np.testing.assert_allclose(c.attributes["intensity"], inten, atol=1e-8)
+    assert p.read_text().startswith("x,y,z,label") == name.endswith(".csv")
+    with pytest.raises(ValueError, match="shape"):
+        write_xyz(p, pts, {"bad": lab[:3]})
+
+
+# -------------------------------------------------------------- morton order
+def test_morton_codes_and_order():
+    grid = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [0, 0, 1]], float)
+    assert morton_codes(grid, cell=1).tolist() == [0, 1, 2, 3, 4]
+    assert morton_codes(np.array([[2.0, 0, 0]]), cell=1, origin=[0, 0, 0]).tolist() == [
+        8
+    ]
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(0, 100, size=(20000, 4))
+    order = morton_order(pts)
+    assert order.dtype == np.int64 and np.array_equal(np.sort(order), np.arange(20000))
+    # locality: consecutive sorted points are far closer than random pairs
+    s = pts[order, :3]
+    step = np.linalg.norm(np.diff(s, axis=0), axis=1)
+    rand = np.linalg.norm(np.diff(pts[:, :3], axis=0), axis=1)
+    assert np.median(step) < 0.1 * np.median(rand)
+    # coarse cell: codes along the order are non-decreasing, deterministic
+    o = morton_order(pts, cell=50.0)
+    assert np.all(np.diff(morton_codes(pts, cell=50.0)[o].astype(float)) >= 0)
+    np.testing.assert_array_equal(o, morton_order(pts, cell=50.0))
+    # compiled and NumPy keys agree
+    from sklearn_mls.utils import _spatial
+
+    lo = pts[:, :3].min(axis=0)
+    cell = np.ptp(pts[:, :3], axis=0).max() / _spatial._MAX_CELL
+    ref = _spatial._codes_numpy(pts[:, :3], lo, cell)
+    np.testing.assert_array_equal(morton_codes(pts), ref)
+    kernel = _spatial._numba_kernel()
+    if kernel is not None:
+        out = np.empty(len(pts), dtype=np.uint64)
+        kernel(np.ascontiguousarray(pts[:, :3]), lo, cell, out)
+        np.testing.assert_array_equal(out, ref)
+    assert morton_order(np.zeros((0, 3))).shape == (0,)
+    assert sorted(morton_order(np.zeros((5, 3))).tolist()) == [0, 1, 2, 3, 4]
+    with pytest.raises(ValueError, match="non-finite"):
+        morton_order([[0, 0, np.inf]])
+    with pytest.raises(ValueError, match="3 columns"):
+        morton_order(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="cell"):
+        morton_order(pts, cell=-1)
