@@ -1,0 +1,508 @@
+"""Simulated mobile-lidar scanner: street objects and street scenes.
+
+The scanner casts every beam of a sensor (a spinning Velodyne HDL-64E-like
+multi-beam sensor, or an Optech Lynx-like pair of profile scanners on a
+driving vehicle, see :class:`SensorProfile`) against object surfaces built from
+primitives (boxes, cylinders and cones, ellipsoids, triangles) and keeps the
+*first* hit of each beam. Occlusion and self-occlusion, one-sided views,
+density falling with range, grazing-angle and dark-surface dropout, porous tree
+crowns and see-through windows therefore come from the geometry, not from
+sampling points on shapes. The ray casting is one compiled, parallel numba
+kernel over all beams of a batch.
+
+Frames
+------
+:func:`make_street_objects` returns every object in its own local frame: the
+footprint's centre at the origin on the ground (z = 0 is the ground), z up,
+x and y horizontal and axis-aligned with the sensor's world frame (objects are
+not rotated back to a canonical heading; their yaw is random). The sensor's
+position in that frame is in the metadata. Ground returns are not part of a
+segment; returns from occluding objects in front are removed too, so occluded
+objects have holes, as after a real segmentation.
+
+Examples
+--------
+>>> from sklearn_mls.datasets import make_street_objects
+>>> X, y = make_street_objects(2, classes=["car", "pole"], random_state=0)
+>>> len(X), sorted(set(y))
+(4, ['car', 'pole'])
+>>> bool(X.lengths.min() >= 20)
+True
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .._segments import SegmentArray
+from ..utils._progress import progress
+from ._sim_models import CLASSES, build_model, occluder, place
+from ._sim_raycast import cast, chunk_order, transform_rows, zplane_row
+from ._sim_scene import make_street_scene
+from ._sim_sensors import (
+    SensorProfile,
+    get_sensor,
+    intensity,
+    profile_rays_for_box,
+    spinning_rays_for_box,
+)
+
+__all__ = [
+    "CLASSES",
+    "SensorProfile",
+    "get_sensor",
+    "make_street_objects",
+    "make_street_scene",
+]
+
+_ATTRIBUTES = ("intensity", "range", "ring", "time")
+_ROLE_OBJECT, _ROLE_OCCLUDER, _ROLE_GROUND = 0.0, 1.0, 2.0
+_BATCH = 96  # objects per ray-casting call
+
+
+def _resolve_counts(n_samples_per_class, classes):
+    if classes is None:
+        classes = (
+            list(CLASSES)
+            if not isinstance(n_samples_per_class, dict)
+            else list(n_samples_per_class)
+        )
+    elif isinstance(classes, str):
+        classes = [classes]
+    classes = list(classes)
+    unknown = [c for c in classes if c not in CLASSES]
+    if unknown:
+        raise ValueError(
+            f"unknown class(es) {unknown}; valid classes are {list(CLASSES)}."
+        )
+    if len(set(classes)) != len(classes):
+        raise ValueError(f"classes contains duplicates: {classes}.")
+    if isinstance(n_samples_per_class, dict):
+        unknown = [c for c in n_samples_per_class if c not in CLASSES]
+        if unknown:
+            raise ValueError(
+                f"unknown class(es) {unknown} in n_samples_per_class; valid "
+                f"classes are {list(CLASSES)}."
+            )
+        extra = [c for c in n_samples_per_class if c not in classes]
+        if extra:
+            raise ValueError(
+                f"n_samples_per_class names class(es) {extra} that are not in "
+                f"classes={classes}."
+            )
+        counts = {c: n_samples_per_class.get(c, 0) for c in classes}
+    else:
+        counts = dict.fromkeys(classes, n_samples_per_class)
+    for c, n in counts.items():
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral):
+            raise ValueError(
+                f"n_samples_per_class for {c!r} must be an int, got {n!r}."
+            )
+        if n < 0:
+            raise ValueError(f"n_samples_per_class for {c!r} must be >= 0, got {n}.")
+    return counts
+
+
+def _seed_from(random_state):
+    if random_state is None:
+        return int(np.random.SeedSequence().entropy % (2**63))
+    if isinstance(random_state, np.random.RandomState):
+        return int(random_state.randint(0, 2**31 - 1))
+    if isinstance(random_state, np.random.Generator):
+        return int(random_state.integers(0, 2**63 - 1))
+    if isinstance(random_state, numbers.Integral) and not isinstance(
+        random_state, bool
+    ):
+        if random_state < 0:
+            raise ValueError(
+                f"random_state must be a non-negative int, got {random_state}."
+            )
+        return int(random_state)
+    raise ValueError(
+        "random_state must be None, an int, a RandomState or a Generator, "
+        f"got {random_state!r}."
+    )
+
+
+def _log_uniform(rng, lo, hi):
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
+def _push_out(s_xy, lo, hi, margin):
+    """Move a sensor position radially outward until it is ``margin`` from a box."""
+    d = np.hypot(
+        max(lo[0] - s_xy[0], 0, s_xy[0] - hi[0]),
+        max(lo[1] - s_xy[1], 0, s_xy[1] - hi[1]),
+    )
+    if d >= margin:
+        return s_xy
+    u = s_xy / max(np.linalg.norm(s_xy), 1e-9)
+    half = 0.5 * np.hypot(hi[0] - lo[0], hi[1] - lo[1])
+    return u * (half + margin)
+
+
+def _place_occluders(rng, s_xy, lo, hi, occlusion):
+    rows = []
+    if occlusion <= 0 or rng.random() >= occlusion:
+        return rows
+    c = 0.5 * (lo[:2] + hi[:2])
+    v = c - s_xy
+    dist = np.linalg.norm(v)
+    if dist < 3.0:
+        return rows
+    u = v / dist
+    perp = np.array([-u[1], u[0]])
+    half = 0.5 * np.hypot(hi[0] - lo[0], hi[1] - lo[1])
+    for _ in range(rng.integers(1, 3)):
+        m = occluder(rng)
+        orow, olo, ohi = place(m, rng.uniform(0, 2 * np.pi))
+        orad = 0.5 * np.hypot(ohi[0] - olo[0], ohi[1] - olo[1])
+        f = rng.uniform(0.2, 0.8)
+        p = s_xy + u * dist * f + perp * rng.normal(0, 0.6 * half + 0.3)
+        # keep it off the object and off the sensor
+        if (
+            np.linalg.norm(p - c) < half + orad + 0.3
+            or np.linalg.norm(p - s_xy) < orad + 1.5
+        ):
+            continue
+        orow = transform_rows(orow, np.eye(3), np.array([p[0], p[1], 0.0]))
+        orow[:, 3] = _ROLE_OCCLUDER
+        rows.append(orow)
+    return rows
+
+
+def _draw_one(label, sensor, rng, occlusion, distance):
+    """One object, its sensor pose and the beams that can hit it."""
+    model = build_model(label, rng)
+    yaw = rng.uniform(0, 2 * np.pi)
+    dlo, dhi = distance
+    meta = {
+        "yaw": yaw,
+        "length": model.length,
+        "width": model.width,
+        "height": model.height,
+    }
+    if sensor.kind == "spinning":
+        rows, lo, hi = place(model, yaw)
+        d = _log_uniform(rng, dlo, dhi)
+        if model.front_only:  # facades are seen from the street in front of them
+            a = yaw + np.pi / 2 + rng.uniform(-1.0, 1.0)
+        else:
+            a = rng.uniform(-np.pi, np.pi)
+        s_xy = _push_out(np.array([np.cos(a), np.sin(a)]) * d, lo, hi, 1.0)
+        occ = _place_occluders(rng, s_xy, lo, hi, occlusion)
+        origin = np.array([s_xy[0], s_xy[1], sensor.height])
+        dirs, ring = spinning_rays_for_box(sensor, origin, lo, hi, rng)
+        o = origin
+        t = np.zeros(len(dirs))
+        meta.update(
+            sensor_x=s_xy[0], sensor_y=s_xy[1], sensor_z=sensor.height, heading=np.nan
+        )
+    else:
+        # the trajectory passes at lateral distance D; vehicles park along it
+        beta = rng.uniform(-np.pi, np.pi)
+        if model.front_only:
+            beta = yaw + np.pi / 2 + rng.normal(0, 0.05)
+        heading = beta + (np.pi / 2 if rng.random() < 0.5 else -np.pi / 2)
+        if label in ("car", "van", "ute", "4wd", "truck", "bus"):
+            yaw = heading + (0.0 if rng.random() < 0.5 else np.pi) + rng.normal(0, 0.05)
+            meta["yaw"] = yaw
+        rows, lo, hi = place(model, yaw)
+        u = np.array([np.cos(beta), np.sin(beta)])
+        cx = np.array([lo[0], hi[0], hi[0], lo[0]])
+        cy = np.array([lo[1], lo[1], hi[1], hi[1]])
+        reach = float(np.max(cx * u[0] + cy * u[1]))
+        D = max(_log_uniform(rng, dlo, dhi), reach + 1.5 + rng.uniform(0, 0.5))
+        s_xy = u * D
+        occ = _place_occluders(rng, s_xy, lo, hi, occlusion)
+        o, dirs, ring, t = profile_rays_for_box(sensor, s_xy, heading, lo, hi, rng)
+        meta.update(
+            sensor_x=s_xy[0], sensor_y=s_xy[1], sensor_z=sensor.height, heading=heading
+        )
+    rows = rows.copy()
+    rows[:, 3] = _ROLE_OBJECT
+    ground = zplane_row(0.0, refl=0.2)[None]
+    ground[:, 3] = _ROLE_GROUND
+    solid = np.concatenate([rows, *occ], axis=0)
+    order, bounds = chunk_order(solid)
+    prims = np.concatenate([solid[order], ground], axis=0)
+    chunks = np.append(bounds, prims.shape[0])
+    meta["distance"] = float(np.hypot(meta["sensor_x"], meta["sensor_y"]))
+    meta["n_occluders"] = len(occ)
+    meta["n_rays"] = len(dirs)
+    return prims, chunks, o, dirs, ring, t, meta
+
+
+def _simulate_batch(
+    labels,
+    pending,
+    sensor,
+    seed,
+    attempt,
+    occlusion,
+    distance,
+    min_points,
+    attributes,
+    results,
+    metas,
+):
+    """Draw and scan the ``pending`` objects in one ray-casting call.
+
+    Fills ``results`` / ``metas`` for objects with enough returns and returns
+    the indices that must be re-drawn.
+    """
+    batch = []
+    for i in pending:
+        rng = np.random.default_rng([seed, i, attempt])
+        batch.append(_draw_one(labels[i], sensor, rng, occlusion, distance))
+    n_obj = len(batch)
+    n_prim = np.array([b[0].shape[0] for b in batch])
+    n_ray = np.array([b[3].shape[0] for b in batch])
+    prims = np.concatenate([b[0] for b in batch], axis=0)
+    pstart = np.concatenate([[0], np.cumsum(n_prim)[:-1]])
+    # every object's primitive chunks become groups; a ray tests its object's
+    bnd = [b[1][:-1] + ps for b, ps in zip(batch, pstart)]
+    n_chunk = np.array([len(x) for x in bnd])
+    starts = np.concatenate(bnd)
+    ends = np.concatenate(
+        [np.append(x[1:], ps + npr) for x, ps, npr in zip(bnd, pstart, n_prim)]
+    )
+    cstart = np.concatenate([[0], np.cumsum(n_chunk)])
+    obj = np.repeat(np.arange(n_obj), n_ray)
+    d = np.concatenate([b[3] for b in batch], axis=0)
+    if sensor.kind == "spinning":
+        o = np.stack([b[2] for b in batch])
+        oidx = obj
+    else:
+        o = np.concatenate([b[2] for b in batch], axis=0)
+        oidx = None
+    t_hit, p_hit, cos = cast(
+        o,
+        d,
+        prims,
+        groups=np.column_stack([starts, ends]),
+        origin_index=oidx,
+        ray_object=obj,
+        object_groups=np.column_stack([cstart[:-1], cstart[1:]]),
+        tmin=sensor.min_range,
+        tmax=sensor.max_range,
+        seed=(seed * 1000003 + attempt * 7919 + pending[0]) % (2**62),
+        detection_range=sensor.detection_range,
+        dropout=sensor.dropout,
+        role=_ROLE_OBJECT,
+    )
+    rng = np.random.default_rng([seed, 2**31 + attempt, pending[0]])
+    idx = np.flatnonzero(p_hit >= 0)
+    refl = prims[p_hit[idx], 1]
+    r = t_hit[idx] + rng.normal(0.0, sensor.range_noise, size=idx.size)
+    oo = o[obj[idx]] if sensor.kind == "spinning" else o[idx]
+    cols = [oo + r[:, None] * d[idx]]
+    for a in attributes:
+        if a == "intensity":
+            cols.append(intensity(refl, cos[idx], r, sensor, rng)[:, None])
+        elif a == "range":
+            cols.append(r[:, None])
+        elif a == "ring":
+            ring = np.concatenate([b[4] for b in batch])
+            cols.append(ring[idx][:, None].astype(np.float64))
+        else:
+            tt = np.concatenate([b[5] for b in batch])
+            cols.append(tt[idx][:, None])
+    pts = np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
+    counts = np.bincount(obj[idx], minlength=n_obj)
+    off = np.concatenate([[0], np.cumsum(counts)])
+    still = []
+    for k, i in enumerate(pending):
+        if counts[k] < min_points:
+            still.append(i)
+            continue
+        results[i] = pts[off[k] : off[k + 1]]
+        meta = batch[k][6]
+        meta["attempts"] = attempt + 1
+        meta["n_points"] = int(counts[k])
+        metas[i] = meta
+    return still
+
+
+def make_street_objects(
+    n_samples_per_class=10,
+    classes=None,
+    sensor="hdl64e",
+    random_state=None,
+    return_metadata=False,
+    *,
+    min_points=20,
+    occlusion=0.25,
+    attributes=(),
+    distance=None,
+    max_attempts=100,
+    verbose=0,
+):
+    """Simulate labelled street objects as a lidar sees them.
+
+    Each object is drawn from its class' parameter distributions, placed at
+    a random distance and bearing from the sensor, optionally partly hidden
+    behind random occluders, and scanned by ray casting. Objects that get
+    fewer than ``min_points`` returns are re-drawn, so the counts are exact.
+
+    Parameters
+    ----------
+    n_samples_per_class : int or dict of {str: int}, default=10
+        Objects per class, or a count per class (then ``classes=None`` means
+        the dict's classes).
+    classes : sequence of str, default=None
+        Classes to draw, in output order; ``None`` is all of :data:`CLASSES`.
+    sensor : str or SensorProfile, default="hdl64e"
+        ``"hdl64e"`` (static spinning 64-beam sensor, objects 3-40 m away),
+        ``"lynx"`` (two profile scanners at +-45 degrees on a vehicle driving
+        past, 3-15 m lateral distance) or a custom :class:`SensorProfile`.
+    random_state : int, RandomState, Generator or None, default=None
+        Seed; equal seeds give identical outputs.
+    return_metadata : bool, default=False
+        Also return a :class:`pandas.DataFrame` (a dict of arrays without
+        pandas) with one row per object: ``label``, ``sensor``, ``distance``
+        (horizontal, sensor or trajectory to object centre, m), ``sensor_x``,
+        ``sensor_y``, ``sensor_z`` (sensor position in the object's frame; for
+        a profile sensor the trajectory point closest to the object),
+        ``heading`` (trajectory direction, profile sensors), ``yaw``,
+        ``length``, ``width``, ``height`` (true size, m), ``n_points``,
+        ``n_rays``, ``n_occluders``, ``attempts``.
+    min_points : int, default=20
+        Minimum returns per object; objects with fewer are re-drawn.
+    occlusion : float in [0, 1], default=0.25
+        Probability that one or two occluders (pole, bush, pedestrian, car,
+        bin) stand between the sensor and the object.
+    attributes : sequence of {"intensity", "range", "ring", "time"}, default=()
+        Extra columns after x, y, z: return intensity (0-255), measured range
+        (m), laser (spinning) or scanner (profile) index, and pulse time (s,
+        profile sensors; 0 for a static spinning sensor).
+    distance : (float, float), default=None
+        Overrides the sensor profile's ``object_distance``.
+    max_attempts : int, default=100
+        Re-draws allowed per object before giving up with an error.
+    verbose : int, default=0
+        Show a progress bar over the re-draw rounds.
+
+    Returns
+    -------
+    segments : SegmentArray
+        One segment per object, in class order; columns ``x, y, z`` (m, local
+        frame, see the module docstring) then ``attributes``.
+    y : ndarray of shape (n_objects,), dtype=object
+        Class label of each segment.
+    metadata : pandas.DataFrame
+        Only with ``return_metadata=True``.
+
+    Examples
+    --------
+    >>> from sklearn_mls.datasets import make_street_objects
+    >>> X, y, meta = make_street_objects({"tree": 2, "pedestrian": 1},
+    ...     sensor="lynx", random_state=0, return_metadata=True,
+    ...     attributes=("intensity",))
+    >>> X.columns
+    ('x', 'y', 'z', 'intensity')
+    >>> list(y)
+    ['tree', 'tree', 'pedestrian']
+    >>> bool((meta["n_points"] == X.lengths).all())
+    True
+    """
+    counts = _resolve_counts(n_samples_per_class, classes)
+    sensor = get_sensor(sensor)
+    if (
+        isinstance(min_points, bool)
+        or not isinstance(min_points, numbers.Integral)
+        or min_points < 1
+    ):
+        raise ValueError(f"min_points must be an int >= 1, got {min_points!r}.")
+    if not isinstance(occlusion, numbers.Real) or not 0 <= occlusion <= 1:
+        raise ValueError(f"occlusion must be a float in [0, 1], got {occlusion!r}.")
+    if isinstance(attributes, str):
+        attributes = (attributes,)
+    attributes = tuple(attributes)
+    bad = [a for a in attributes if a not in _ATTRIBUTES]
+    if bad:
+        raise ValueError(
+            f"unknown attribute(s) {bad}; valid ones are {list(_ATTRIBUTES)}."
+        )
+    if distance is None:
+        distance = sensor.object_distance
+    distance = tuple(float(v) for v in distance)
+    if len(distance) != 2 or not 0 < distance[0] <= distance[1]:
+        raise ValueError(
+            f"distance must be (lo, hi) with 0 < lo <= hi, got {distance!r}."
+        )
+    if (
+        isinstance(max_attempts, bool)
+        or not isinstance(max_attempts, numbers.Integral)
+        or max_attempts < 1
+    ):
+        raise ValueError(f"max_attempts must be an int >= 1, got {max_attempts!r}.")
+    seed = _seed_from(random_state)
+
+    labels = [c for c, n in counts.items() for _ in range(n)]
+    n = len(labels)
+    results = [None] * n
+    metas = [None] * n
+    pending = list(range(n))
+    for attempt in progress(
+        range(max_attempts), verbose=verbose, desc="simulating objects"
+    ):
+        if not pending:
+            break
+        still = []
+        # batches of objects keep the ray arrays small (memory, cache)
+        for b0 in range(0, len(pending), _BATCH):
+            still += _simulate_batch(
+                labels,
+                pending[b0 : b0 + _BATCH],
+                sensor,
+                seed,
+                attempt,
+                occlusion,
+                distance,
+                min_points,
+                attributes,
+                results,
+                metas,
+            )
+        pending = still
+    if pending:
+        raise RuntimeError(
+            f"{len(pending)} object(s) (first: {labels[pending[0]]!r}) got fewer than "
+            f"min_points={min_points} returns in {max_attempts} attempts; lower "
+            "min_points or the distance range."
+        )
+    columns = ("x", "y", "z", *attributes)
+    if n == 0:
+        segments = SegmentArray(np.zeros((0, len(columns))), [0], columns)
+    else:
+        segments = SegmentArray.from_list(results, columns=columns, dtype=np.float64)
+    y = np.empty(n, dtype=object)
+    y[:] = labels
+    if not return_metadata:
+        return segments, y
+    keys = [
+        "distance",
+        "sensor_x",
+        "sensor_y",
+        "sensor_z",
+        "heading",
+        "yaw",
+        "length",
+        "width",
+        "height",
+        "n_points",
+        "n_rays",
+        "n_occluders",
+        "attempts",
+    ]
+    table = {"label": y.copy(), "sensor": np.full(n, sensor.name, dtype=object)}
+    for key in keys:
+        table[key] = np.array([m[key] for m in metas]) if n else np.zeros(0)
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - pandas is optional
+        return segments, y, table
+    return segments, y, pd.DataFrame(table)
