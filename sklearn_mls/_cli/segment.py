@@ -1,0 +1,250 @@
+"""``sklearn-mls segment SCAN -o OUT/``: ground filter + segmentation of a scan.
+
+Writes into ``OUT/``:
+
+- ``segments.npz``: all segments in one file, the flat layout of
+  :class:`~sklearn_mls.SegmentArray` — ``points`` (all segments' points
+  concatenated: x, y, z, then the scan's attributes), ``offsets`` (segment
+  ``i`` is ``points[offsets[i]:offsets[i + 1]]``), ``columns``, and
+  ``point_index`` (each point's row in the scan). Reload with
+  ``SegmentArray(f["points"], f["offsets"], f["columns"])``. One file rather
+  than one per segment: a city scan has tens of thousands of segments;
+  ``--per-segment las|xyz`` writes one file per segment as well.
+- ``<scan>_segmented.las|laz`` (the input's format): a copy of the scan with
+  classification 2 (ground) / 1 (other) and the extra dimension
+  ``segment_id`` (int32, -1 for ground and discarded points).
+- ``summary.json``: counts, parameters, timings.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import CLIError
+
+_ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "segment",
+        help="remove the ground of a LAS/LAZ scan and cut it into object segments",
+        description=(
+            "Label the ground of a LAS/LAZ scan with a morphological filter, cut "
+            "the rest into connected components (objects) and write the segments "
+            "(one .npz) and a copy of the scan with ground class and segment ids."
+        ),
+    )
+    p.add_argument("scan", help="input LAS or LAZ file")
+    p.add_argument("-o", "--output", required=True, help="output folder (created)")
+    p.add_argument(
+        "--unit",
+        type=float,
+        default=1.0,
+        help="metres per coordinate unit (0.3048 for feet); default 1",
+    )
+    g = p.add_argument_group("ground filter (metres)")
+    g.add_argument("--cell-size", type=float, default=0.5)
+    g.add_argument("--max-window", type=float, default=16.0)
+    g.add_argument("--slope", type=float, default=0.15)
+    g.add_argument("--ground-threshold", type=float, default=0.2)
+    g.add_argument("--no-ground", action="store_true", help="the scan has no ground")
+    s = p.add_argument_group("segmenter (metres)")
+    s.add_argument("--max-distance", type=float, default=0.2)
+    s.add_argument("--min-points", type=int, default=500)
+    s.add_argument("--no-refine", action="store_true")
+    s.add_argument("--refine-distance", type=float, default=0.15)
+    s.add_argument("--refine-min-points", type=int, default=100)
+    s.add_argument("--refine-extent", type=float, default=8.0)
+    s.add_argument("--max-extent", type=float, default=30.0, help="0 keeps all")
+    s.add_argument("--tile-size", type=float, default=None)
+    s.add_argument("--n-jobs", type=int, default=None)
+    p.add_argument(
+        "--per-segment",
+        choices=("none", "las", "xyz"),
+        default="none",
+        help="also write one file per segment into OUT/segments/",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def _read(path):
+    """Points (n, 3), attribute dict, header info (scales/offsets/crs)."""
+    try:
+        from ..datasets._io import read_las
+    except ImportError:  # pragma: no cover - IO module is part of the package
+        read_las = None
+    if read_las is not None:
+        scan = read_las(path, attributes="default")
+        return scan.points, scan.attributes, scan.header
+    import laspy  # pragma: no cover
+
+    las = laspy.read(path)  # pragma: no cover
+    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)  # pragma: no cover
+    attrs = {
+        a: np.asarray(las[a]) for a in _ATTRS if a in las.point_format.dimension_names
+    }
+    return pts, attrs, {"scales": las.header.scales, "offsets": las.header.offsets}
+
+
+def _write(path, points, ground, labels, attrs, header):
+    classification = np.where(ground, 2, 1).astype(np.uint8)
+    keep = {k: v for k, v in attrs.items() if k in _ATTRS}
+    try:
+        from ..datasets._io import write_las
+    except ImportError:  # pragma: no cover
+        write_las = None
+    if write_las is not None:
+        write_las(
+            path,
+            points,
+            classification=classification,
+            segment_id=labels,
+            attributes=keep,
+            scale=header.get("scales", 0.001),
+            offset=header.get("offsets"),
+            crs=header.get("crs"),
+        )
+        return
+    import laspy  # pragma: no cover
+
+    h = laspy.LasHeader(point_format=6, version="1.4")  # pragma: no cover
+    h.scales = header.get("scales", np.full(3, 0.001))
+    h.offsets = header.get("offsets", points.min(axis=0))
+    h.add_extra_dim(laspy.ExtraBytesParams(name="segment_id", type=np.int32))
+    las = laspy.LasData(h)
+    las.x, las.y, las.z = points[:, 0], points[:, 1], points[:, 2]
+    las.classification = classification
+    las.segment_id = labels.astype(np.int32)
+    for k, v in keep.items():
+        las[k] = v
+    las.write(path)
+
+
+def run(args):
+    from tqdm.auto import tqdm
+
+    from .._scene import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
+
+    scan = Path(args.scan)
+    if not scan.exists():
+        raise CLIError(f"no such scan: {scan}")
+    if scan.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"{scan}: expected a .las or .laz file")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    quiet = args.quiet
+    steps = ["read", "ground + segments", "write segments", "write scan"]
+    bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
+    t0 = time.perf_counter()
+    bar.set_description("read")
+    try:
+        points, attrs, header = _read(scan)
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+    if len(points) == 0:
+        raise CLIError(f"{scan}: the scan has no points")
+    bar.update()
+    bar.set_description("ground + segments")
+    extra = [k for k in _ATTRS if k in attrs]
+    X = np.column_stack([points] + [np.asarray(attrs[k], np.float64) for k in extra])
+    ground_filter = (
+        "passthrough"
+        if args.no_ground
+        else GroundFilter(
+            cell_size=args.cell_size,
+            max_window=args.max_window,
+            slope=args.slope,
+            threshold=args.ground_threshold,
+            unit=args.unit,
+        )
+    )
+    segmenter = ConnectedComponentSegmenter(
+        max_distance=args.max_distance,
+        min_points=args.min_points,
+        refine=not args.no_refine,
+        refine_distance=args.refine_distance,
+        refine_min_points=args.refine_min_points,
+        refine_extent=args.refine_extent,
+        max_extent=args.max_extent or None,
+        unit=args.unit,
+        tile_size=args.tile_size,
+        n_jobs=args.n_jobs,
+        verbose=0 if quiet else 1,
+    )
+    scene = SceneSegmenter(ground_filter, segmenter)
+    try:
+        segments, labels = scene.segment(X)
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    t_seg = time.perf_counter()
+    bar.update()
+    bar.set_description("write segments")
+    kept = np.flatnonzero(labels >= 0)
+    point_index = kept[np.argsort(labels[kept], kind="stable")]
+    columns = np.array(["x", "y", "z", *extra])
+    np.savez_compressed(
+        out / "segments.npz",
+        points=segments.points,
+        offsets=segments.offsets,
+        columns=columns,
+        point_index=point_index,
+    )
+    if args.per_segment != "none":
+        folder = out / "segments"
+        folder.mkdir(exist_ok=True)
+        for i in tqdm(
+            range(len(segments)),
+            disable=quiet,
+            file=sys.stderr,
+            desc="segments",
+            leave=False,
+        ):
+            name = folder / f"segment_{i:06d}.{args.per_segment}"
+            if args.per_segment == "xyz":
+                np.savetxt(
+                    name, segments[i], fmt="%.4f", header=" ".join(columns), comments=""
+                )
+            else:
+                _write(
+                    name,
+                    segments[i][:, :3],
+                    np.zeros(len(segments[i]), bool),
+                    np.full(len(segments[i]), i),
+                    {},
+                    header,
+                )
+    bar.update()
+    bar.set_description("write scan")
+    copy = out / f"{scan.stem}_segmented{scan.suffix.lower()}"
+    _write(copy, points, scene.ground_, labels, attrs, header)
+    bar.update()
+    bar.close()
+    summary = {
+        "scan": str(scan),
+        "points": int(len(points)),
+        "ground_points": int(scene.ground_.sum()),
+        "segments": int(len(segments)),
+        "segment_points": int(len(kept)),
+        "seconds_segmentation": round(t_seg - t0, 3),
+        "seconds_total": round(time.perf_counter() - t0, 3),
+        "outputs": [str(out / "segments.npz"), str(copy)],
+        "ground_filter": None if args.no_ground else ground_filter.get_params(),
+        "segmenter": {
+            k: v for k, v in segmenter.get_params().items() if k != "verbose"
+        },
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"{scan.name}: {len(points)} points, {summary['ground_points']} ground, "
+        f"{len(segments)} segments ({len(kept)} points) in "
+        f"{summary['seconds_total']:.1f} s -> {out}"
+    )
+    return 0

@@ -1,0 +1,422 @@
+"""Scene-level estimators: ground filter, connected-component segmenter, CLI."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from sklearn.base import clone
+from sklearn.metrics import f1_score
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from sklearn_mls import (
+    ConnectedComponentSegmenter,
+    GroundFilter,
+    SceneSegmenter,
+    SegmentArray,
+)
+from sklearn_mls._ccl import (
+    canonical_labels,
+    radius_components,
+    tiled_radius_components,
+)
+from sklearn_mls._scene_synth import synthetic_street
+from sklearn_mls.utils._test_common import EXPECTED_FAILED_CHECKS, TEST_PARAMS
+
+DATA = Path(__file__).parents[1].parent / "shared" / "data"
+
+
+def _reference_labels(xyz, radius):
+    """Exact radius-graph components: cKDTree pairs + scipy csgraph."""
+    n = len(xyz)
+    pairs = cKDTree(xyz).query_pairs(radius, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return canonical_labels(labels)
+
+
+@pytest.fixture(scope="module")
+def street():
+    return synthetic_street(40.0, density=150.0, random_state=0)
+
+
+# --------------------------------------------------------------- conformance
+def _instances():
+    for cls in (GroundFilter, ConnectedComponentSegmenter, SceneSegmenter):
+        yield cls(**TEST_PARAMS.get(cls.__name__, {}))
+    # scene segmenter without its ground stage: a plain clusterer
+    yield SceneSegmenter(
+        ground_filter="passthrough",
+        segmenter=ConnectedComponentSegmenter(max_distance=1.0, min_points=1),
+    )
+
+
+@parametrize_with_checks(
+    list(_instances()),
+    expected_failed_checks=lambda est: EXPECTED_FAILED_CHECKS.get(
+        type(est).__name__, {}
+    ),
+)
+def test_sklearn_compatible(estimator, check):
+    check(estimator)
+
+
+# ---------------------------------------------------------- exact components
+@pytest.mark.parametrize("seed", range(6))
+def test_components_match_exact_reference(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(50, 4000))
+    xyz = rng.uniform(0, rng.uniform(0.5, 4.0), size=(n, 3)) * rng.uniform(0.1, 1.0, 3)
+    radius = float(rng.uniform(0.03, 0.3))
+    labels, k = radius_components(xyz, radius)
+    ref = _reference_labels(xyz, radius)
+    np.testing.assert_array_equal(labels, ref)
+    assert k == ref.max() + 1
+    # the estimator with no rules is the same partition
+    est = ConnectedComponentSegmenter(
+        max_distance=radius, min_points=1, refine=False, max_extent=None
+    ).fit(xyz)
+    np.testing.assert_array_equal(est.labels_, ref)
+
+
+def test_components_on_a_street_match_reference(street):
+    xyz = street.points[~street.ground]
+    np.testing.assert_array_equal(
+        radius_components(xyz, 0.2)[0], _reference_labels(xyz, 0.2)
+    )
+
+
+def test_components_edge_cases():
+    assert radius_components(np.empty((0, 3)), 0.2)[1] == 0
+    assert radius_components(np.zeros((1, 3)), 0.2)[1] == 1
+    # duplicates and points exactly at the radius are linked (inclusive)
+    x = np.array([[0.0, 0, 0], [0, 0, 0], [0.25, 0, 0], [0.5, 0, 0], [2, 0, 0]])
+    np.testing.assert_array_equal(radius_components(x, 0.25)[0], [0, 0, 0, 0, 1])
+    # large georeferenced coordinates
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 3, (2000, 3)) + [6.3e5, 8.5e6, 400.0]
+    np.testing.assert_array_equal(
+        radius_components(x, 0.15)[0], _reference_labels(x, 0.15)
+    )
+
+
+@pytest.mark.parametrize("tile_size", [0.7, 3.0, 11.0])
+def test_tiled_equals_untiled(street, tile_size):
+    xyz = street.points[~street.ground]
+    untiled, k = radius_components(xyz, 0.2)
+    tiled, kt = tiled_radius_components(xyz, 0.2, tile_size, n_jobs=2)
+    np.testing.assert_array_equal(tiled, untiled)
+    assert kt == k
+
+
+def test_segmenter_tiled_equals_untiled(street):
+    xyz = street.points[~street.ground]
+    params = dict(min_points=50, refine_extent=3.0)
+    a = ConnectedComponentSegmenter(**params).fit(xyz)
+    b = ConnectedComponentSegmenter(**params, tile_size=5.0, n_jobs=2).fit(xyz)
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+    assert a.n_segments_ == b.n_segments_ > 10
+
+
+def test_tiles_scale_out_with_dask(street):
+    pytest.importorskip("dask")
+    distributed = pytest.importorskip("dask.distributed")
+    from joblib import parallel_config
+
+    xyz = street.points[~street.ground]
+    ref = ConnectedComponentSegmenter(min_points=50).fit(xyz).labels_
+    with (
+        distributed.LocalCluster(
+            n_workers=2, processes=False, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster),
+        parallel_config(backend="dask"),
+    ):
+        got = ConnectedComponentSegmenter(min_points=50, tile_size=6.0, n_jobs=-1).fit(
+            xyz
+        )
+    np.testing.assert_array_equal(got.labels_, ref)
+
+
+def test_labels_do_not_depend_on_point_order(street):
+    xyz = street.points[~street.ground]
+    perm = np.random.default_rng(0).permutation(len(xyz))
+    seg = ConnectedComponentSegmenter(min_points=50)
+    a = seg.fit(xyz).labels_
+    b = clone(seg).fit(xyz[perm]).labels_
+    # same partition: relabelling b in the original order gives a
+    inv = np.empty_like(perm)
+    inv[perm] = np.arange(len(perm))
+    np.testing.assert_array_equal(canonical_labels(b[inv]), a)
+
+
+# ------------------------------------------------------------------- rules
+def test_min_points_refine_and_extent_rules():
+    rng = np.random.default_rng(0)
+    blob_a = rng.uniform([0, 0, 0], [1, 1, 1], (3000, 3))
+    blob_b = rng.uniform([1.4, 0, 0], [2.4, 1, 1], (3000, 3))
+    # a sparse bridge: linked at 0.2, broken at 0.15
+    bridge = np.column_stack(
+        [np.arange(1.0, 1.45, 0.18), np.full(3, 0.5), np.full(3, 0.5)]
+    )
+    wall = np.column_stack(
+        [rng.uniform(10, 60, 20000), np.full(20000, 5.0), rng.uniform(0, 3, 20000)]
+    )
+    tiny = rng.uniform([20, 20, 0], [20.1, 20.1, 0.1], (20, 3))
+    X = np.vstack([blob_a, blob_b, bridge, wall, tiny])
+    seg = ConnectedComponentSegmenter(
+        max_distance=0.2, min_points=100, refine=False, max_extent=None
+    ).fit(X)
+    assert seg.n_segments_ == 2  # blobs joined by the bridge, wall; tiny dropped
+    assert (seg.labels_[-20:] == -1).all()
+    seg = ConnectedComponentSegmenter(
+        min_points=100, refine_extent=2.0, max_extent=None
+    ).fit(X)
+    assert seg.n_segments_ == 3  # refinement split the blobs
+    assert len(np.unique(seg.labels_[:3000])) == 1
+    assert seg.labels_[0] != seg.labels_[3000]
+    seg = ConnectedComponentSegmenter(
+        min_points=100, refine_extent=2.0, max_extent=30.0
+    ).fit(X)
+    assert (
+        seg.n_segments_ == 2 and (seg.labels_[6003:26003] == -1).all()
+    )  # wall removed
+    seg = ConnectedComponentSegmenter(
+        min_points=100, refine=False, max_points=5000
+    ).fit(X)
+    assert seg.n_segments_ == 0
+    labels = seg.labels_
+    assert labels.dtype == np.int64
+
+
+def test_unit_parameter_converts_feet():
+    rng = np.random.default_rng(0)
+    X = np.vstack([rng.uniform(0, 1, (800, 3)), rng.uniform(1.5, 2.5, (800, 3))])
+    metres = ConnectedComponentSegmenter(min_points=100).fit(X).labels_
+    feet = (
+        ConnectedComponentSegmenter(min_points=100, unit=0.3048).fit(X / 0.3048).labels_
+    )
+    np.testing.assert_array_equal(metres, feet)
+
+
+def test_input_not_modified(street):
+    X = street.points[:20000].copy()
+    X.setflags(write=False)
+    before = X.copy()
+    SceneSegmenter(segmenter=ConnectedComponentSegmenter(min_points=50)).fit(X)
+    np.testing.assert_array_equal(X, before)
+
+
+def test_invalid_parameters():
+    X = np.random.default_rng(0).uniform(size=(50, 3))
+    with pytest.raises(ValueError, match="max_distance"):
+        ConnectedComponentSegmenter(max_distance=-1).fit(X)
+    with pytest.raises(ValueError, match="cell_size"):
+        GroundFilter(cell_size=0).fit(X)
+    with pytest.raises(ValueError, match="1 feature"):
+        GroundFilter().fit(X[:, :1])
+    with pytest.raises(ValueError, match="raster"):
+        GroundFilter().fit(np.array([[0.0, 0, 0], [1e5, 1e5, 0]]))
+
+
+# ------------------------------------------------------------- ground filter
+def _ransac_plane(X, threshold, n_iter=300, seed=0):
+    """Single-plane RANSAC ground (the baseline the filter must beat)."""
+    rng = np.random.default_rng(seed)
+    best, best_n = None, -1
+    for _ in range(n_iter):
+        p = X[rng.choice(len(X), 3, replace=False), :3]
+        n = np.cross(p[1] - p[0], p[2] - p[0])
+        if np.linalg.norm(n) < 1e-12:
+            continue
+        n /= np.linalg.norm(n)
+        inl = np.abs((X[:, :3] - p[0]) @ n) <= threshold
+        if inl.sum() > best_n:
+            best, best_n = inl, inl.sum()
+    return best.astype(int)
+
+
+def test_ground_filter_on_cambered_sloped_street(street):
+    labels = GroundFilter().fit_predict(street.points)
+    f1 = f1_score(street.ground, labels)
+    assert f1 >= 0.97, f1
+    assert f1 > f1_score(street.ground, _ransac_plane(street.points, 0.2))
+
+
+def test_ground_filter_on_simulated_scene():
+    try:
+        from sklearn_mls.datasets import make_street_scene
+
+        scene = make_street_scene(25.0, sensor="lynx", random_state=0)
+    except (ImportError, AttributeError, NotImplementedError) as exc:
+        pytest.skip(f"simulator not available: {exc}")
+    labels = GroundFilter().fit_predict(scene.points)
+    assert f1_score(np.asarray(scene.ground, bool), labels) >= 0.97
+
+
+def test_ground_filter_predict_and_height(street):
+    gf = GroundFilter().fit(street.points)
+    np.testing.assert_array_equal(gf.predict(street.points), gf.labels_)
+    h = gf.height_above_ground(street.points)
+    assert np.quantile(np.abs(h[street.ground]), 0.999) < 0.2
+    # feet in, unit=0.3048: the same labels
+    feet = GroundFilter(unit=0.3048).fit_predict(street.points / 0.3048)
+    assert (feet == gf.labels_).mean() > 0.999
+
+
+def test_ground_filter_two_columns_is_a_profile():
+    s = np.linspace(0, 30, 600)
+    z = 0.05 * s
+    z[200:240] += 1.5  # a car on a slope
+    labels = GroundFilter().fit_predict(np.column_stack([s, z]))
+    assert labels[:200].all() and not labels[200:240].any() and labels[240:].all()
+
+
+@pytest.mark.data
+def test_ground_filter_on_autzen():
+    path = DATA / "las" / "autzen_trim.laz"
+    if not path.exists():
+        pytest.skip(f"{path} is absent")
+    laspy = pytest.importorskip("laspy")
+    las = laspy.read(path)
+    X = np.column_stack([las.x, las.y, las.z])
+    truth = np.asarray(las.classification) == 2
+    labels = GroundFilter(unit=0.3048, cell_size=1.0, max_window=20.0).fit_predict(X)
+    # class 1 holds ~55k points at ground level (|dz| <= 1 ft from the labelled
+    # ground): not decidable from geometry; score the decidable points
+    g = X[truth]
+    d, i = cKDTree(g[:, :2]).query(X[:, :2], k=6)
+    w = np.where(d < 1e-9, 0.0, 1.0 / (d + 0.5))
+    dz = X[:, 2] - (g[i, 2] * w).sum(1) / w.sum(1)
+    decided = truth | (np.abs(dz) > 1.0)
+    assert labels[truth].mean() >= 0.93
+    assert f1_score(truth[decided], labels[decided]) >= 0.90
+    ransac = _ransac_plane(X, 0.2 / 0.3048)
+    assert f1_score(truth[decided], labels[decided]) > f1_score(
+        truth[decided], ransac[decided]
+    )
+
+
+# ------------------------------------------------------------ scene segmenter
+def test_scene_segmenter_quality(street):
+    seg, index = SceneSegmenter(
+        segmenter=ConnectedComponentSegmenter(min_points=100)
+    ).segment(street.points)
+    assert isinstance(seg, SegmentArray) and index.shape == (len(street.points),)
+    # consistency of segments and index
+    np.testing.assert_array_equal(seg.lengths, np.bincount(index[index >= 0]))
+    np.testing.assert_array_equal(seg[0], street.points[index == 0])
+    good = 0
+    iso = np.flatnonzero(street.isolated)
+    for obj in iso:
+        members = index[street.instance == obj]
+        lab, cnt = np.unique(members[members >= 0], return_counts=True)
+        if lab.size and cnt.max() >= 0.8 * members.size:
+            good += 1
+    assert good / iso.size >= 0.9, (good, iso.size)
+
+
+def test_scene_segmenter_passthrough_and_attributes(street):
+    X = np.column_stack([street.points, np.arange(len(street.points), dtype=float)])
+    nonground = X[~street.ground]
+    scene = SceneSegmenter(
+        "passthrough", ConnectedComponentSegmenter(min_points=50)
+    ).fit(nonground)
+    assert scene.ground_filter_ is None and not scene.ground_.any()
+    seg = scene.segments_
+    assert seg.points.shape[1] == 4  # attributes travel with the points
+    rows = seg.points[:, 3].astype(int)
+    np.testing.assert_array_equal(
+        scene.labels_[np.searchsorted(X[~street.ground][:, 3], rows)], seg.segment_ids()
+    )
+
+
+# ------------------------------------------------------------------------ CLI
+def _write_small_scan(path):
+    laspy = pytest.importorskip("laspy")
+    b = synthetic_street(20.0, density=80.0, random_state=1)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [0.001, 0.001, 0.001]
+    header.offsets = b.points.min(axis=0)
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = b.points.T
+    las.intensity = np.arange(len(b.points)) % 1000
+    las.write(path)
+    return b
+
+
+def test_cli_segment(tmp_path, capsys):
+    from sklearn_mls._cli import main
+
+    scan = tmp_path / "scan.las"
+    b = _write_small_scan(scan)
+    out = tmp_path / "out"
+    code = main(
+        [
+            "segment",
+            str(scan),
+            "-o",
+            str(out),
+            "--min-points",
+            "50",
+            "--per-segment",
+            "xyz",
+        ]
+    )
+    assert code == 0
+    assert "segments" in capsys.readouterr().out
+    laspy = pytest.importorskip("laspy")
+    las = laspy.read(out / "scan_segmented.las")
+    assert len(las.points) == len(b.points)
+    ground = np.asarray(las.classification) == 2
+    assert f1_score(b.ground, ground) > 0.95
+    seg_id = np.asarray(las.segment_id)
+    assert (seg_id[ground] == -1).all() and seg_id.max() >= 3
+    with np.load(out / "segments.npz") as f:
+        segs = SegmentArray(f["points"], f["offsets"], f["columns"])
+        np.testing.assert_array_equal(
+            np.sort(f["point_index"]), np.flatnonzero(seg_id >= 0)
+        )
+    assert segs.columns[:4] == ("x", "y", "z", "intensity")
+    assert len(segs) == seg_id.max() + 1
+    assert len(list((out / "segments").glob("*.xyz"))) == len(segs)
+
+
+def test_cli_segment_errors(tmp_path, capsys):
+    from sklearn_mls._cli import main
+
+    assert main(["segment", str(tmp_path / "missing.laz"), "-o", str(tmp_path)]) == 2
+    bad = tmp_path / "bad.las"
+    bad.write_bytes(b"not a las file")
+    assert main(["segment", str(bad), "-o", str(tmp_path / "o")]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+@pytest.mark.data
+def test_cli_segment_real_file(tmp_path):
+    path = DATA / "las" / "simple.las"
+    if not path.exists():
+        pytest.skip(f"{path} is absent")
+    from sklearn_mls._cli import main
+
+    args = [
+        "segment",
+        str(path),
+        "-o",
+        str(tmp_path),
+        "-q",
+        "--unit",
+        "0.3048",
+        "--cell-size",
+        "10",
+        "--max-window",
+        "50",
+        "--max-distance",
+        "3",
+        "--min-points",
+        "5",
+    ]
+    assert main(args) == 0
+    assert (tmp_path / "simple_segmented.las").exists()
