@@ -12,6 +12,7 @@ _LAZY = {
     "VoxNetFeatures": "._modules",
     "VoxNetFeaturizer": "._voxnet",
     "CDANClassifier": "._cdan",
+    "MLPFeatures": "._layers",
 }
 
 __all__ = sorted(_LAZY)

@@ -9,7 +9,15 @@ their defaults and must pass everything.
 
 from sklearn.linear_model import LogisticRegression
 
+from .._scene import ConnectedComponentSegmenter
+
 TEST_PARAMS = {
+    # issue 4 (helper: ground filter + segmenter): the checks' data are a few
+    # dozen standardised points, so link at 1.0 and keep every component
+    "ConnectedComponentSegmenter": {"max_distance": 1.0, "min_points": 1},
+    "SceneSegmenter": {
+        "segmenter": ConnectedComponentSegmenter(max_distance=1.0, min_points=1)
+    },
     # issue 5 (helper: BoF + two-step)
     "BagOfFeaturesEncoder": {"n_words": 8},
     "TwoStepHierarchicalClassifier": {
@@ -17,6 +25,57 @@ TEST_PARAMS = {
         "fine_estimator": LogisticRegression(),
         "cv": 3,
     },
+    # issue 6 (helper: voxel grids + VoxNet): a small, fast net that still
+    # learns check_classifiers_train's blobs (padded to a 12^3 grid)
+    "VoxelGridTransformer": {"grid_size": 8, "resolution": 0.5},
+    "VoxNetFeaturizer": {
+        "max_epochs": 15,
+        "lr": 0.01,
+        "module__n_filters": 8,
+        "module__n_hidden": 32,
+        "module__dropout": 0.0,
+        "random_state": 0,
+        "n_threads": 1,
+    },
+    # issue 7 (helper: TrAdaBoost): few rounds keep the checks fast
+    "MultiClassTrAdaBoostClassifier": {"n_estimators": 5},
+    # issue 8 (helper: CDAN): tabular input through the small MLP feature
+    # module; without sample_domain it trains as a plain classifier
+    "CDANClassifier": {
+        "module": "mlp",
+        "module__hidden": (32,),
+        "max_epochs": 15,
+        "lr": 0.05,
+        "discriminator_hidden": 8,
+        "random_state": 0,
+    },
 }
 
-EXPECTED_FAILED_CHECKS = {}
+EXPECTED_FAILED_CHECKS = {
+    # issue 8
+    "CDANClassifier": {
+        "check_no_attributes_set_in_init": (
+            "skorch's NeuralNet.__init__ (the base class) sets history_, "
+            "initialized_ and virtual_params_, and stores module__*/optimizer__* "
+            "keyword parameters as attributes by design."
+        ),
+        "check_transformer_preserve_dtypes": (
+            "transform returns the network's float32 activations for any input "
+            "dtype: the torch modules compute in float32 (casting them up to "
+            "float64 would only pretend a precision that is not there)."
+        ),
+    },
+    # issue 6
+    "VoxNetFeaturizer": {
+        "check_no_attributes_set_in_init": (
+            "skorch's NeuralNet.__init__ (the base class) sets history_, "
+            "initialized_ and virtual_params_, and stores module__*/optimizer__* "
+            "keyword parameters as attributes by design."
+        ),
+        "check_do_not_raise_errors_in_init_or_set_params": (
+            "skorch's NeuralNet.set_params re-initializes the component a "
+            "parameter belongs to at once (e.g. callbacks=<int> rebuilds the "
+            "callback list and fails); behaviour of the skorch base class."
+        ),
+    },
+}
