@@ -1,0 +1,555 @@
+"""Shared pieces of the ``train``, ``predict`` and ``evaluate`` subcommands.
+
+Argument groups (``--n-jobs``, ``--random-state``, segmentation, features),
+progress lines, scan reading with the coordinate unit, labelled training data
+from a folder of object files or from a classified LAS/LAZ scan, and the model
+pipelines the command line builds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import CLIError
+
+__all__ = [
+    "EXIT_CODES",
+    "HelpFormatter",
+    "FEATURES",
+    "CLASSIFIERS",
+    "Progress",
+    "add_common_args",
+    "add_model_args",
+    "add_segmentation_args",
+    "build_model",
+    "build_scene_segmenter",
+    "linear_unit",
+    "load_labelled",
+    "read_scan",
+]
+
+#: The ``--help`` epilog of every subcommand that reads or writes files.
+EXIT_CODES = """exit codes:
+  0    success
+  1    the command ran but found nothing to do or report (e.g. no segment
+       in the scan, a model file that cannot be loaded here)
+  2    a user error: bad arguments, a missing, unreadable or damaged input
+       file, a model file saved with incompatible versions (the message says
+       which file and what to do)
+  130  interrupted (Ctrl-C)
+
+Model files are pickles: load only files from a source you trust."""
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Wrap the description, keep the exit-code epilog as written."""
+
+    def _fill_text(self, text, width, indent):
+        if text.startswith("exit codes:"):
+            return "".join(indent + line for line in text.splitlines(keepends=True))
+        return super()._fill_text(text, width, indent)
+
+
+FEATURES = ("pfh", "shape", "voxnet")
+CLASSIFIERS = ("rf", "svm", "two-step")
+
+#: LAS classes never used as object labels (ASPRS codes and names).
+_IGNORED_CODES = {0, 1, 2, 7, 11, 18}
+_IGNORED_NAMES = {
+    "never_classified",
+    "unclassified",
+    "ground",
+    "low_noise",
+    "high_noise",
+    "noise",
+    "road",
+    "road_surface",
+    "curb",
+    "sidewalk",
+    "terrain",
+    "__unlabeled__",
+}
+# points per square metre below which a scan is taken as airborne
+_AIRBORNE_DENSITY = 50.0
+_SEGMENTATION_PRESETS = {
+    # mobile lidar: dense, side-on (the segmenter's own defaults)
+    "mobile": dict(max_distance=0.2, min_points=500, max_extent=30.0, refine=True),
+    # airborne: ~1-20 points/m2, top-down
+    "airborne": dict(max_distance=1.5, min_points=30, max_extent=60.0, refine=False),
+}
+
+
+# --------------------------------------------------------------- arguments
+def add_common_args(p, *, n_jobs=True, random_state=True):
+    """``--n-jobs``, ``--random-state`` and ``-q/--quiet``."""
+    if n_jobs:
+        p.add_argument(
+            "--n-jobs",
+            type=int,
+            default=None,
+            metavar="N",
+            help="parallel jobs or threads (-1 = all cores); default: each stage's own",
+        )
+    if random_state:
+        p.add_argument(
+            "--random-state",
+            type=int,
+            default=0,
+            metavar="SEED",
+            help="seed of every random step (default 0): equal seeds, equal results",
+        )
+    p.add_argument(
+        "-q", "--quiet", action="store_true", help="no progress output on stderr"
+    )
+
+
+def add_unit_arg(p):
+    p.add_argument(
+        "--unit",
+        default="auto",
+        help=(
+            "metres per coordinate unit of the input (0.3048 for feet); 'auto' "
+            "reads it from a LAS file's CRS (1 when it has none). Features and "
+            "segmentation work in metres."
+        ),
+    )
+
+
+def add_segmentation_args(p):
+    """Scene segmentation options (metres), as in ``sklearn-mls segment``."""
+    g = p.add_argument_group(
+        "scene segmentation (metres; LAS/LAZ input)",
+        "ground filter then connected components; 'auto' picks the 'mobile' "
+        "preset for dense scans and 'airborne' below "
+        f"{_AIRBORNE_DENSITY:g} points per square metre",
+    )
+    g.add_argument("--preset", choices=("auto", "mobile", "airborne"), default="auto")
+    g.add_argument("--max-distance", type=float, default=None, help="link distance")
+    g.add_argument("--min-points", type=int, default=None, help="smallest segment")
+    g.add_argument(
+        "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
+    )
+    g.add_argument("--cell-size", type=float, default=0.5, help="ground raster cell")
+    g.add_argument(
+        "--max-window", type=float, default=16.0, help="largest ground opening radius"
+    )
+    g.add_argument(
+        "--ground-threshold", type=float, default=0.2, help="ground height tolerance"
+    )
+    g.add_argument(
+        "--no-ground", action="store_true", help="the scan has no ground points"
+    )
+
+
+def add_model_args(p):
+    g = p.add_argument_group("model")
+    g.add_argument(
+        "--features",
+        choices=FEATURES,
+        default="pfh",
+        help=(
+            "pfh: point feature histograms + bag of features (the thesis' "
+            "Chapter 3); shape: global shape features (fast); voxnet: occupancy "
+            "grids + VoxNet features (torch). Default pfh"
+        ),
+    )
+    g.add_argument(
+        "--classifier",
+        choices=CLASSIFIERS,
+        default="rf",
+        help="random forest, RBF SVM, or the two-step hierarchical classifier",
+    )
+    g.add_argument(
+        "--n-words", type=int, default=50, help="bag-of-features vocabulary (pfh)"
+    )
+    g.add_argument(
+        "--groups",
+        default=None,
+        metavar="NAME=A,B[;NAME2=C,D]",
+        help="class groups of the two-step classifier; default: learnt",
+    )
+    g.add_argument("--epochs", type=int, default=8, help="VoxNet epochs (voxnet)")
+    g.add_argument(
+        "--device",
+        default="cpu",
+        help="torch device of VoxNet (voxnet): cpu (default) or cuda",
+    )
+
+
+# ---------------------------------------------------------------- progress
+class Progress:
+    """``[k/n] step ...`` lines on stderr, with the time of each step."""
+
+    def __init__(self, n_steps, quiet=False):
+        self.n = n_steps
+        self.k = 0
+        self.quiet = quiet
+        self.t0 = self.t = time.perf_counter()
+
+    def step(self, text):
+        self.k += 1
+        self.t = time.perf_counter()
+        self.say(f"[{self.k}/{self.n}] {text} ...")
+
+    def done(self, extra=""):
+        self.say(f"      done in {time.perf_counter() - self.t:.1f} s{extra}")
+
+    def say(self, text):
+        if not self.quiet:
+            print(text, file=sys.stderr, flush=True)
+
+    @property
+    def verbose(self):
+        return 0 if self.quiet else 1
+
+    @property
+    def elapsed(self):
+        return time.perf_counter() - self.t0
+
+
+# ------------------------------------------------------------------- scans
+_UNIT_RE = re.compile(r'UNIT\["([^"]*)",\s*([0-9.eE+-]+)')
+
+
+def linear_unit(crs_wkt):
+    """Metres per unit of a projected CRS given as WKT (1.0 when unknown).
+
+    The linear unit is the last ``UNIT`` of a ``PROJCS`` (the inner ones
+    are angular); geographic-only or missing CRSs give 1.0.
+
+    Examples
+    --------
+    >>> wkt = 'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],UNIT["foot",0.3048]]'
+    >>> linear_unit(wkt)
+    0.3048
+    >>> linear_unit(None)
+    1.0
+    """
+    if not crs_wkt or "PROJCS" not in crs_wkt and "PROJCRS" not in crs_wkt:
+        return 1.0
+    units = _UNIT_RE.findall(crs_wkt) or re.findall(
+        r'LENGTHUNIT\["([^"]*)",\s*([0-9.eE+-]+)', crs_wkt
+    )
+    if not units:
+        return 1.0
+    name, value = units[-1]
+    try:
+        value = float(value)
+    except ValueError:
+        return 1.0
+    if "degree" in name.lower() or not 0 < value < 1e4:
+        return 1.0
+    return value
+
+
+def resolve_unit(unit, header=None):
+    if unit in (None, "auto"):
+        return linear_unit((header or {}).get("crs"))
+    try:
+        value = float(unit)
+    except ValueError:
+        raise CLIError(f"--unit must be a number or 'auto', got {unit!r}.") from None
+    if not value > 0:
+        raise CLIError(f"--unit must be > 0, got {unit!r}.")
+    return value
+
+
+def read_scan(path):
+    """Read a LAS/LAZ scan; user errors become :class:`CLIError`."""
+    from ..datasets import read_las
+
+    path = Path(path)
+    if not path.exists():
+        raise CLIError(f"no such scan: {path}")
+    if path.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"{path}: expected a .las or .laz file")
+    try:
+        scan = read_las(path, attributes="all")
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+    if len(scan.points) == 0:
+        raise CLIError(f"{path}: the scan has no points")
+    return scan
+
+
+def _density(xyz_m):
+    span = np.ptp(xyz_m[:, :2], axis=0)
+    area = max(float(span[0]) * float(span[1]), 1.0)
+    return len(xyz_m) / area
+
+
+def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0):
+    """A :class:`~sklearn_mls.SceneSegmenter` for points in metres.
+
+    Returns the segmenter and the name of the preset used.
+    """
+    from .._scene import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
+
+    preset = getattr(args, "preset", "auto")
+    if preset == "auto":
+        preset = "airborne" if _density(xyz_m) < _AIRBORNE_DENSITY else "mobile"
+    params = dict(_SEGMENTATION_PRESETS[preset])
+    for name in ("max_distance", "min_points", "max_extent"):
+        value = getattr(args, name, None)
+        if value is not None:
+            params[name] = value
+    if params["max_extent"] == 0:
+        params["max_extent"] = None
+    ground = (
+        "passthrough"
+        if getattr(args, "no_ground", False)
+        else GroundFilter(
+            cell_size=args.cell_size,
+            max_window=args.max_window,
+            threshold=args.ground_threshold,
+        )
+    )
+    seg = ConnectedComponentSegmenter(**params, n_jobs=n_jobs, verbose=verbose)
+    return SceneSegmenter(ground, seg), preset
+
+
+def segment_scan(args, xyz_m, progress, n_jobs=None):
+    """Segment a scan (metres); returns segments, per-point index, ground mask."""
+    scene, preset = build_scene_segmenter(args, xyz_m, n_jobs=n_jobs)
+    progress.say(
+        f"      preset {preset!r}: link distance "
+        f"{scene.segmenter.max_distance:g} m, min {scene.segmenter.min_points} points"
+    )
+    try:
+        segments, index = scene.segment(xyz_m)
+    except ValueError as exc:
+        raise CLIError(f"segmentation failed: {exc}") from None
+    return segments, index, scene.ground_, scene, preset
+
+
+# -------------------------------------------------------- labelled data
+def _read_labels_csv(path):
+    path = Path(path)
+    if not path.is_file():
+        raise CLIError(f"no such label map: {path}")
+    return path
+
+
+def load_labelled(path, args, progress, n_jobs=None):
+    """Labelled segments (metres) from a folder of object files or a LAS/LAZ.
+
+    Returns ``X, y, info`` where ``info`` is a JSON-able dict for the model
+    file's metadata.
+    """
+    from .._segments import SegmentArray
+
+    path = Path(path)
+    if not path.exists():
+        raise CLIError(f"no such file or folder: {path}")
+    if path.is_dir():
+        from ..datasets import load_object_folder
+
+        label_from = "parent"
+        if getattr(args, "labels", None):
+            label_from = _read_labels_csv(args.labels)
+        try:
+            X, y = load_object_folder(
+                path, label_from=label_from, return_X_y=True, verbose=progress.verbose
+            )
+        except (ValueError, OSError) as exc:
+            raise CLIError(f"{path}: {exc}") from None
+        if len(X) == 0:
+            raise CLIError(
+                f"{path}: no labelled object files found (expected one sub-folder "
+                "per class, or --labels MAP.csv with file,label rows)"
+            )
+        unit = resolve_unit(getattr(args, "unit", "auto"))
+        if unit != 1.0:
+            X = X.with_data(X.points * np.r_[[unit] * 3, [1] * (X.points.shape[1] - 3)])
+        info = {"data": str(path), "data_kind": "object folder", "unit": unit}
+        return X, np.asarray(y).astype(str), info
+    scan = read_scan(path)
+    if "classification" not in scan.attributes:
+        raise CLIError(f"{path}: the scan has no classification to learn from")
+    unit = resolve_unit(getattr(args, "unit", "auto"), scan.header)
+    xyz = scan.points * unit
+    codes = np.asarray(scan.attributes["classification"]).astype(np.int64)
+    names = {int(k): str(v) for k, v in scan.class_names.items()}
+    keep_codes = [
+        c
+        for c in np.unique(codes)
+        if c not in _IGNORED_CODES
+        and names.get(int(c), "").lower() not in _IGNORED_NAMES
+    ]
+    if not keep_codes:
+        raise CLIError(
+            f"{path}: no object classes in the scan (only ground / unclassified "
+            f"points: codes {sorted(set(codes.tolist()))})"
+        )
+    segments, index, _, _, preset = segment_scan(args, xyz, progress, n_jobs)
+    y = []
+    keep = []
+    min_purity = getattr(args, "min_purity", 0.5)
+    order = np.argsort(index, kind="stable")
+    bounds = np.searchsorted(index[order], np.arange(len(segments) + 1))
+    for i in range(len(segments)):
+        c = codes[order[bounds[i] : bounds[i + 1]]]
+        vals, counts = np.unique(c, return_counts=True)
+        j = int(np.argmax(counts))
+        code = int(vals[j])
+        if code not in keep_codes or counts[j] < min_purity * len(c):
+            continue
+        keep.append(i)
+        y.append(names.get(code, f"class_{code}"))
+    if not keep:
+        raise CLIError(
+            f"{path}: none of the {len(segments)} segments is mostly one object "
+            "class; check the scan's classes or the segmentation options"
+        )
+    X = segments[np.asarray(keep)]
+    X = SegmentArray(X.points, X.offsets)
+    info = {
+        "data": str(path),
+        "data_kind": "classified scan",
+        "unit": unit,
+        "segmentation_preset": preset,
+        "n_segments_found": int(len(segments)),
+    }
+    return X, np.asarray(y).astype(str), info
+
+
+# ------------------------------------------------------------------ models
+def _parse_groups(text, classes):
+    if not text:
+        return None
+    groups = {}
+    for part in text.split(";"):
+        if not part.strip():
+            continue
+        if "=" not in part:
+            raise CLIError(f"--groups: expected NAME=A,B; got {part!r}")
+        name, members = part.split("=", 1)
+        members = [m.strip() for m in members.split(",") if m.strip()]
+        unknown = sorted(set(members) - set(classes))
+        if unknown:
+            raise CLIError(
+                f"--groups: {unknown} are not classes of the data ({sorted(classes)})"
+            )
+        groups[name.strip()] = members
+    return groups
+
+
+def feature_steps(
+    features, *, random_state=0, n_jobs=None, n_words=50, epochs=8, device="cpu"
+):
+    """The feature part of the CLI's model pipeline, as a list of steps."""
+    if features == "pfh":
+        from .. import BagOfFeaturesEncoder, PFHExtractor
+
+        return [
+            PFHExtractor(k=6, n_bins=5, n_jobs=n_jobs),
+            BagOfFeaturesEncoder(n_words=n_words, random_state=random_state),
+        ]
+    if features == "shape":
+        from .. import GlobalShapeFeatures
+
+        return [GlobalShapeFeatures()]
+    if features == "voxnet":
+        try:
+            from .. import VoxelGridTransformer, VoxNetFeaturizer
+        except ImportError as exc:  # pragma: no cover - torch is a requirement
+            raise CLIError(f"--features voxnet needs torch: {exc}") from None
+        if str(device).startswith("cuda"):
+            import torch
+
+            if not torch.cuda.is_available():
+                raise CLIError(f"--device {device}: torch sees no CUDA GPU here")
+        return [
+            VoxelGridTransformer(grid_size=32, resolution=0.2, n_jobs=n_jobs),
+            VoxNetFeaturizer(
+                max_epochs=epochs,
+                random_state=random_state,
+                train_split=None,
+                device=device,
+            ),
+        ]
+    raise CLIError(f"unknown features {features!r}; choose from {FEATURES}")
+
+
+def classifier(name, classes, *, random_state=0, n_jobs=None, groups=None):
+    if name == "rf":
+        from sklearn.ensemble import RandomForestClassifier
+
+        return RandomForestClassifier(
+            n_estimators=200, random_state=random_state, n_jobs=n_jobs
+        )
+    if name == "svm":
+        from sklearn.calibration import CalibratedClassifierCV
+        from sklearn.svm import SVC
+
+        # calibrated probabilities (SVC(probability=True) is deprecated)
+        return CalibratedClassifierCV(SVC(C=10.0), cv=3, ensemble=False)
+    if name == "two-step":
+        from .. import TwoStepHierarchicalClassifier
+
+        return TwoStepHierarchicalClassifier(
+            groups=_parse_groups(groups, classes),
+            random_state=random_state,
+            n_jobs=n_jobs,
+        )
+    raise CLIError(f"unknown classifier {name!r}; choose from {CLASSIFIERS}")
+
+
+def build_model(args, classes, *, final=None):
+    """Features -> scaler -> classifier (``final`` replaces the classifier)."""
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    steps = feature_steps(
+        args.features,
+        random_state=args.random_state,
+        n_jobs=args.n_jobs,
+        n_words=getattr(args, "n_words", 50),
+        epochs=getattr(args, "epochs", 8),
+        device=getattr(args, "device", "cpu"),
+    )
+    if final is None:
+        final = classifier(
+            args.classifier,
+            classes,
+            random_state=args.random_state,
+            n_jobs=args.n_jobs,
+            groups=getattr(args, "groups", None),
+        )
+    return make_pipeline(*steps, StandardScaler(), final)
+
+
+def check_classes(y, min_per_class=1, what="training data"):
+    classes, counts = np.unique(y, return_counts=True)
+    if len(classes) < 2:
+        raise CLIError(
+            f"the {what} has {len(classes)} class ({', '.join(classes)}); at "
+            "least 2 are needed"
+        )
+    few = [f"{c} ({n})" for c, n in zip(classes, counts) if n < min_per_class]
+    if few:
+        raise CLIError(
+            f"the {what} has classes with fewer than {min_per_class} samples: "
+            + ", ".join(few)
+        )
+    return classes, counts
+
+
+def geometry(segments):
+    """Centroid (n, 3) and bounding-box size (n, 3) of each segment."""
+    xyz = np.asarray(segments.points[:, :3], dtype=np.float64)
+    off = np.asarray(segments.offsets)
+    n = np.diff(off)
+    ids = np.repeat(np.arange(len(n)), n)
+    cent = np.zeros((len(n), 3))
+    for d in range(3):
+        cent[:, d] = np.bincount(ids, xyz[:, d], minlength=len(n)) / np.maximum(n, 1)
+    lo = np.minimum.reduceat(xyz, off[:-1], axis=0) if len(n) else np.zeros((0, 3))
+    hi = np.maximum.reduceat(xyz, off[:-1], axis=0) if len(n) else np.zeros((0, 3))
+    return cent, hi - lo

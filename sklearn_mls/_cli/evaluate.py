@@ -1,0 +1,212 @@
+"""``sklearn-mls evaluate DATA [--source SRC]``: cross-validated per-class report.
+
+Without ``--source``: stratified K-fold cross-validation of the chosen
+features and classifier on DATA. With ``--source``: transfer learning with
+:class:`~sklearn_mls.MultiClassTrAdaBoostClassifier` — every source sample is
+in every training set, only DATA (the target) is folded, and only target
+samples are scored (the thesis' protocol,
+:class:`~sklearn_mls.model_selection.StratifiedTargetKFold`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import CLIError
+from ._common import (
+    EXIT_CODES,
+    HelpFormatter,
+    Progress,
+    add_common_args,
+    add_model_args,
+    add_segmentation_args,
+    add_unit_arg,
+    build_model,
+    check_classes,
+    load_labelled,
+)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "evaluate",
+        help="cross-validated per-class report (optionally with transfer)",
+        description=(
+            "Cross-validate a model on labelled data (a folder of object files "
+            "or a classified LAS/LAZ, as for 'train') and print per-class "
+            "precision, recall and F1 with macro and weighted F1, per fold and "
+            "pooled, and the confusion matrix. With --source, evaluate transfer "
+            "learning (multiclass TrAdaBoost): the source data is always in "
+            "training, only DATA (the target) is folded and scored."
+        ),
+        epilog=EXIT_CODES,
+        formatter_class=HelpFormatter,
+    )
+    p.add_argument("data", help="labelled target data: object folder or LAS/LAZ")
+    p.add_argument(
+        "--source",
+        default=None,
+        metavar="SRC_DATA",
+        help="labelled source data (object folder or LAS/LAZ) for transfer",
+    )
+    p.add_argument("--labels", default=None, metavar="MAP.csv", help="as for train")
+    p.add_argument("--min-purity", type=float, default=0.5, help="as for train")
+    p.add_argument("--n-splits", type=int, default=5, help="folds (default 5)")
+    p.add_argument(
+        "--n-estimators",
+        type=int,
+        default=50,
+        help="TrAdaBoost boosting rounds (with --source)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="write the report: .md (markdown), .csv (per-class table), else text",
+    )
+    add_unit_arg(p)
+    add_model_args(p)
+    add_segmentation_args(p)
+    add_common_args(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def _report_text(rep, y_true, labels, fmt, title):
+    from ..metrics import confusion_matrix_report
+
+    pooled = rep.report
+    tested = rep.test_mask
+    y_pred = np.asarray(list(rep.y_pred[tested])).astype(str)
+    cm = confusion_matrix_report(y_true[tested], y_pred, labels=labels, fmt=fmt)
+    scores = (
+        f"macro F1 = {pooled.macro_f1:.3f}   weighted F1 = {pooled.weighted_f1:.3f}"
+        f"   accuracy = {pooled.accuracy:.3f}"
+    )
+    if fmt == "markdown":
+        return (
+            f"# {title}\n\n## Per class (out-of-fold predictions pooled)\n\n"
+            + pooled.to_string("markdown")
+            + f"\n{scores}\n\n## Per fold\n\n"
+            + rep.summary("markdown")
+            + "\n## Confusion matrix (rows true, columns predicted)\n\n"
+            + cm
+        )
+    return (
+        f"{title}\n\n"
+        + pooled.to_string("text")
+        + f"\n{scores}\n\n"
+        + rep.summary("text")
+        + "\nconfusion matrix (rows true, columns predicted)\n"
+        + cm
+    )
+
+
+def run(args):
+    import sklearn
+    from sklearn.model_selection import StratifiedKFold
+
+    from .._segments import SegmentArray
+    from ..metrics import cross_val_report
+
+    if args.n_splits < 2:
+        raise CLIError(f"--n-splits must be at least 2, got {args.n_splits}")
+    if args.output is not None:
+        folder = Path(args.output).resolve().parent
+        if not folder.is_dir():
+            raise CLIError(
+                f"cannot write {args.output}: folder {folder} does not exist"
+            )
+    transfer = args.source is not None
+    prog = Progress(4 if transfer else 3, args.quiet)
+    prog.step(f"reading labelled target data {args.data}")
+    Xt, yt, _ = load_labelled(args.data, args, prog, n_jobs=args.n_jobs)
+    classes, counts = check_classes(yt, 2, "target data" if transfer else "data")
+    n_splits = min(args.n_splits, int(counts.min()))
+    prog.done(
+        f": {len(Xt)} segments; "
+        + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
+    )
+    if n_splits < args.n_splits:
+        prog.say(f"      smallest class has {counts.min()} samples: {n_splits} folds")
+    if transfer:
+        from .. import MultiClassTrAdaBoostClassifier
+        from ..model_selection import StratifiedTargetKFold
+
+        prog.step(f"reading labelled source data {args.source}")
+        Xs, ys, _ = load_labelled(args.source, args, prog, n_jobs=args.n_jobs)
+        check_classes(ys, 1, "source data")
+        shared = sorted(set(ys) & set(classes))
+        if not shared:
+            raise CLIError(
+                f"source and target share no class (source: {sorted(set(ys))}, "
+                f"target: {classes.tolist()})"
+            )
+        prog.done(f": {len(Xs)} segments; shared classes {', '.join(shared)}")
+        X = SegmentArray.concatenate(
+            [
+                SegmentArray(Xs.points[:, :3], Xs.offsets),
+                SegmentArray(Xt.points[:, :3], Xt.offsets),
+            ]
+        )
+        y = np.concatenate([ys, yt])
+        sd = np.r_[np.ones(len(ys), np.int64), -np.ones(len(yt), np.int64)]
+        final = MultiClassTrAdaBoostClassifier(
+            n_estimators=args.n_estimators, random_state=args.random_state
+        )
+        model = build_model(args, classes, final=final)
+        cv = StratifiedTargetKFold(
+            n_splits, shuffle=True, random_state=args.random_state
+        )
+        params = {"sample_domain": sd}
+        split_params = {"sample_domain": sd}
+        title = (
+            f"sklearn-mls evaluate: transfer {args.source} -> {args.data}, "
+            f"{args.features} features, multiclass TrAdaBoost "
+            f"({args.n_estimators} rounds), {n_splits} target folds"
+        )
+    else:
+        X, y = Xt, yt
+        model = build_model(args, classes)
+        cv = StratifiedKFold(n_splits, shuffle=True, random_state=args.random_state)
+        params = split_params = None
+        title = (
+            f"sklearn-mls evaluate: {args.data}, {args.features} features, "
+            f"{args.classifier} classifier, {n_splits}-fold stratified CV"
+        )
+    names = " -> ".join(name for name, _ in model.steps)
+    prog.step(f"{n_splits}-fold cross-validation of {names}")
+    try:
+        with sklearn.config_context(enable_metadata_routing=transfer or None):
+            rep = cross_val_report(
+                model,
+                X,
+                y,
+                cv=cv,
+                params=params,
+                split_params=split_params,
+                labels=classes,
+                verbose=0,
+            )
+    except ValueError as exc:
+        raise CLIError(f"evaluation failed: {exc}") from None
+    prog.done()
+    prog.step("report")
+    print(_report_text(rep, y, classes, "text", title))
+    if args.output is not None:
+        path = Path(args.output)
+        if path.suffix.lower() == ".csv":
+            text = rep.report.to_string("csv")
+        elif path.suffix.lower() == ".md":
+            text = _report_text(rep, y, classes, "markdown", title)
+        else:
+            text = _report_text(rep, y, classes, "text", title)
+        try:
+            path.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise CLIError(f"cannot write {path}: {exc}") from None
+        prog.say(f"      report written to {path}")
+    prog.done(f" (total {prog.elapsed:.1f} s)")
+    return 0

@@ -1,0 +1,240 @@
+"""``sklearn-mls predict SCAN --model MODEL -o OUT``: classify the objects of a scan.
+
+The scan is segmented (ground filter + connected components), every segment
+is classified by the model, and the classes are written back point by point:
+``OUT`` is a LAS/LAZ copy of the scan whose ``classification`` holds the
+predicted class of each object point (ASPRS codes where one exists, the
+package's user codes otherwise; the code -> name mapping is stored in the
+file), 2 for ground and 1 (unclassified) for points in no segment, plus the
+extra dimension ``segment_id``. A per-object CSV lists id, class,
+probability, centroid and size of every segment.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import CLIError
+from ._common import (
+    EXIT_CODES,
+    HelpFormatter,
+    Progress,
+    add_common_args,
+    add_segmentation_args,
+    add_unit_arg,
+    geometry,
+    read_scan,
+    resolve_unit,
+    segment_scan,
+)
+
+# attributes copied from the input scan to the output
+_KEEP = (
+    "intensity",
+    "return_number",
+    "number_of_returns",
+    "scan_direction_flag",
+    "edge_of_flight_line",
+    "scan_angle_rank",
+    "scan_angle",
+    "user_data",
+    "point_source_id",
+    "gps_time",
+    "red",
+    "green",
+    "blue",
+)
+CSV_COLUMNS = (
+    "id",
+    "class",
+    "probability",
+    "centroid_x",
+    "centroid_y",
+    "centroid_z",
+    "size_dx",
+    "size_dy",
+    "size_dz",
+    "n_points",
+)
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "predict",
+        help="classify the objects of a LAS/LAZ scan with a trained model",
+        description=(
+            "Segment a LAS/LAZ scan, classify every segment with a model from "
+            "'sklearn-mls train' and write a LAS/LAZ copy with a class per "
+            "point (ground 2, unclassified 1 outside segments, extra dimension "
+            "segment_id) and a per-object CSV (id, class, probability, centroid "
+            "x/y/z, size dx/dy/dz, n_points; in the scan's coordinate units)."
+        ),
+        epilog=EXIT_CODES,
+        formatter_class=HelpFormatter,
+    )
+    p.add_argument("scan", help="input LAS or LAZ file")
+    p.add_argument("--model", required=True, help="model file (trusted source only)")
+    p.add_argument(
+        "-o", "--output", required=True, help="output .las or .laz (format by suffix)"
+    )
+    p.add_argument(
+        "--csv",
+        default=None,
+        help="per-object CSV (default: OUT with suffix _objects.csv)",
+    )
+    add_unit_arg(p)
+    add_segmentation_args(p)
+    add_common_args(p, random_state=False)
+    p.set_defaults(func=run)
+    return p
+
+
+def _load(path):
+    from .._persist import ModelFileError, load_model
+
+    try:
+        return load_model(path)
+    except FileNotFoundError:
+        raise CLIError(f"no such model file: {path}") from None
+    except ModelFileError as exc:
+        raise CLIError(str(exc)) from None
+
+
+def _set_n_jobs(model, n_jobs):
+    """Use ``--n-jobs`` in every step that has ``n_jobs``."""
+    if n_jobs is None:
+        return
+    params = model.get_params(deep=True)
+    new = {k: n_jobs for k in params if k == "n_jobs" or k.endswith("__n_jobs")}
+    if new:
+        model.set_params(**new)
+
+
+def classify(model, segments, batch=2048):
+    """Class and probability of each segment (probability NaN without
+    ``predict_proba``)."""
+    classes = np.asarray(getattr(model, "classes_", []))
+    labels, probs = [], []
+    for start in range(0, len(segments), batch):
+        part = segments[start : start + batch]
+        if hasattr(model, "predict_proba") and len(classes):
+            try:
+                proba = np.asarray(model.predict_proba(part))
+            except AttributeError:  # e.g. SVC without probability=True
+                proba = None
+            if proba is not None:
+                k = proba.argmax(axis=1)
+                labels.append(classes[k])
+                probs.append(proba[np.arange(len(k)), k])
+                continue
+        labels.append(np.asarray(model.predict(part)))
+        probs.append(np.full(len(part), np.nan))
+    if not labels:
+        return np.zeros(0, dtype=str), np.zeros(0)
+    return np.concatenate(labels).astype(str), np.concatenate(probs)
+
+
+def write_objects_csv(path, labels, probs, centroid, size, n_points):
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for i in range(len(labels)):
+            p = "" if not np.isfinite(probs[i]) else f"{probs[i]:.4f}"
+            w.writerow(
+                [i, labels[i], p]
+                + [f"{v:.3f}" for v in centroid[i]]
+                + [f"{v:.3f}" for v in size[i]]
+                + [int(n_points[i])]
+            )
+
+
+def run(args):
+    from .._segments import SegmentArray
+    from ..datasets import write_las
+
+    out = Path(args.output)
+    if out.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"-o {out}: the output must end in .las or .laz")
+    if not out.parent.exists():
+        raise CLIError(f"cannot write {out}: folder {out.parent} does not exist")
+    csv_path = Path(args.csv) if args.csv else out.with_name(out.stem + "_objects.csv")
+    prog = Progress(4, args.quiet)
+
+    prog.step(f"loading model {args.model}")
+    model, header = _load(args.model)
+    _set_n_jobs(model, args.n_jobs)
+    trained_unit = (header.get("metadata") or {}).get("unit")
+    prog.done(
+        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
+        f"classes {', '.join(header.get('classes') or [])}"
+    )
+
+    prog.step(f"reading and segmenting {args.scan}")
+    scan = read_scan(args.scan)
+    unit = resolve_unit(args.unit, scan.header)
+    xyz_m = scan.points * unit
+    segments, index, ground, _, preset = segment_scan(args, xyz_m, prog, args.n_jobs)
+    prog.done(
+        f": {len(scan.points):,} points (unit {unit:g} m), {int(ground.sum()):,} "
+        f"ground, {len(segments)} segments"
+    )
+
+    prog.step(f"classifying {len(segments)} segments")
+    labels, probs = classify(model, SegmentArray(segments.points, segments.offsets))
+    prog.done()
+
+    prog.step(f"writing {out} and {csv_path}")
+    per_point = np.where(ground, "ground", "unclassified").astype(object)
+    inside = index >= 0
+    if len(segments):
+        per_point[inside] = labels[index[inside]]
+    attrs = {k: scan.attributes[k] for k in _KEEP if k in scan.attributes}
+    try:
+        write_las(
+            out,
+            scan.points,
+            classification=per_point,
+            segment_id=index,
+            attributes=attrs,
+            scale=scan.header.get("scales", 0.001),
+            offset=scan.header.get("offsets"),
+            crs=scan.header.get("crs"),
+        )
+        centroid, size = geometry(segments)
+        write_objects_csv(
+            csv_path, labels, probs, centroid / unit, size / unit, segments.lengths
+        )
+    except OSError as exc:
+        raise CLIError(f"cannot write the outputs: {exc}") from None
+    prog.done()
+    classes, counts = np.unique(labels, return_counts=True)
+    summary = {
+        "scan": str(args.scan),
+        "model": str(args.model),
+        "points": int(len(scan.points)),
+        "ground_points": int(ground.sum()),
+        "segments": int(len(segments)),
+        "segmentation_preset": preset,
+        "unit": unit,
+        "classes": {str(c): int(n) for c, n in zip(classes, counts)},
+    }
+    if trained_unit is not None:
+        summary["model_unit"] = trained_unit
+    if not args.quiet:
+        prog.say(json.dumps(summary))
+    print(
+        f"{Path(args.scan).name}: {len(segments)} objects ("
+        + (", ".join(f"{c} {n}" for c, n in zip(classes, counts)) or "none")
+        + f") in {prog.elapsed:.1f} s -> {out}, {csv_path}"
+    )
+    if not len(segments):
+        print(
+            "no segment found: every point is ground or unclassified; try "
+            "--preset or --max-distance / --min-points",
+        )
+        return 1
+    return 0

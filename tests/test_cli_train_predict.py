@@ -1,0 +1,549 @@
+"""End-to-end tests of ``sklearn-mls train / predict / evaluate``.
+
+A small street scene from the simulator is written as LAZ; models are trained
+on simulated objects written as files in class sub-folders and on the
+labelled scene itself; ``predict`` writes a classified LAZ and the per-object
+CSV, which are checked point by point and row by row.
+"""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sklearn_mls import _persist
+from sklearn_mls._cli import main
+from sklearn_mls._cli._common import linear_unit
+from sklearn_mls.datasets import (
+    make_street_objects,
+    make_street_scene,
+    read_las,
+    write_las,
+)
+
+DATA = Path(__file__).parents[1].parent / "shared" / "data"
+AUTZEN = DATA / "las" / "autzen_trim.laz"
+CLASSES = ["car", "tree", "pole", "pedestrian", "traffic_sign"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    X, y = make_street_objects(5, classes=CLASSES, sensor="lynx", random_state=0)
+    folder = root / "objects"
+    for i, (seg, label) in enumerate(zip(X, y)):
+        (folder / label).mkdir(parents=True, exist_ok=True)
+        np.savetxt(folder / label / f"{label}{i}.xyz", seg[:, :3], fmt="%.4f")
+    scene = make_street_scene(length=20.0, random_state=3)
+    scan = root / "scene.laz"
+    write_las(scan, scene.points, classification=scene.labels)
+    model = root / "shape_rf.skmls"
+    assert (
+        main(["train", str(folder), "-o", str(model), "--features", "shape", "-q"]) == 0
+    )
+    return {
+        "root": root,
+        "folder": folder,
+        "scan": scan,
+        "scene": scene,
+        "model": model,
+    }
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_train_writes_model_with_metadata(files):
+    model, header = _persist.load_model(files["model"])
+    assert sorted(header["classes"]) == sorted(CLASSES)
+    meta = header["metadata"]
+    assert meta["n_segments"] == 25
+    assert meta["features"] == "shape" and meta["classifier"] == "rf"
+    assert meta["data"] == str(files["folder"])
+    assert meta["class_counts"] == dict.fromkeys(sorted(CLASSES), 5)
+    assert "train" in meta["command_line"]
+    assert [s for s in header["steps"]][0] == "globalshapefeatures"
+    assert hasattr(model, "predict_proba")
+
+
+def test_predict_scene_end_to_end(files, tmp_path, capsys):
+    out = tmp_path / "classified.laz"
+    rc = main(
+        [
+            "predict",
+            str(files["scan"]),
+            "--model",
+            str(files["model"]),
+            "-o",
+            str(out),
+            "-q",
+        ]
+    )
+    assert rc == 0
+    assert "objects" in capsys.readouterr().out
+    scene = files["scene"]
+    res = read_las(out, attributes=["classification", "segment_id"])
+    assert len(res.points) == len(scene.points)
+    np.testing.assert_allclose(res.points, scene.points, atol=2e-3)
+    cls = res.attributes["classification"]
+    seg = res.attributes["segment_id"]
+    names = res.class_names
+    # every point has a class: ground (2), unclassified (1) or a model class
+    point_labels = np.array([names[int(c)] for c in cls])
+    assert set(point_labels) <= {"ground", "unclassified", *CLASSES}
+    assert np.all(point_labels[seg < 0] != "car")  # objects only inside segments
+    assert set(point_labels[seg >= 0]) <= set(CLASSES)
+    # the ground filter finds most of the simulated ground
+    assert np.mean(point_labels[scene.ground] == "ground") > 0.9
+    # per-object CSV: one row per segment, consistent with the LAS
+    rows = _rows(tmp_path / "classified_objects.csv")
+    n_seg = int(seg.max()) + 1
+    assert n_seg >= 3 and len(rows) == n_seg
+    assert list(rows[0]) == [
+        "id",
+        "class",
+        "probability",
+        "centroid_x",
+        "centroid_y",
+        "centroid_z",
+        "size_dx",
+        "size_dy",
+        "size_dz",
+        "n_points",
+    ]
+    for r in rows:
+        i = int(r["id"])
+        mask = seg == i
+        assert int(r["n_points"]) == mask.sum()
+        assert r["class"] in CLASSES
+        assert set(point_labels[mask]) == {r["class"]}
+        assert 0 < float(r["probability"]) <= 1
+        np.testing.assert_allclose(
+            [float(r[f"centroid_{a}"]) for a in "xyz"],
+            res.points[mask].mean(0),
+            atol=0.01,
+        )
+        np.testing.assert_allclose(
+            [float(r[f"size_d{a}"]) for a in "xyz"],
+            np.ptp(res.points[mask], 0),
+            atol=0.01,
+        )
+    # most segments of real objects get a plausible class: cars where cars are
+    inst = scene.labels
+    car_rows = [r for r in rows if np.mean(inst[seg == int(r["id"])] == "car") > 0.8]
+    if car_rows:
+        assert np.mean([r["class"] == "car" for r in car_rows]) >= 0.5
+
+
+def test_train_from_labelled_scan(files, tmp_path):
+    model_path = tmp_path / "from_scan.skmls"
+    rc = main(
+        [
+            "train",
+            str(files["scan"]),
+            "-o",
+            str(model_path),
+            "--features",
+            "shape",
+            "--n-jobs",
+            "1",
+            "--random-state",
+            "1",
+            "-q",
+        ]
+    )
+    assert rc == 0
+    header = _persist.read_model_header(model_path)
+    meta = header["metadata"]
+    assert meta["data_kind"] == "classified scan"
+    assert meta["segmentation_preset"] == "mobile"
+    scene_classes = set(files["scene"].labels) - {"road", "curb", "sidewalk", "terrain"}
+    assert set(header["classes"]) <= scene_classes
+    assert meta["n_segments"] == sum(meta["class_counts"].values()) >= 2
+    # and predict with it: the training scan comes back largely as labelled
+    out = tmp_path / "again.las"
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(model_path),
+                "-o",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    res = read_las(out, attributes=["classification", "segment_id"])
+    truth = files["scene"].labels
+    inside = res.attributes["segment_id"] >= 0
+    pred = np.array([res.class_names[int(c)] for c in res.attributes["classification"]])
+    assert np.mean(pred[inside] == truth[inside]) > 0.5
+
+
+def _flat_with_map(files, tmp_path, classes=("car", "tree", "pole")):
+    flat = tmp_path / "flat"
+    flat.mkdir()
+    lines = ["file,label"]
+    for path in sorted(files["folder"].rglob("*.xyz")):
+        if path.parent.name in classes:
+            (flat / path.name).write_bytes(path.read_bytes())
+            lines.append(f"{path.name},{path.parent.name}")
+    (tmp_path / "map.csv").write_text("\n".join(lines) + "\n")
+    return flat, tmp_path / "map.csv"
+
+
+def test_train_with_label_map_and_two_step(files, tmp_path):
+    flat, labels = _flat_with_map(files, tmp_path)
+    model_path = tmp_path / "two.skmls"
+    rc = main(
+        [
+            "train",
+            str(flat),
+            "--labels",
+            str(labels),
+            "-o",
+            str(model_path),
+            "--features",
+            "shape",
+            "--classifier",
+            "two-step",
+            "--groups",
+            "vertical=pole,tree",
+            "-q",
+        ]
+    )
+    assert rc == 0
+    model, header = _persist.load_model(model_path)
+    assert header["classes"] == ["car", "pole", "tree"]
+    assert model.steps[-1][1].groups_ == {"vertical": ["pole", "tree"]}
+    bad = [
+        "train",
+        str(flat),
+        "--labels",
+        str(labels),
+        "-o",
+        str(model_path),
+        "--features",
+        "shape",
+        "--classifier",
+        "two-step",
+        "--groups",
+        "g=pole,bus",
+    ]
+    assert main(bad) == 2
+
+
+@pytest.mark.slow
+def test_train_pfh_bag_of_features(files, tmp_path):
+    # the thesis' path (PFH + BoF) from a flat folder plus a file,label map
+    flat, labels = _flat_with_map(files, tmp_path)
+    model_path = tmp_path / "pfh.skmls"
+    rc = main(
+        [
+            "train",
+            str(flat),
+            "--labels",
+            str(labels),
+            "-o",
+            str(model_path),
+            "--classifier",
+            "svm",
+            "--n-words",
+            "10",
+            "-q",
+        ]
+    )
+    assert rc == 0
+    model, header = _persist.load_model(model_path)
+    assert header["steps"][:2] == ["pfhextractor", "bagoffeaturesencoder"]
+    out = tmp_path / "pfh.laz"
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(model_path),
+                "-o",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    rows = _rows(tmp_path / "pfh_objects.csv")
+    assert rows and {r["class"] for r in rows} <= {"car", "pole", "tree"}
+
+
+@pytest.mark.slow
+def test_train_voxnet_features(files, tmp_path):
+    model_path = tmp_path / "voxnet.skmls"
+    rc = main(
+        ["train", str(files["folder"]), "-o", str(model_path), "--features", "voxnet",
+         "--epochs", "1", "-q"]
+    )  # fmt: skip
+    assert rc == 0
+    model, header = _persist.load_model(model_path)
+    assert header["steps"][:2] == ["voxelgridtransformer", "voxnetfeaturizer"]
+    out = tmp_path / "vox.las"
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(model_path),
+                "-o",
+                str(out),
+                "-q",
+            ]
+        )
+        == 0
+    )
+
+
+def test_evaluate_reports(files, tmp_path, capsys):
+    md = tmp_path / "report.md"
+    rc = main(
+        [
+            "evaluate",
+            str(files["folder"]),
+            "--features",
+            "shape",
+            "--n-splits",
+            "3",
+            "-o",
+            str(md),
+            "-q",
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "macro F1" in out and "fold 2" in out and "confusion matrix" in out
+    text = md.read_text()
+    assert text.startswith("# sklearn-mls evaluate") and "| fold 0 |" in text.replace(
+        "  ", " "
+    )
+    csv_path = tmp_path / "report.csv"
+    assert (
+        main(
+            [
+                "evaluate",
+                str(files["folder"]),
+                "--features",
+                "shape",
+                "--n-splits",
+                "3",
+                "-o",
+                str(csv_path),
+                "-q",
+            ]
+        )
+        == 0
+    )
+    rows = _rows(csv_path)
+    assert {r["class"] for r in rows} >= set(CLASSES)
+
+
+def test_evaluate_transfer_scores_target_only(files, tmp_path, capsys):
+    src = tmp_path / "source"
+    X, y = make_street_objects(6, classes=CLASSES, sensor="hdl64e", random_state=5)
+    for i, (seg, label) in enumerate(zip(X, y)):
+        (src / label).mkdir(parents=True, exist_ok=True)
+        np.save(src / label / f"{label}{i}.npy", seg[:, :3])
+    csv_path = tmp_path / "transfer.csv"
+    rc = main(
+        [
+            "evaluate",
+            str(files["folder"]),
+            "--source",
+            str(src),
+            "--features",
+            "shape",
+            "--n-splits",
+            "5",
+            "--n-estimators",
+            "10",
+            "-o",
+            str(csv_path),
+            "-q",
+        ]
+    )
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "TrAdaBoost" in out and "5 target folds" in out
+    rows = {r["class"]: r for r in _rows(csv_path)}
+    # only the 25 target samples are scored (5 per class), never the source
+    assert [int(rows[c]["support"]) for c in CLASSES] == [5] * 5
+
+
+def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):
+    missing = tmp_path / "nope"
+    assert main(["train", str(missing), "-o", str(tmp_path / "m")]) == 2
+    assert "no such file or folder" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(missing),
+                "-o",
+                str(tmp_path / "o.las"),
+            ]
+        )
+        == 2
+    )
+    assert "no such model file" in capsys.readouterr().err
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(files["model"]),
+                "-o",
+                str(tmp_path / "o.txt"),
+            ]
+        )
+        == 2
+    )
+    assert ".las or .laz" in capsys.readouterr().err
+    bogus = tmp_path / "bogus.skmls"
+    bogus.write_bytes(b"not a model")
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(bogus),
+                "-o",
+                str(tmp_path / "o.las"),
+            ]
+        )
+        == 2
+    )
+    assert "not an sklearn_mls model file" in capsys.readouterr().err
+    # a model file saved with another scikit-learn minor version is refused
+    model, _ = _persist.load_model(files["model"])
+    real = _persist._versions
+    monkeypatch.setattr(_persist, "_versions", lambda: {**real(), "sklearn": "1.2.0"})
+    old = tmp_path / "old.skmls"
+    _persist.save_model(model, old)
+    monkeypatch.setattr(_persist, "_versions", real)
+    assert (
+        main(
+            [
+                "predict",
+                str(files["scan"]),
+                "--model",
+                str(old),
+                "-o",
+                str(tmp_path / "o.las"),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert "sklearn 1.2.0" in err and "retrain" in err
+    # a single class cannot be trained
+    one = tmp_path / "one" / "car"
+    one.mkdir(parents=True)
+    for p in list((files["folder"] / "car").glob("*.xyz"))[:2]:
+        (one / p.name).write_bytes(p.read_bytes())
+    assert main(["train", str(one.parent), "-o", str(tmp_path / "m"), "-q"]) == 2
+    assert "at least 2" in capsys.readouterr().err
+    # a scan without object classes
+    plain = tmp_path / "plain.las"
+    write_las(plain, files["scene"].points[:5000])
+    assert main(["train", str(plain), "-o", str(tmp_path / "m"), "-q"]) == 2
+    assert "no object classes" in capsys.readouterr().err
+
+
+def test_help_documents_exit_codes(capsys):
+    for cmd in ("train", "predict", "evaluate"):
+        with pytest.raises(SystemExit) as exc:
+            main([cmd, "--help"])
+        assert exc.value.code == 0
+        out = capsys.readouterr().out
+        assert "exit codes" in out and "--n-jobs" in out and "trust" in out
+        if cmd != "predict":
+            assert "--random-state" in out
+
+
+def test_linear_unit_from_crs():
+    feet = (
+        'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],'
+        'UNIT["foot",0.3048,AUTHORITY["EPSG","9002"]]]'
+    )
+    assert linear_unit(feet) == pytest.approx(0.3048)
+    assert linear_unit('GEOGCS["g",UNIT["degree",0.0174]]') == 1.0
+    assert linear_unit(None) == 1.0
+
+
+@pytest.mark.data
+@pytest.mark.skipif(not AUTZEN.exists(), reason=f"{AUTZEN} not present")
+def test_predict_autzen_airborne_feet(files, tmp_path):
+    out = tmp_path / "autzen.laz"
+    rc = main(
+        ["predict", str(AUTZEN), "--model", str(files["model"]), "-o", str(out), "-q"]
+    )
+    assert rc == 0
+    src = read_las(AUTZEN, attributes=["classification"])
+    res = read_las(out, attributes=["classification", "segment_id"])
+    assert len(res.points) == len(src.points) == 110_000
+    seg = res.attributes["segment_id"]
+    assert seg.max() >= 5  # the airborne preset finds objects (trees, buildings)
+    names = np.array(
+        [res.class_names[int(c)] for c in res.attributes["classification"]]
+    )
+    assert set(names[seg >= 0]) <= set(CLASSES)
+    # the ground found agrees with the file's ground labels where it says ground
+    file_ground = src.attributes["classification"] == 2
+    assert np.mean(names[file_ground] == "ground") > 0.8
+    rows = _rows(tmp_path / "autzen_objects.csv")
+    assert len(rows) == seg.max() + 1
+    # centroids in the file's unit (feet), inside the scan's bounds
+    c = np.array([[float(r[f"centroid_{a}"]) for a in "xyz"] for r in rows])
+    assert np.all(c >= src.points.min(0) - 1) and np.all(c <= src.points.max(0) + 1)
+
+
+def test_benchmark_summary_from_result_files(tmp_path, monkeypatch):
+    # the single benchmark entry point rebuilds its summary from result JSONs
+    import importlib.util
+    import json
+
+    path = Path(__file__).parents[1] / "benchmarks" / "run_all.py"
+    spec = importlib.util.spec_from_file_location("bench_run_all", path)
+    run_all = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(run_all)
+    results = tmp_path / "results"
+    results.mkdir()
+    monkeypatch.setattr(run_all, "RESULTS", results)
+    monkeypatch.setattr(run_all, "SUMMARY_JSON", results / "summary.json")
+    monkeypatch.setattr(run_all, "SUMMARY_MD", tmp_path / "SUMMARY.md")
+    pfh = {
+        "machine": {"date": "2026-01-01 00:00:00 UTC", "cpu_count": 2},
+        "ratios": {"pfh_k6_vs_open3d_normals_plus_fpfh": 4.5},
+        "points_per_s": {"ours_pfh_k6": 1e5, "open3d_normals_plus_fpfh_knn30": 2.2e4},
+    }
+    (results / "pfh_quick.json").write_text(json.dumps(pfh))
+    pfh["ratios"]["pfh_k6_vs_open3d_normals_plus_fpfh"] = 3.0
+    (results / "pfh.json").write_text(json.dumps(pfh))  # full mode wins
+    (results / "mystery.json").write_text(json.dumps({"a": {"speed_ratio": 2.0}}))
+    summary = run_all.build_summary(["pfh", "mystery", "absent"])
+    assert summary["missing"] == ["absent"]
+    rows = {r["topic"]: r for r in summary["rows"]}
+    assert rows["pfh"]["verdict"] == "3.00x **misses**"
+    assert rows["pfh"]["source"] == "results/pfh.json"
+    assert rows["mystery"]["figure"] == "a.speed_ratio"  # generic extraction
+    md = (tmp_path / "SUMMARY.md").read_text()
+    assert "| PFH (issue 5) |" in md and "2026-01-01" in md and "absent" in md
+    assert json.loads((results / "summary.json").read_text())["rows"]
