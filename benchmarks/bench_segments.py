@@ -89,7 +89,7 @@ def main(quick=False):
         f"| 1,000,000 segments: index every 2nd | {t_index:.3f} | |\n"
         f"| 1,000,000 segments: pickle round trip ({len(blob) / 2**20:.0f} MiB) | {t_pickle:.3f} | |\n"
     )
-    save_results("segments", results, md)
+    save_results("segments_quick" if quick else "segments", results, md)
     return results
 
 

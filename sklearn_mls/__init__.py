@@ -9,6 +9,7 @@ as the user set it.
 from importlib import import_module
 
 from ._domain import UNLABELED, UNLABELED_STR
+from ._persist import ModelFileError, load_model, read_model_header, save_model
 from ._segments import RaggedArray, SegmentArray, check_segments
 from ._version import __version__
 
@@ -34,7 +35,11 @@ __all__ = [
     "RaggedArray",
     "SegmentArray",
     "__version__",
+    "ModelFileError",
     "check_segments",
+    "load_model",
+    "read_model_header",
+    "save_model",
     *sorted(_LAZY),
 ]
 
