@@ -32,6 +32,10 @@ class SegmentInputMixin:
         centre each segment).
     ``_segment_rtol`` : float
         Relative tolerance of the invariance checks (float round-off, ties).
+    ``_input_kind`` : {"points", "ragged"}
+        ``"points"``: segments of points (``x, y, z`` first); ``"ragged"``:
+        per-segment sets of descriptors (a :class:`~sklearn_mls.RaggedArray`,
+        where empty sets and any width are valid).
     """
 
     _segment_min_points = 1
@@ -39,6 +43,7 @@ class SegmentInputMixin:
     _segment_order_invariant = True
     _segment_translation_invariant = False
     _segment_rtol = 1e-7
+    _input_kind = "points"
 
     def _validate_segments(self, X, *, dtype=None, input_name="X"):
         return check_segments(

@@ -287,6 +287,9 @@ def _bad_inputs(estimator):
         few = list(segs)
         few[5] = segs[5][: min_pts - 1]
         cases.append(("too few points", 5, few))
+    if getattr(estimator, "_input_kind", "points") == "ragged":
+        # descriptor sets: empty sets and any width are valid input
+        cases = [c for c in cases if c[0] == "non-finite"]
     return cases
 
 

@@ -1,0 +1,220 @@
+"""The work behind ``sklearn-mls demo``: the thesis' Chapter 3 path end to end.
+
+Simulate labelled Lynx-like street objects (the thesis' five classes), describe
+each object by dense PFH descriptors, encode them as a bag of features and
+classify in two steps (pole-like classes grouped) with 5-fold stratified
+cross-validation; print the per-class report with macro and weighted F1.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import CLIError
+
+__all__ = [
+    "DEMO_CLASSES",
+    "POLE_GROUP",
+    "VEHICLE_KINDS",
+    "run_demo",
+    "simulate_thesis_classes",
+]
+
+#: The thesis' classes (its Chapter 3 experiment).
+DEMO_CLASSES = ("tree", "lamp_post", "traffic_sign", "vehicle", "street_light")
+#: Simulator classes merged into ``vehicle``.
+VEHICLE_KINDS = ("car", "van", "ute", "4wd", "truck", "bus")
+#: The pole-like group of the two-step classifier.
+POLE_GROUP = {"pole-like": ["lamp_post", "traffic_sign", "street_light"]}
+
+_DEFAULT_N = 24
+
+
+def _say(msg, stream=None):
+    print(msg, file=stream or sys.stdout, flush=True)
+
+
+def simulate_thesis_classes(counts, *, sensor="lynx", random_state=0, verbose=0):
+    """Simulated objects of the thesis' classes, vehicles merged.
+
+    Parameters
+    ----------
+    counts : dict of {str: int}
+        Objects per class of :data:`DEMO_CLASSES`; the ``vehicle`` count is
+        split as evenly as possible over :data:`VEHICLE_KINDS`.
+    sensor, random_state, verbose
+        As in :func:`sklearn_mls.datasets.make_street_objects`.
+
+    Returns
+    -------
+    X : SegmentArray
+    y : ndarray of str
+    """
+    from ..datasets import make_street_objects
+
+    sim = {}
+    for label, n in counts.items():
+        if label == "vehicle":
+            share = np.full(len(VEHICLE_KINDS), n // len(VEHICLE_KINDS))
+            share[: n % len(VEHICLE_KINDS)] += 1
+            sim.update({k: int(s) for k, s in zip(VEHICLE_KINDS, share) if s})
+        else:
+            sim[label] = int(n)
+    X, y = make_street_objects(
+        sim, sensor=sensor, random_state=random_state, verbose=verbose
+    )
+    y = np.asarray(y, dtype=object)
+    y[np.isin(y, VEHICLE_KINDS)] = "vehicle"
+    return X, y.astype(str)
+
+
+def _local_features(n_jobs, verbose):
+    """PFHExtractor, or GlobalShapeFeatures when PFH is not available."""
+    try:
+        from .. import PFHExtractor
+    except (ImportError, AttributeError):
+        from .. import GlobalShapeFeatures
+
+        return GlobalShapeFeatures(), "global shape features (PFHExtractor unavailable)"
+    params = PFHExtractor().get_params()
+    kw = {k: v for k, v in (("n_jobs", n_jobs), ("verbose", verbose)) if k in params}
+    return PFHExtractor(k=6, n_bins=5, **kw), "PFH (k=6, 125 bins, dense)"
+
+
+def run_demo(
+    n_per_class=None, random_state=0, n_jobs=None, output=None, *, stream=None
+):
+    """Run the demo and return its :class:`~sklearn_mls.metrics.CrossValReport`.
+
+    Parameters
+    ----------
+    n_per_class : int, default=None
+        Objects per class (``None``: 24); at least 2. Fewer than 5 reduce the
+        number of folds to ``n_per_class``.
+    random_state : int, default=0
+        Seeds the simulation, the folds and every estimator.
+    n_jobs : int, default=None
+        Parallel jobs of the feature extraction (and the cross-validation
+        folds when given).
+    output : str or path-like, default=None
+        Write the report: ``.csv`` (the per-class table), ``.md`` (markdown
+        tables: per class, per fold, confusion matrix), else plain text.
+    stream : file-like, default=None
+        Where progress lines go (standard output).
+    """
+    from sklearn.base import clone
+    from sklearn.model_selection import StratifiedKFold
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from .. import BagOfFeaturesEncoder, RaggedArray, TwoStepHierarchicalClassifier
+    from ..metrics import CrossValReport, classification_report, confusion_matrix_report
+    from ..utils._progress import progress
+    from ..utils._sklearn import _safe_indexing
+
+    n = _DEFAULT_N if n_per_class is None else int(n_per_class)
+    if n < 2:
+        raise CLIError(f"--n-per-class must be at least 2, got {n}.")
+    if output is not None:
+        out_dir = os.path.dirname(os.path.abspath(os.fspath(output)))
+        if not os.path.isdir(out_dir):
+            raise CLIError(f"cannot write {output}: folder {out_dir} does not exist.")
+    n_splits = min(5, n)
+    t_all = time.perf_counter()
+
+    def stage(k, text):
+        _say(f"[{k}/4] {text} ...", stream)
+        return time.perf_counter()
+
+    def done(t0, extra=""):
+        _say(f"      done in {time.perf_counter() - t0:.1f} s{extra}", stream)
+
+    t0 = stage(
+        1, f"simulating {n} Lynx-like objects per class ({', '.join(DEMO_CLASSES)})"
+    )
+    X, y = simulate_thesis_classes(
+        dict.fromkeys(DEMO_CLASSES, n), random_state=random_state, verbose=1
+    )
+    done(t0, f": {len(X)} objects, {X.n_points:,} points")
+
+    extractor, what = _local_features(n_jobs, verbose=1)
+    t0 = stage(2, f"describing every object: {what}")
+    D = extractor.fit_transform(X)
+    if isinstance(D, RaggedArray):
+        extra = f": {D.n_rows:,} descriptors of {D.n_columns} bins"
+    else:
+        D = np.asarray(D)
+        extra = f": {D.shape[1]} features per object"
+    done(t0, extra)
+
+    steps = []
+    if isinstance(D, RaggedArray):
+        steps.append(BagOfFeaturesEncoder(n_words=30, random_state=random_state))
+    clf = TwoStepHierarchicalClassifier(
+        groups=POLE_GROUP, random_state=random_state, n_jobs=n_jobs
+    )
+    pipe = make_pipeline(*steps, StandardScaler(), clf)
+    t0 = stage(
+        3,
+        f"{n_splits}-fold cross-validation of "
+        + ("bag of features (30 words) -> " if steps else "")
+        + "two-step classifier (pole-like group, random forests)",
+    )
+    cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=random_state)
+    labels = np.asarray(DEMO_CLASSES)
+    y_pred = np.empty(len(y), dtype=object)
+    folds = []
+    for train, test in progress(
+        list(cv.split(np.zeros(len(y)), y)), verbose=1, desc="folds", unit="fold"
+    ):
+        est = clone(pipe).fit(_safe_indexing(D, train), y[train])
+        pred = est.predict(_safe_indexing(D, test))
+        y_pred[test] = pred
+        folds.append(classification_report(y[test], pred, labels=labels))
+    pooled = classification_report(y, y_pred.astype(str), labels=labels)
+    report = CrossValReport(
+        folds, pooled, y_pred.astype(str), np.ones(len(y), dtype=bool)
+    )
+    done(t0)
+
+    t0 = stage(4, "report (out-of-fold predictions of all folds pooled)")
+    _say("", stream)
+    _say(pooled.to_string("text"), stream)
+    _say(
+        f"macro F1 = {pooled.macro_f1:.3f}   weighted F1 = {pooled.weighted_f1:.3f}   "
+        f"accuracy = {pooled.accuracy:.3f}",
+        stream,
+    )
+    _say("", stream)
+    _say(report.summary("text"), stream)
+    _say(confusion_matrix_report(y, y_pred.astype(str), labels=labels), stream)
+    if output is not None:
+        path = os.fspath(output)
+        if path.endswith(".csv"):
+            text = pooled.to_string("csv")
+        elif path.endswith(".md"):
+            text = (
+                f"# sklearn-mls demo: {n} simulated Lynx-like objects per class, "
+                f"{what}, bag of features, two-step classifier, {n_splits}-fold CV\n\n"
+                "## Per class (pooled out-of-fold predictions)\n\n"
+                + pooled.to_string("markdown")
+                + f"\nmacro F1 = {pooled.macro_f1:.3f}, weighted F1 = "
+                f"{pooled.weighted_f1:.3f}, accuracy = {pooled.accuracy:.3f}\n\n"
+                "## Per fold\n\n"
+                + report.summary("markdown")
+                + "\n## Confusion matrix (rows true, columns predicted)\n\n"
+                + confusion_matrix_report(
+                    y, y_pred.astype(str), labels=labels, fmt="markdown"
+                )
+            )
+        else:
+            text = pooled.to_string("text") + "\n" + report.summary("text")
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        _say(f"report written to {path}", stream)
+    done(t0, f" (total {time.perf_counter() - t_all:.1f} s)")
+    return report
