@@ -1,0 +1,135 @@
+"""``sklearn-mls simulate``: write simulated scans and labelled objects as files.
+
+``simulate scene -o street.laz`` writes a classified street scan (per-point
+class and ``segment_id`` = object instance), ``simulate objects -o objects/``
+a folder of labelled object files (one sub-folder per class), so the whole
+command-line workflow (train, segment, predict, evaluate) can be tried
+without data of one's own.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import CLIError
+from ._common import EXIT_CODES, HelpFormatter, Progress, add_common_args
+
+
+def add_parser(sub):
+    p = sub.add_parser(
+        "simulate",
+        help="write a simulated street scan (LAS/LAZ) or labelled object files",
+        description=(
+            "Simulate a mobile-lidar street scan or labelled street objects with "
+            "the built-in ray-casting scanner and write them as files: 'scene' "
+            "writes a LAS/LAZ scan with a class per point and the object "
+            "instance as the segment_id dimension; 'objects' writes one file per "
+            "object into a sub-folder per class (the layout 'train' reads)."
+        ),
+        epilog=EXIT_CODES,
+        formatter_class=HelpFormatter,
+    )
+    p.add_argument("what", choices=("scene", "objects"), help="what to simulate")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="scene: a .las/.laz file; objects: a folder",
+    )
+    p.add_argument(
+        "--sensor",
+        default=None,
+        help="sensor profile: lynx (mobile mapper) or hdl64e (spinning); default "
+        "lynx for a scene, hdl64e for objects",
+    )
+    p.add_argument("--length", type=float, default=100.0, help="scene length in metres")
+    p.add_argument("--n-per-class", type=int, default=20, help="objects per class")
+    p.add_argument(
+        "--classes",
+        default=None,
+        help="comma-separated object classes (default: all; see sklearn_mls.datasets"
+        ".CLASSES)",
+    )
+    p.add_argument(
+        "--format",
+        dest="file_format",
+        choices=("xyz", "csv", "npy", "las"),
+        default="xyz",
+        help="object file format",
+    )
+    add_common_args(p, n_jobs=False)
+    p.set_defaults(func=run)
+    return p
+
+
+def _scene(args, progress):
+    from ..datasets import make_street_scene, write_las
+
+    out = Path(args.output)
+    if out.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"a scene is written as .las or .laz, got {out.name!r}")
+    progress.step(f"simulating a {args.length:g} m street ({args.sensor or 'lynx'})")
+    try:
+        scene = make_street_scene(
+            length=args.length,
+            sensor=args.sensor or "lynx",
+            random_state=args.random_state,
+        )
+    except (ValueError, TypeError) as exc:
+        raise CLIError(str(exc)) from None
+    progress.done(f": {len(scene.points):,} points, {len(scene.objects)} objects")
+    progress.step(f"writing {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_las(out, scene.points, np.asarray(scene.labels, dtype=str), scene.instance)
+    progress.done()
+    print(f"{out}: {len(scene.points):,} points, {len(scene.objects)} objects")
+
+
+def _objects(args, progress):
+    from ..datasets import make_street_objects, write_las, write_xyz
+
+    out = Path(args.output)
+    classes = (
+        None if args.classes is None else [c.strip() for c in args.classes.split(",")]
+    )
+    sensor = args.sensor or "hdl64e"
+    progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
+    try:
+        X, y = make_street_objects(
+            args.n_per_class,
+            classes=classes,
+            sensor=sensor,
+            random_state=args.random_state,
+        )
+    except (ValueError, TypeError) as exc:
+        raise CLIError(str(exc)) from None
+    progress.done(f": {len(X)} objects, {X.n_points:,} points")
+    progress.step(f"writing {args.file_format} files under {out}/")
+    counts = {}
+    for points, label in zip(X, y):
+        k = counts.get(label, 0)
+        counts[label] = k + 1
+        folder = out / str(label)
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / f"{label}_{k:04d}.{args.file_format}"
+        if args.file_format == "npy":
+            np.save(path, points)
+        elif args.file_format == "las":
+            write_las(path, points)
+        else:
+            write_xyz(path, points, delimiter="," if args.file_format == "csv" else " ")
+    progress.done()
+    print(f"{out}/: {len(X)} objects in {len(counts)} class folders")
+
+
+def run(args):
+    progress = Progress(2, quiet=args.quiet)
+    if args.n_per_class < 1:
+        raise CLIError("--n-per-class must be at least 1")
+    if args.what == "scene":
+        _scene(args, progress)
+    else:
+        _objects(args, progress)
+    return 0

@@ -1,0 +1,42 @@
+"""``sklearn-mls simulate`` writes scans and object folders the other commands read."""
+
+import numpy as np
+import pytest
+
+from sklearn_mls._cli import main
+from sklearn_mls.datasets import load_object_folder, read_las
+
+
+def test_simulate_scene_writes_classified_las(tmp_path, capsys):
+    out = tmp_path / "street.laz"
+    assert main(["simulate", "scene", "-o", str(out), "--length", "15", "-q"]) == 0
+    scan = read_las(out, attributes=["classification", "segment_id"])
+    codes = scan.attributes["classification"]
+    seg = scan.attributes["segment_id"]
+    assert len(scan.points) > 10_000
+    assert (codes == 2).any() or (codes == 11).any(), "ground/road classes missing"
+    assert (seg >= 0).any() and (seg == -1).any()
+    assert "points" in capsys.readouterr().out
+
+
+def test_simulate_objects_folder_is_loadable(tmp_path):
+    out = tmp_path / "objects"
+    args = ["simulate", "objects", "-o", str(out), "--n-per-class", "2"]
+    args += ["--classes", "car,pole", "--format", "npy", "-q"]
+    assert main(args) == 0
+    X, y = load_object_folder(out, return_X_y=True)
+    assert len(X) == 4 and sorted(np.unique(y)) == ["car", "pole"]
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["scene", "-o", "x.txt"], "las or .laz"),
+        (["objects", "-o", "o", "--classes", "unicorn"], "unicorn"),
+        (["objects", "-o", "o", "--n-per-class", "0"], "at least 1"),
+    ],
+)
+def test_simulate_user_errors(tmp_path, capsys, monkeypatch, args, match):
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", *args, "-q"]) == 2
+    assert match in capsys.readouterr().err
