@@ -547,9 +547,9 @@ def check_segments(
                 f"has {lens[i]} points; this stage needs at least {min_points}",
                 estimator,
             )
-        finite = np.isfinite(seg.points[:, :3]).all(axis=1)
-        if not finite.all():
-            row = int(np.flatnonzero(~finite)[0])
+        xyz = seg.points[:, :3]
+        if not np.isfinite(xyz).all():  # fast global test; locate only on failure
+            row = int(np.flatnonzero(~np.isfinite(xyz).all(axis=1))[0])
             i = int(np.searchsorted(seg.offsets, row, side="right") - 1)
             raise _bad_segment_error(
                 input_name,
