@@ -1,0 +1,351 @@
+"""Numba kernels of :class:`~sklearn_mls.VoxelGridTransformer`.
+
+All kernels run on the flat ``(N, d)`` points plus ``offsets`` of a
+:class:`~sklearn_mls.SegmentArray`, in parallel over the (segment, rotation)
+tasks; each task writes its own grid, so there are no write races and the
+result does not depend on the number of threads.
+
+Grid geometry (shared by every kernel)
+--------------------------------------
+For one task (segment ``s`` rotated by angle ``a`` about the vertical axis):
+
+1. ``q = R(a) @ (p - p0)`` for each point ``p`` (``p0`` = the segment's first
+   point, subtracted for round-off only; ``R(a)`` rotates x, y, keeps z).
+2. A centre ``c`` of the rotated points: centroid, bounding-box centre, or
+   bottom-centre (bounding-box centre in x, y and the lowest z).
+3. The voxel size ``r``: the given resolution, or (``fit``) the largest
+   bounding-box edge divided by ``G - 1``, so the whole segment fits.
+4. Continuous grid coordinates ``u = (q - c) / r + h`` with ``h = G / 2`` on
+   every axis except z under bottom centring (``h = 0``: the lowest point is
+   in layer 0); voxel ``(i, j, k) = floor(u)``; ``i`` is x, ``j`` y, ``k`` z.
+5. Points with a coordinate outside ``[0, G)`` are dropped, or clipped to the
+   border voxel (``clip``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# centring codes
+CENTROID = 0
+BBOX = 1
+BOTTOM = 2
+# occupancy codes
+HIT = 0
+DENSITY = 1
+FREE_SPACE = 2
+
+
+@njit(cache=True)
+def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
+    """Centre (cx, cy, cz), inverse voxel size, z offset for one task."""
+    x0 = points[lo, 0]
+    y0 = points[lo, 1]
+    z0 = points[lo, 2]
+    mnx = mny = mnz = np.inf
+    mxx = mxy = mxz = -np.inf
+    sx = sy = sz = 0.0
+    for p in range(lo, hi):
+        x = points[p, 0] - x0
+        y = points[p, 1] - y0
+        z = points[p, 2] - z0
+        xr = c * x - s * y
+        yr = s * x + c * y
+        mnx = min(mnx, xr)
+        mxx = max(mxx, xr)
+        mny = min(mny, yr)
+        mxy = max(mxy, yr)
+        mnz = min(mnz, z)
+        mxz = max(mxz, z)
+        sx += xr
+        sy += yr
+        sz += z
+    n = hi - lo
+    if centering == CENTROID:
+        cx = sx / n
+        cy = sy / n
+        cz = sz / n
+    else:
+        cx = 0.5 * (mnx + mxx)
+        cy = 0.5 * (mny + mxy)
+        cz = 0.5 * (mnz + mxz) if centering == BBOX else mnz
+    if fit:
+        ext = max(mxx - mnx, max(mxy - mny, mxz - mnz))
+        r = ext / (grid_size - 1) if ext > 0 else 1.0
+    else:
+        r = resolution
+    hz = 0.0 if centering == BOTTOM else 0.5 * grid_size
+    return x0, y0, z0, cx, cy, cz, 1.0 / r, hz
+
+
+@njit(cache=True)
+def _cell(u, g, clip):
+    """Voxel index of continuous coordinate ``u``; -1 when outside (drop)."""
+    if u >= 0.0 and u < g:
+        return int(u)
+    if not clip:
+        return -1
+    if u < 0.0:
+        return 0
+    if u >= g:
+        return g - 1
+    return -1  # NaN
+
+
+@njit(parallel=True, cache=True)
+def voxelize_counts(
+    points,
+    offsets,
+    seg_idx,
+    cos_a,
+    sin_a,
+    grid_size,
+    resolution,
+    fit,
+    centering,
+    occupancy,
+    clip,
+    out,
+):
+    """Hit or density grids: ``out[t, 0]`` for task ``t`` (zero-filled).
+
+    ``seg_idx[t]`` is the segment of task ``t``; ``cos_a[t]``, ``sin_a[t]``
+    its rotation. ``occupancy`` is ``HIT`` (1 where any point falls) or
+    ``DENSITY`` (point count divided by the task's largest count).
+    """
+    g = grid_size
+    half = 0.5 * g
+    for t in prange(seg_idx.shape[0]):
+        sgi = seg_idx[t]
+        lo = offsets[sgi]
+        hi = offsets[sgi + 1]
+        c = cos_a[t]
+        s = sin_a[t]
+        x0, y0, z0, cx, cy, cz, inv, hz = _task_frame(
+            points, lo, hi, c, s, centering, fit, resolution, g
+        )
+        grid = out[t, 0]
+        for p in range(lo, hi):
+            x = points[p, 0] - x0
+            y = points[p, 1] - y0
+            z = points[p, 2] - z0
+            xr = c * x - s * y
+            yr = s * x + c * y
+            i = _cell((xr - cx) * inv + half, g, clip)
+            j = _cell((yr - cy) * inv + half, g, clip)
+            k = _cell((z - cz) * inv + hz, g, clip)
+            if i < 0 or j < 0 or k < 0:
+                continue
+            if occupancy == HIT:
+                grid[i, j, k] = 1.0
+            else:
+                grid[i, j, k] += 1.0
+        if occupancy == DENSITY:
+            mx = 0.0
+            for i in range(g):
+                for j in range(g):
+                    for k in range(g):
+                        mx = max(mx, grid[i, j, k])
+            if mx > 0:
+                sc = 1.0 / mx
+                for i in range(g):
+                    for j in range(g):
+                        for k in range(g):
+                            grid[i, j, k] *= sc
+
+
+@njit(cache=True)
+def _traverse(ax, ay, az, bx, by, bz, g, passes, ei, ej, ek):
+    """Amanatides-Woo walk from ``a`` to ``b`` (grid units), clipped to the
+    box ``[0, g)^3``; counts a pass in every voxel before the end voxel
+    ``(ei, ej, ek)``."""
+    dx = bx - ax
+    dy = by - ay
+    dz = bz - az
+    t0 = 0.0
+    t1 = 1.0
+    # slab clipping
+    for axis in range(3):
+        if axis == 0:
+            a, d = ax, dx
+        elif axis == 1:
+            a, d = ay, dy
+        else:
+            a, d = az, dz
+        if d == 0.0:
+            if a < 0.0 or a >= g:
+                return
+        else:
+            ta = (0.0 - a) / d
+            tb = (g - a) / d
+            if ta > tb:
+                ta, tb = tb, ta
+            t0 = max(t0, ta)
+            t1 = min(t1, tb)
+    if t0 >= t1:
+        return
+    px = ax + t0 * dx
+    py = ay + t0 * dy
+    pz = az + t0 * dz
+    i = min(max(int(math.floor(px)), 0), g - 1)
+    j = min(max(int(math.floor(py)), 0), g - 1)
+    k = min(max(int(math.floor(pz)), 0), g - 1)
+    big = np.inf
+    si = 1 if dx > 0 else -1
+    sj = 1 if dy > 0 else -1
+    sk = 1 if dz > 0 else -1
+    tdx = abs(1.0 / dx) if dx != 0.0 else big
+    tdy = abs(1.0 / dy) if dy != 0.0 else big
+    tdz = abs(1.0 / dz) if dz != 0.0 else big
+    if dx > 0:
+        tmx = t0 + (i + 1 - px) / dx
+    elif dx < 0:
+        tmx = t0 + (i - px) / dx
+    else:
+        tmx = big
+    if dy > 0:
+        tmy = t0 + (j + 1 - py) / dy
+    elif dy < 0:
+        tmy = t0 + (j - py) / dy
+    else:
+        tmy = big
+    if dz > 0:
+        tmz = t0 + (k + 1 - pz) / dz
+    elif dz < 0:
+        tmz = t0 + (k - pz) / dz
+    else:
+        tmz = big
+    for _ in range(3 * g + 3):
+        if i == ei and j == ej and k == ek:
+            return
+        passes[i, j, k] += 1.0
+        if tmx <= tmy and tmx <= tmz:
+            if tmx > t1:
+                return
+            i += si
+            tmx += tdx
+        elif tmy <= tmz:
+            if tmy > t1:
+                return
+            j += sj
+            tmy += tdy
+        else:
+            if tmz > t1:
+                return
+            k += sk
+            tmz += tdz
+        if i < 0 or j < 0 or k < 0 or i >= g or j >= g or k >= g:
+            return
+
+
+@njit(parallel=True, cache=True)
+def voxelize_free_space(
+    points,
+    offsets,
+    seg_idx,
+    cos_a,
+    sin_a,
+    grid_size,
+    resolution,
+    fit,
+    centering,
+    clip,
+    sensor_cols,
+    out,
+):
+    """Free-space-aware grids (VoxNet's density model with a flat prior).
+
+    Each point casts a ray from its sensor position (columns
+    ``sensor_cols``, same frame as x, y, z) to itself. With ``h`` hits and
+    ``m`` passes (rays through without a hit) a voxel holds
+    ``(h - m) / (h + m + 2)``: the Beta(1, 1) posterior mean of the
+    occupancy probability, ``2 * mu - 1`` so that an unobserved voxel is 0,
+    an observed-free one negative and an occupied one positive.
+    """
+    g = grid_size
+    half = 0.5 * g
+    for t in prange(seg_idx.shape[0]):
+        sgi = seg_idx[t]
+        lo = offsets[sgi]
+        hi = offsets[sgi + 1]
+        c = cos_a[t]
+        s = sin_a[t]
+        x0, y0, z0, cx, cy, cz, inv, hz = _task_frame(
+            points, lo, hi, c, s, centering, fit, resolution, g
+        )
+        hits = out[t, 0]
+        passes = np.zeros((g, g, g), dtype=np.float32)
+        for p in range(lo, hi):
+            x = points[p, 0] - x0
+            y = points[p, 1] - y0
+            z = points[p, 2] - z0
+            ux = (c * x - s * y - cx) * inv + half
+            uy = (s * x + c * y - cy) * inv + half
+            uz = (z - cz) * inv + hz
+            xs = points[p, sensor_cols[0]] - x0
+            ys = points[p, sensor_cols[1]] - y0
+            zs = points[p, sensor_cols[2]] - z0
+            vx = (c * xs - s * ys - cx) * inv + half
+            vy = (s * xs + c * ys - cy) * inv + half
+            vz = (zs - cz) * inv + hz
+            i = _cell(ux, g, clip)
+            j = _cell(uy, g, clip)
+            k = _cell(uz, g, clip)
+            inside = i >= 0 and j >= 0 and k >= 0
+            if inside:
+                hits[i, j, k] += 1.0
+            _traverse(vx, vy, vz, ux, uy, uz, g, passes, i, j, k)
+        for i in range(g):
+            for j in range(g):
+                for k in range(g):
+                    h = hits[i, j, k]
+                    m = passes[i, j, k]
+                    hits[i, j, k] = (h - m) / (h + m + 2.0) if h + m > 0 else 0.0
+
+
+def voxelize_numpy_loop(points, offsets, grid_size, resolution):
+    """Reference peer: per-object NumPy loop (hit grids, bottom centring).
+
+    Used by the tests (as an oracle) and the benchmark (as a peer).
+    """
+    n = len(offsets) - 1
+    g = grid_size
+    out = np.zeros((n, 1, g, g, g), dtype=np.float32)
+    for s in range(n):
+        p = points[offsets[s] : offsets[s + 1], :3]
+        mn = p.min(axis=0)
+        mx = p.max(axis=0)
+        cx, cy = 0.5 * (mn[:2] + mx[:2])
+        u = np.empty_like(p)
+        u[:, 0] = (p[:, 0] - cx) / resolution + 0.5 * g
+        u[:, 1] = (p[:, 1] - cy) / resolution + 0.5 * g
+        u[:, 2] = (p[:, 2] - mn[2]) / resolution
+        keep = np.all((u >= 0) & (u < g), axis=1)
+        ijk = u[keep].astype(np.int64)
+        out[s, 0, ijk[:, 0], ijk[:, 1], ijk[:, 2]] = 1.0
+    return out
+
+
+def voxelize_numpy_vectorized(points, offsets, grid_size, resolution):
+    """Reference peer: one vectorised NumPy pass over all points (hit grids,
+    bottom centring)."""
+    n = len(offsets) - 1
+    g = grid_size
+    p = points[:, :3]
+    seg = np.repeat(np.arange(n), np.diff(offsets))
+    starts = offsets[:-1]
+    mn = np.minimum.reduceat(p, starts, axis=0)
+    mx = np.maximum.reduceat(p, starts, axis=0)
+    ctr = 0.5 * (mn + mx)
+    ctr[:, 2] = mn[:, 2]
+    h = np.array([0.5 * g, 0.5 * g, 0.0])
+    u = (p - ctr[seg]) / resolution + h
+    keep = np.all((u >= 0) & (u < g), axis=1)
+    ijk = u[keep].astype(np.int64)
+    flat = ((seg[keep] * g + ijk[:, 0]) * g + ijk[:, 1]) * g + ijk[:, 2]
+    out = np.zeros(n * g**3, dtype=np.float32)
+    out[flat] = 1.0
+    return out.reshape(n, 1, g, g, g)
