@@ -199,8 +199,8 @@ class BagOfFeaturesEncoder(SegmentInputMixin, TransformerMixin, BaseEstimator):
       float64 cells of descriptors plus distances each), so memory does not
       grow with
       ``n_descriptors x n_words``; for inputs too large to hold at all,
-      encode chunks of segments, e.g. ``np.vstack([enc.transform(c) for c in
-      PFHExtractor().iter_transform(X)])``.
+      encode chunks of segments, e.g. ``np.vstack([enc.transform(d) for _, d
+      in pfh.iter_transform(X)])`` with a fitted ``pfh = PFHExtractor()``.
     - The output does not depend on the order of descriptors within a segment
       (up to float round-off).
 

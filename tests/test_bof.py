@@ -248,3 +248,16 @@ def test_in_pipeline_with_cross_validation():
     )
     scores = cross_val_score(pipe, R, np.asarray(y), cv=3)
     assert scores.mean() > 0.9
+
+
+def test_streamed_encoding_of_pfh_chunks_equals_whole():
+    from sklearn_mls import PFHExtractor
+    from sklearn_mls.utils.estimator_checks import make_check_segments
+
+    X, _ = make_check_segments(4)
+    pfh = PFHExtractor().fit(X)
+    enc = BagOfFeaturesEncoder(n_words=6, random_state=0).fit(pfh.transform(X))
+    whole = enc.transform(pfh.transform(X))
+    chunks = [enc.transform(d) for _, d in pfh.iter_transform(X, chunk_size=500)]
+    assert len(chunks) > 1
+    np.testing.assert_allclose(np.vstack(chunks), whole, rtol=1e-10, atol=1e-12)
