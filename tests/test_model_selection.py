@@ -313,10 +313,29 @@ def test_grid_search_with_tradaboost_end_to_end():
 
 
 # ---------------------------------------------------- skada interoperation
+def _import_skada():
+    """Import skada, undoing the global config change its import makes.
+
+    skada's ``__init__`` calls ``sklearn.set_config(enable_metadata_routing=
+    True)``; left in place, it would change every later test in the worker.
+    """
+    before = sklearn.get_config()
+    try:
+        skada = pytest.importorskip("skada")
+        pytest.importorskip("skada.metrics")
+        pytest.importorskip("skada.model_selection")
+    finally:
+        sklearn.set_config(**before)
+    return skada
+
+
 def test_skada_interoperates():
-    skada = pytest.importorskip("skada")
+    skada = _import_skada()
+    from skada import make_da_pipeline
     from skada.metrics import SupervisedScorer
     from skada.model_selection import SourceTargetShuffleSplit
+
+    assert not sklearn.get_config()["enable_metadata_routing"]
 
     X, y, sd = _domains(n_source=40, n_target=40)
     clf = LogisticRegression()
@@ -359,8 +378,6 @@ def test_skada_interoperates():
         np.testing.assert_allclose(skada_res["test_score"], ours_res["test_score"])
 
         # skada's DA pipeline receives sample_domain through our splitter
-        from skada import make_da_pipeline
-
         da = make_da_pipeline(StandardScaler(), LogisticRegression())
         da_res = cross_validate(
             da,
@@ -372,3 +389,4 @@ def test_skada_interoperates():
         )
         assert da_res["test_score"].shape == (4,)
     assert skada.__version__
+    assert not sklearn.get_config()["enable_metadata_routing"]
