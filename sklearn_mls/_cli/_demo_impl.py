@@ -72,19 +72,6 @@ def simulate_thesis_classes(counts, *, sensor="lynx", random_state=0, verbose=0)
     return X, y.astype(str)
 
 
-def _local_features(n_jobs, verbose):
-    """PFHExtractor, or GlobalShapeFeatures when PFH is not available."""
-    try:
-        from .. import PFHExtractor
-    except (ImportError, AttributeError):
-        from .. import GlobalShapeFeatures
-
-        return GlobalShapeFeatures(), "global shape features (PFHExtractor unavailable)"
-    params = PFHExtractor().get_params()
-    kw = {k: v for k, v in (("n_jobs", n_jobs), ("verbose", verbose)) if k in params}
-    return PFHExtractor(k=6, n_bins=5, **kw), "PFH (k=6, 125 bins, dense)"
-
-
 def run_demo(
     n_per_class=None, random_state=0, n_jobs=None, output=None, *, stream=None
 ):
@@ -106,15 +93,12 @@ def run_demo(
     stream : file-like, default=None
         Where progress lines go (standard output).
     """
-    from sklearn.base import clone
     from sklearn.model_selection import StratifiedKFold
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
-    from .. import BagOfFeaturesEncoder, RaggedArray, TwoStepHierarchicalClassifier
-    from ..metrics import CrossValReport, classification_report, confusion_matrix_report
-    from ..utils._progress import progress
-    from ..utils._sklearn import _safe_indexing
+    from .. import BagOfFeaturesEncoder, PFHExtractor, TwoStepHierarchicalClassifier
+    from ..metrics import confusion_matrix_report, cross_val_report
 
     n = _DEFAULT_N if n_per_class is None else int(n_per_class)
     if n < 2:
@@ -141,44 +125,29 @@ def run_demo(
     )
     done(t0, f": {len(X)} objects, {X.n_points:,} points")
 
-    extractor, what = _local_features(n_jobs, verbose=1)
+    what = "PFH (k=6, 125 bins, dense)"
     t0 = stage(2, f"describing every object: {what}")
-    D = extractor.fit_transform(X)
-    if isinstance(D, RaggedArray):
-        extra = f": {D.n_rows:,} descriptors of {D.n_columns} bins"
-    else:
-        D = np.asarray(D)
-        extra = f": {D.shape[1]} features per object"
-    done(t0, extra)
+    D = PFHExtractor(k=6, n_bins=5, n_jobs=n_jobs, verbose=1).fit_transform(X)
+    done(t0, f": {D.n_rows:,} descriptors of {D.n_columns} bins")
 
-    steps = []
-    if isinstance(D, RaggedArray):
-        steps.append(BagOfFeaturesEncoder(n_words=30, random_state=random_state))
     clf = TwoStepHierarchicalClassifier(
         groups=POLE_GROUP, random_state=random_state, n_jobs=n_jobs
     )
-    pipe = make_pipeline(*steps, StandardScaler(), clf)
+    pipe = make_pipeline(
+        BagOfFeaturesEncoder(n_words=30, random_state=random_state),
+        StandardScaler(),
+        clf,
+    )
     t0 = stage(
         3,
-        f"{n_splits}-fold cross-validation of "
-        + ("bag of features (30 words) -> " if steps else "")
-        + "two-step classifier (pole-like group, random forests)",
+        f"{n_splits}-fold cross-validation of bag of features (30 words) -> "
+        "two-step classifier (pole-like group, random forests)",
     )
     cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=random_state)
     labels = np.asarray(DEMO_CLASSES)
-    y_pred = np.empty(len(y), dtype=object)
-    folds = []
-    for train, test in progress(
-        list(cv.split(np.zeros(len(y)), y)), verbose=1, desc="folds", unit="fold"
-    ):
-        est = clone(pipe).fit(_safe_indexing(D, train), y[train])
-        pred = est.predict(_safe_indexing(D, test))
-        y_pred[test] = pred
-        folds.append(classification_report(y[test], pred, labels=labels))
-    pooled = classification_report(y, y_pred.astype(str), labels=labels)
-    report = CrossValReport(
-        folds, pooled, y_pred.astype(str), np.ones(len(y), dtype=bool)
-    )
+    report = cross_val_report(pipe, D, y, cv=cv, labels=labels, verbose=1)
+    pooled = report.report
+    y_pred = report.y_pred.astype(str)
     done(t0)
 
     t0 = stage(4, "report (out-of-fold predictions of all folds pooled)")
@@ -191,7 +160,7 @@ def run_demo(
     )
     _say("", stream)
     _say(report.summary("text"), stream)
-    _say(confusion_matrix_report(y, y_pred.astype(str), labels=labels), stream)
+    _say(confusion_matrix_report(y, y_pred, labels=labels), stream)
     if output is not None:
         path = os.fspath(output)
         if path.endswith(".csv"):
@@ -207,9 +176,7 @@ def run_demo(
                 "## Per fold\n\n"
                 + report.summary("markdown")
                 + "\n## Confusion matrix (rows true, columns predicted)\n\n"
-                + confusion_matrix_report(
-                    y, y_pred.astype(str), labels=labels, fmt="markdown"
-                )
+                + confusion_matrix_report(y, y_pred, labels=labels, fmt="markdown")
             )
         else:
             text = pooled.to_string("text") + "\n" + report.summary("text")

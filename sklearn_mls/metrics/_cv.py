@@ -9,6 +9,7 @@ from joblib import Parallel, delayed
 from sklearn.base import clone, is_classifier
 from sklearn.model_selection import check_cv
 
+from ..utils._progress import progress
 from ..utils._sklearn import _safe_indexing
 from ._report import classification_report, format_table
 
@@ -113,6 +114,7 @@ def cross_val_report(
     n_jobs : int, default=None
         Folds in parallel through joblib.
     verbose : int, default=0
+        Show a progress bar over the folds.
 
     Returns
     -------
@@ -137,9 +139,9 @@ def cross_val_report(
     if unknown:
         raise ValueError(f"cv.split does not accept {sorted(unknown)}")
     splits = list(cv.split(X, y, **split_params))
-    preds = Parallel(n_jobs=n_jobs, verbose=verbose)(
+    preds = Parallel(n_jobs=n_jobs)(
         delayed(_fit_predict)(estimator, X, y, train, test, params)
-        for train, test in splits
+        for train, test in progress(splits, verbose=verbose, desc="folds", unit="fold")
     )
     if labels is None:
         labels = np.unique(y)
