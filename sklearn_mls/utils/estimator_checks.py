@@ -34,7 +34,6 @@ import re
 
 import numpy as np
 from sklearn import clone
-from sklearn.base import is_classifier, is_regressor
 from sklearn.exceptions import NotFittedError
 from sklearn.utils import estimator_checks as _skchecks
 
@@ -83,7 +82,7 @@ def make_check_segments(n_per_class=6, random_state=0):
     """
     rng = np.random.default_rng(random_state)
     segs, labels = [], []
-    for k in range(n_per_class):
+    for _ in range(n_per_class):
         for label in ("pole", "box", "blob"):
             m = int(rng.integers(60, 121))
             if label == "pole":
@@ -105,7 +104,6 @@ def make_check_segments(n_per_class=6, random_state=0):
             p[:, :2] += rng.uniform(-2, 2, 2)
             segs.append(p)
             labels.append(label)
-        del k
     return SegmentArray.from_list(segs), np.asarray(labels)
 
 
@@ -115,8 +113,6 @@ def _fit_args(estimator, X, y):
     if isinstance(estimator, DomainAwareMixin):
         sd = np.where(np.arange(len(y)) % 2 == 0, 1, -1)
         kwargs["sample_domain"] = sd
-    if is_classifier(estimator) or is_regressor(estimator):
-        return (X, y), kwargs
     return (X, y), kwargs
 
 
