@@ -12,7 +12,15 @@ from numba import njit
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-__all__ = ["min_raster", "progressive_opening", "fill_surface", "sample_surface"]
+__all__ = [
+    "min_raster",
+    "progressive_opening",
+    "fill_surface",
+    "sample_surface",
+    "fit_terrain",
+    "fit_tiles",
+    "terrain_at",
+]
 
 
 @njit(cache=True, nogil=True)
@@ -97,28 +105,40 @@ def progressive_opening(zmin, valid, cell, slope, max_window):
     return objects & valid
 
 
-def fill_surface(zmin, ground_cells, k=8):
+def fill_surface(zmin, ground_cells, k=8, reach=3):
     """Terrain raster: ground cells keep their lowest point, others interpolated.
 
-    Each void cell takes the inverse-distance-weighted mean (power 2) of the
-    ``k`` nearest ground cells (a k-d tree over the ground cells that border
-    a void), which follows slopes across voids under cars and buildings.
+    Each void cell within ``reach`` cells of a cell holding points takes the
+    inverse-distance-weighted mean (power 2) of the ``k`` nearest ground
+    cells (a k-d tree over the ground cells that border a void), which
+    follows slopes across voids under cars and buildings. Every point, its
+    bilinear neighbours and their slope stencil lie within that reach; the
+    rest of the raster (empty land far from the scan: most of a corridor's
+    bounding box) copies its nearest interpolated cell.
     """
     holes = ~ground_cells
     if not holes.any() or not ground_cells.any():
         return _nearest_fill(zmin, ground_cells)
+    occupied = np.isfinite(zmin)
+    near = ndimage.binary_dilation(
+        occupied, structure=np.ones((3, 3), bool), iterations=reach
+    )
     surface = zmin.copy()
     rim = ground_cells & ndimage.binary_dilation(holes, structure=np.ones((3, 3), bool))
     rj, ri = np.nonzero(rim)
-    hj, hi = np.nonzero(holes)
-    k = min(k, rj.size)
-    dist, idx = cKDTree(np.column_stack([ri, rj])).query(
-        np.column_stack([hi, hj]), k=k, workers=-1
-    )
-    if k == 1:
-        dist, idx = dist[:, None], idx[:, None]
-    w = 1.0 / np.maximum(dist, 1e-12) ** 2
-    surface[hj, hi] = (w * zmin[rj[idx], ri[idx]]).sum(axis=1) / w.sum(axis=1)
+    hj, hi = np.nonzero(holes & near)
+    if hj.size:
+        k = min(k, rj.size)
+        dist, idx = cKDTree(np.column_stack([ri, rj])).query(
+            np.column_stack([hi, hj]), k=k, workers=-1
+        )
+        if k == 1:
+            dist, idx = dist[:, None], idx[:, None]
+        w = 1.0 / np.maximum(dist, 1e-12) ** 2
+        surface[hj, hi] = (w * zmin[rj[idx], ri[idx]]).sum(axis=1) / w.sum(axis=1)
+    known = ground_cells | near
+    if not known.all():
+        surface = _nearest_fill(surface, known)
     return surface
 
 
@@ -160,3 +180,156 @@ def slope_raster(surface, cell):
     gy = np.gradient(surface, cell, axis=0) if surface.shape[0] > 1 else 0.0
     gx = np.gradient(surface, cell, axis=1) if surface.shape[1] > 1 else 0.0
     return np.broadcast_to(np.hypot(gx, gy), surface.shape).copy()
+
+
+def fit_terrain(
+    ix, iy, z, shape, cell, *, slope, max_window, low_outlier, object_height
+):
+    """Terrain of one raster from each point's cell ``(ix, iy)`` and height.
+
+    Returns the terrain surface, its slope and the cells that also hold
+    points more than ``object_height`` above it (``object_height=None``: no
+    such cells). Lengths in coordinate units.
+    """
+    ny, nx = shape
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    zmin = _min_raster(ix, iy, z, nx, ny)
+    valid = np.isfinite(zmin)
+    if low_outlier is not None:
+        valid &= ~_low_outliers(zmin, valid, cell, low_outlier)
+    objects = progressive_opening(zmin, valid, cell, slope, max_window)
+    surface = fill_surface(zmin, valid & ~objects)
+    slopes = slope_raster(surface, cell)
+    if object_height is not None:
+        zmax = -_min_raster(ix, iy, -z, nx, ny)
+        object_cells = valid & (zmax - surface > object_height)
+    else:
+        object_cells = np.zeros(shape, dtype=bool)
+    return surface, slopes, object_cells
+
+
+def terrain_margin(cell, max_window):
+    """Cells of context a tile needs around its core: the widest opening
+    (erosion then dilation, ``2 * max_window``) plus the outlier test and
+    the bilinear interpolation's neighbour."""
+    return 2 * max(1, int(np.ceil(max_window / cell))) + 3
+
+
+def _tile_job(ix, iy, z, lo, hi, frame, cell, kw):
+    """Terrain of the cells ``lo <= (i, j) < hi`` (the tile with its context,
+    clipped to the scan's raster), edge-padded to ``frame = (before, after)``
+    cells and cut to the tile core plus one cell (the bilinear neighbours).
+    Clipping and edge padding reproduce one raster's borders exactly."""
+    shape = (hi[1] - lo[1], hi[0] - lo[0])
+    surface, slopes, objects = fit_terrain(ix, iy, z, shape, cell, **kw)
+    (bx, by), (ax, ay), (cx, cy) = frame
+    pad = ((by, ay), (bx, ax))
+    out = []
+    for a in (surface, slopes, objects):
+        a = np.pad(a, pad, mode="edge")
+        out.append(np.ascontiguousarray(a[cy[0] : cy[1], cx[0] : cx[1]]))
+    return tuple(out)
+
+
+def fit_tiles(cells, z, shape, tile, cell, kw, *, n_jobs=None, verbose=0):
+    """Terrain tile by tile over the global cell indices ``cells`` (n, 2) of a
+    ``shape = (ny, nx)`` raster.
+
+    Each ``tile`` x ``tile``-cell tile holding points is filtered with
+    :func:`terrain_margin` cells of context from its neighbours, so its core
+    matches the one-raster result; only tiles with points are built, which
+    keeps a long, thin corridor scan (whose bounding box is mostly empty)
+    within memory. Tiles go through joblib, so any backend distributes them.
+    Returns ``{(tx, ty): (surface, slope, object_cells)}``, each array
+    covering cells ``tx * tile - 1 ... (tx + 1) * tile`` (and likewise in y).
+    """
+    from joblib import Parallel, delayed
+
+    from .utils._progress import progress
+
+    n_cells = np.array([shape[1], shape[0]])
+    margin = terrain_margin(cell, kw["max_window"])
+    tij = cells // tile
+    ntx = int(tij[:, 0].max()) + 1
+    key = tij[:, 0] + ntx * tij[:, 1]
+    order = np.argsort(key, kind="stable")
+    ukeys, starts = np.unique(key[order], return_index=True)
+    stops = np.append(starts[1:], order.size)
+    where = {int(k): (int(a), int(b)) for k, a, b in zip(ukeys, starts, stops)}
+    reach = int(np.ceil(margin / tile))
+
+    def jobs():
+        for k in ukeys:
+            tx, ty = int(k) % ntx, int(k) // ntx
+            parts = [
+                order[slice(*where[nk])]
+                for dy in range(-reach, reach + 1)
+                for dx in range(-reach, reach + 1)
+                if 0 <= tx + dx < ntx and (nk := (tx + dx) + ntx * (ty + dy)) in where
+            ]
+            idx = np.concatenate(parts)
+            start = np.array([tx * tile, ty * tile])
+            want_lo, want_hi = start - margin, start + tile + margin
+            lo = np.maximum(want_lo, 0)
+            hi = np.minimum(want_hi, n_cells)
+            local = cells[idx] - lo
+            inside = np.all((local >= 0) & (local < hi - lo), axis=1)
+            local = local[inside]
+            before, after = lo - want_lo, want_hi - hi
+            core = (margin - 1, margin + tile + 1)
+            frame = (tuple(before), tuple(after), (core, core))
+            yield delayed(_tile_job)(
+                np.ascontiguousarray(local[:, 0]),
+                np.ascontiguousarray(local[:, 1]),
+                z[idx[inside]],
+                lo,
+                hi,
+                frame,
+                cell,
+                kw,
+            )
+
+    keys = [(int(k) % ntx, int(k) // ntx) for k in ukeys]
+    results = Parallel(n_jobs=n_jobs, prefer="threads")(
+        progress(jobs(), verbose=verbose, desc="ground tiles", total=len(keys))
+    )
+    return dict(zip(keys, results))
+
+
+def terrain_at(tiles, tile, grid):
+    """Terrain height, slope and object-cell flag at continuous cell
+    coordinates ``grid`` (n, 2; ``(xy - origin) / cell``) from tiles made
+    by :func:`fit_tiles`. Points beyond every tile use the nearest tile."""
+    n = grid.shape[0]
+    height = np.empty(n)
+    slope = np.empty(n)
+    tight = np.zeros(n, dtype=bool)
+    if n == 0:
+        return height, slope, tight
+    keys = np.array(list(tiles), dtype=np.int64)
+    tij = np.floor(grid / tile).astype(np.int64)
+    codes = (keys[:, 0] << 32) + keys[:, 1]
+    by_code = np.argsort(codes)
+    point_codes = (tij[:, 0] << 32) + tij[:, 1]
+    pos = np.minimum(np.searchsorted(codes[by_code], point_codes), codes.size - 1)
+    t_id = np.where(codes[by_code][pos] == point_codes, by_code[pos], -1)
+    missing = t_id < 0
+    if missing.any():
+        _, nearest = cKDTree(keys).query(tij[missing])
+        t_id[missing] = nearest
+    order = np.argsort(t_id, kind="stable")
+    ids, starts = np.unique(t_id[order], return_index=True)
+    stops = np.append(starts[1:], n)
+    for t, a, b in zip(ids, starts, stops):
+        sel = order[a:b]
+        surface, slopes, objects = tiles[tuple(keys[t].tolist())]
+        g = grid[sel] - (keys[t] * tile - 1)
+        gx = np.ascontiguousarray(g[:, 0])
+        gy = np.ascontiguousarray(g[:, 1])
+        height[sel] = _bilinear(surface, gx, gy)
+        slope[sel] = _bilinear(slopes, gx, gy)
+        ny, nx = objects.shape
+        ci = np.clip(np.floor(gx).astype(np.int64), 0, nx - 1)
+        cj = np.clip(np.floor(gy).astype(np.int64), 0, ny - 1)
+        tight[sel] = objects[cj, ci]
+    return height, slope, tight

@@ -37,6 +37,8 @@ __all__ = ["GroundFilter", "ConnectedComponentSegmenter", "SceneSegmenter"]
 _DTYPES = [np.float64, np.float32]
 _OBJECT_HEIGHT = 0.5  # metres: a cell holding points this high holds an object
 _MAX_CELLS = 30_000_000  # ~240 MB per raster; the filter holds a few
+_AUTO_MAX_CELLS = 4_000_000  # tile_size="auto": one raster up to this size
+_AUTO_TILE_CELLS = 500  # tile edge of tile_size="auto" beyond it
 
 
 class GroundFilter(BaseEstimator):
@@ -96,6 +98,21 @@ class GroundFilter(BaseEstimator):
     unit : float, default=1.0
         Length of one coordinate unit in metres: 1.0 for metres, 0.3048 for
         (international) feet. All metric parameters are converted with it.
+    tile_size : float, "auto" or None, default="auto"
+        Build the terrain in square tiles of this edge (metres), each with
+        ``2 * max_window`` of context from its neighbours, and only where the
+        scan has points: a survey corridor kilometres long fills a sliver of
+        its bounding box, whose single raster would not fit in memory.
+        ``"auto"`` uses one raster while the bounding box needs at most
+        4 million cells (1 km² at 0.5 m) and tiles of 500 cells beyond;
+        ``None`` always uses one raster (and refuses one over 30 million
+        cells). Tiles give the same labels as one raster (tested) except,
+        rarely, next to a void wider than the context.
+    n_jobs : int or None, default=None
+        Parallel jobs over tiles (joblib; ``None`` means 1 unless in a
+        :func:`joblib.parallel_config` context, whose backend is used).
+    verbose : int, default=0
+        Progress bar over tiles.
 
     Notes
     -----
@@ -106,10 +123,20 @@ class GroundFilter(BaseEstimator):
     ----------
     labels_ : ndarray of int64, shape (n_points,)
         1 for ground, 0 for other points of the training scan.
-    surface_ : ndarray of shape (n_rows, n_columns)
-        Terrain model (height per cell centre, coordinate units).
-    slope_ : ndarray of shape (n_rows, n_columns)
-        Terrain slope per cell.
+    surface_ : ndarray of shape (n_rows, n_columns) or None
+        Terrain model (height per cell centre, coordinate units); ``None``
+        when tiled (see ``tiles_``).
+    slope_ : ndarray of shape (n_rows, n_columns) or None
+        Terrain slope per cell; ``None`` when tiled.
+    object_cells_ : ndarray of bool, shape (n_rows, n_columns) or None
+        Cells that also hold object points; ``None`` when tiled.
+    tiles_ : dict or None
+        When tiled: ``(tx, ty) -> (surface, slope, object_cells)`` for every
+        tile holding points, each raster covering cells ``tx * tile_cells_ - 1``
+        to ``(tx + 1) * tile_cells_`` from ``origin_`` (likewise in y);
+        ``None`` for one raster.
+    tile_cells_ : int or None
+        Tile edge in cells, ``None`` for one raster.
     origin_ : ndarray of shape (2,)
         x, y of the raster's lower-left corner.
     cell_ : float
@@ -142,6 +169,13 @@ class GroundFilter(BaseEstimator):
         "object_threshold": [Interval(Real, 0, None, closed="left"), None],
         "low_outlier": [Interval(Real, 0, None, closed="neither"), None],
         "unit": [Interval(Real, 0, None, closed="neither")],
+        "tile_size": [
+            Interval(Real, 0, None, closed="neither"),
+            StrOptions({"auto"}),
+            None,
+        ],
+        "n_jobs": [Integral, None],
+        "verbose": ["verbose"],
     }
 
     def __init__(
@@ -155,6 +189,9 @@ class GroundFilter(BaseEstimator):
         object_threshold=0.05,
         low_outlier=1.0,
         unit=1.0,
+        tile_size="auto",
+        n_jobs=None,
+        verbose=0,
     ):
         self.cell_size = cell_size
         self.slope = slope
@@ -164,6 +201,9 @@ class GroundFilter(BaseEstimator):
         self.object_threshold = object_threshold
         self.low_outlier = low_outlier
         self.unit = unit
+        self.tile_size = tile_size
+        self.n_jobs = n_jobs
+        self.verbose = verbose
 
     @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y=None):
@@ -188,42 +228,70 @@ class GroundFilter(BaseEstimator):
         origin = xy.min(axis=0)
         extent = xy.max(axis=0) - origin
         nx, ny = (int(v) for v in np.floor(extent / cell) + 1)
-        if nx * ny > _MAX_CELLS:
+        if self.tile_size == "auto":
+            tile = _AUTO_TILE_CELLS if nx * ny > _AUTO_MAX_CELLS else None
+        elif self.tile_size is None:
+            tile = None
+        else:
+            tile = max(1, int(round(float(self.tile_size) / unit / cell)))
+        if tile is None and nx * ny > _MAX_CELLS:
             raise ValueError(
                 f"GroundFilter: the scan's extent needs a {nx} x {ny} raster at "
                 f"cell_size={self.cell_size} m (more than {_MAX_CELLS} cells); "
                 "raise cell_size, check `unit` (coordinates in feet need "
-                "unit=0.3048), or filter the scan in tiles."
+                "unit=0.3048), or set tile_size (e.g. 'auto')."
             )
-        zmin = _ground.min_raster(xy, z, origin, cell, (ny, nx))
-        valid = np.isfinite(zmin)
-        if self.low_outlier is not None:
-            valid &= ~_ground._low_outliers(zmin, valid, cell, self.low_outlier / unit)
-        objects = _ground.progressive_opening(
-            zmin, valid, cell, float(self.slope), float(self.max_window) / unit
-        )
-        surface = _ground.fill_surface(zmin, valid & ~objects)
+        kw = {
+            "slope": float(self.slope),
+            "max_window": float(self.max_window) / unit,
+            "low_outlier": None
+            if self.low_outlier is None
+            else float(self.low_outlier) / unit,
+            "object_height": None
+            if self.object_threshold is None
+            else _OBJECT_HEIGHT / unit,
+        }
         self.origin_ = origin
         self.cell_ = cell
-        self.surface_ = surface
-        self.slope_ = _ground.slope_raster(surface, cell)
-        if self.object_threshold is not None:
-            zmax = _ground.max_raster(xy, z, origin, cell, (ny, nx))
-            self.object_cells_ = valid & (zmax - surface > _OBJECT_HEIGHT / unit)
+        self.tile_cells_ = tile
+        if tile is None:
+            ix, iy = _ground.cell_index(xy, origin, cell, (ny, nx))
+            self.surface_, self.slope_, self.object_cells_ = _ground.fit_terrain(
+                ix, iy, z, (ny, nx), cell, **kw
+            )
+            self.tiles_ = None
         else:
-            self.object_cells_ = np.zeros((ny, nx), dtype=bool)
+            cells = np.floor((xy - origin) / cell).astype(np.int64)
+            np.clip(cells, 0, [nx - 1, ny - 1], out=cells)
+            self.tiles_ = _ground.fit_tiles(
+                cells,
+                z,
+                (ny, nx),
+                tile,
+                cell,
+                kw,
+                n_jobs=self.n_jobs,
+                verbose=self.verbose,
+            )
+            self.surface_ = self.slope_ = self.object_cells_ = None
         self.labels_ = self._predict(xy, z)
         return self
 
+    def _terrain(self, xy):
+        """Terrain height, slope and object-cell flag under each point."""
+        if self.tiles_ is not None:
+            grid = (np.asarray(xy, dtype=np.float64) - self.origin_) / self.cell_
+            return _ground.terrain_at(self.tiles_, self.tile_cells_, grid)
+        height = _ground.sample_surface(self.surface_, self.origin_, self.cell_, xy)
+        slope = _ground.sample_surface(self.slope_, self.origin_, self.cell_, xy)
+        ix, iy = _ground.cell_index(xy, self.origin_, self.cell_, self.surface_.shape)
+        return height, slope, self.object_cells_[iy, ix]
+
     def _predict(self, xy, z):
-        h = z - _ground.sample_surface(self.surface_, self.origin_, self.cell_, xy)
-        s = _ground.sample_surface(self.slope_, self.origin_, self.cell_, xy)
+        terrain, s, tight = self._terrain(xy)
+        h = z - terrain
         allowed = (self.threshold + self.slope_scaling * s) / self.unit
         if self.object_threshold is not None:
-            ix, iy = _ground.cell_index(
-                xy, self.origin_, self.cell_, self.surface_.shape
-            )
-            tight = self.object_cells_[iy, ix]
             allowed = np.where(
                 tight, np.minimum(allowed, self.object_threshold / self.unit), allowed
             )
@@ -273,7 +341,7 @@ class GroundFilter(BaseEstimator):
         check_is_fitted(self)
         X = validate_data(self, X, dtype=_DTYPES, reset=False)
         xy, z = _xy_z(X)
-        return z - _ground.sample_surface(self.surface_, self.origin_, self.cell_, xy)
+        return z - self._terrain(xy)[0]
 
 
 def _xy_z(X):

@@ -218,7 +218,9 @@ def test_invalid_parameters():
     with pytest.raises(ValueError, match="1 feature"):
         GroundFilter().fit(X[:, :1])
     with pytest.raises(ValueError, match="raster"):
-        GroundFilter().fit(np.array([[0.0, 0, 0], [1e5, 1e5, 0]]))
+        GroundFilter(tile_size=None).fit(np.array([[0.0, 0, 0], [1e5, 1e5, 0]]))
+    with pytest.raises(ValueError, match="tile_size"):
+        GroundFilter(tile_size=-5.0).fit(X)
 
 
 # ------------------------------------------------------------- ground filter
@@ -264,6 +266,69 @@ def test_ground_filter_predict_and_height(street):
     # feet in, unit=0.3048: the same labels
     feet = GroundFilter(unit=0.3048).fit_predict(street.points / 0.3048)
     assert (feet == gf.labels_).mean() > 0.999
+
+
+@pytest.mark.parametrize("tile_size", [6.0, 15.0])
+def test_ground_filter_tiled_equals_one_raster(street, tile_size):
+    one = GroundFilter(tile_size=None).fit(street.points)
+    tiled = GroundFilter(tile_size=tile_size).fit(street.points)
+    assert one.tiles_ is None and one.tile_cells_ is None
+    assert tiled.surface_ is None and tiled.tile_cells_ == round(tile_size / 0.5)
+    assert len(tiled.tiles_) > 1
+    # same terrain in every tile core, hence the same labels and heights (up
+    # to a void's interpolation reaching beyond a 6 m tile's context: < 1 mm)
+    np.testing.assert_array_equal(tiled.labels_, one.labels_)
+    np.testing.assert_allclose(
+        tiled.height_above_ground(street.points),
+        one.height_above_ground(street.points),
+        atol=1e-9 if tile_size > 10 else 1e-3,
+    )
+    # points beyond every tile take the nearest tile's terrain (no crash)
+    far = street.points[:5] + [500.0, -300.0, 0.0]
+    assert tiled.predict(far).shape == (5,)
+
+
+def test_ground_filter_tiles_n_jobs_and_feet(street):
+    a = GroundFilter(tile_size=10.0).fit_predict(street.points)
+    b = GroundFilter(tile_size=10.0, n_jobs=2).fit_predict(street.points)
+    np.testing.assert_array_equal(a, b)
+    feet = GroundFilter(tile_size=10.0, unit=0.3048).fit_predict(
+        street.points / 0.3048
+    )
+    assert (feet == a).mean() > 0.999
+
+
+def test_ground_filter_auto_tiles_a_long_corridor():
+    """A diagonal 3 km corridor: its bounding box needs 4.5 M cells of 1 m,
+    over "auto"'s one-raster limit; only the tiles the road crosses are built."""
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 3000, 60_000)
+    across = rng.uniform(-4, 4, t.size)
+    d = np.array([1.0, 1.0]) / np.sqrt(2)
+    xy = t[:, None] * d + across[:, None] * np.array([-d[1], d[0]])
+    z = 0.01 * t + 0.02 * np.cos(across) + rng.normal(0, 0.005, t.size)
+    ground = np.column_stack([xy, z])
+    # a car-sized box every 100 m along the corridor
+    boxes = []
+    for s in np.arange(50, 3000, 100):
+        local = rng.uniform([-2, -0.9, 0.3], [2, 0.9, 1.6], (300, 3))
+        c = s * d
+        boxes.append(
+            np.column_stack(
+                [
+                    c[0] + local[:, 0] * d[0] - local[:, 1] * d[1],
+                    c[1] + local[:, 0] * d[1] + local[:, 1] * d[0],
+                    0.01 * s + local[:, 2],
+                ]
+            )
+        )
+    X = np.vstack([ground] + boxes)
+    truth = np.r_[np.ones(len(ground)), np.zeros(len(X) - len(ground))]
+    gf = GroundFilter(cell_size=1.0).fit(X)
+    assert gf.tile_cells_ == 500 and gf.surface_ is None
+    # the tiles along the diagonal (and neighbours it clips), not all 5 x 5
+    assert len(gf.tiles_) < 15
+    assert f1_score(truth, gf.labels_) >= 0.99
 
 
 def test_ground_filter_two_columns_is_a_profile():

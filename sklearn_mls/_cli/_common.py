@@ -308,6 +308,8 @@ def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0):
             cell_size=args.cell_size,
             max_window=args.max_window,
             threshold=args.ground_threshold,
+            n_jobs=n_jobs,
+            verbose=verbose,
         )
     )
     seg = ConnectedComponentSegmenter(**params, n_jobs=n_jobs, verbose=verbose)

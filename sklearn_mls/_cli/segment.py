@@ -164,6 +164,8 @@ def run(args):
             slope=args.slope,
             threshold=args.ground_threshold,
             unit=args.unit,
+            n_jobs=args.n_jobs,
+            verbose=0 if quiet else 1,
         )
     )
     segmenter = ConnectedComponentSegmenter(
