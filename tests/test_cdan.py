@@ -407,6 +407,20 @@ def test_grid_search_with_target_splitter_and_scorer():
     assert gs.best_estimator_.adversarial_
 
 
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_cuda_request_without_gpu_falls_back_to_cpu():
+    X, y, d, _ = _nuisance_shift(n=40)
+    net = _mlp(device="cuda")
+    with pytest.warns(UserWarning, match="no CUDA device; training on the CPU"):
+        net.fit(X, y, sample_domain=d)
+    assert net.device == "cpu"
+    assert not next(net.module_.parameters()).is_cuda
+    cpu = _mlp(device="cpu").fit(X, y, sample_domain=d)
+    assert_allclose(net.predict_proba(X), cpu.predict_proba(X), atol=1e-6)
+    with pytest.raises(ValueError, match="not a torch device"):
+        _mlp(device="gpu0").fit(X, y, sample_domain=d)
+
+
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
 def test_cuda():  # pragma: no cover - GPU only
     X, y, d, _ = _nuisance_shift(n=40)

@@ -157,6 +157,17 @@ def test_fit_predict_transform_shapes(grids):
     assert default.transform(X[:3]).shape == (3, 128)  # VoxNet's 128-d layer
 
 
+@pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is present")
+def test_cuda_request_without_gpu_falls_back_to_cpu(grids):
+    X, y = grids
+    net = VoxNetFeaturizer(**FAST, device="cuda")
+    with pytest.warns(UserWarning, match="no CUDA device; training on the CPU"):
+        net.fit(X, y)
+    assert net.device == "cpu"
+    cpu = VoxNetFeaturizer(**FAST).fit(X, y)
+    np.testing.assert_allclose(net.predict_proba(X), cpu.predict_proba(X), atol=1e-6)
+
+
 def test_transform_is_eval_mode_and_batched(grids):
     X, y = grids
     net = VoxNetFeaturizer(**FAST, module__dropout=0.5).fit(X, y)

@@ -29,6 +29,7 @@ from torch.utils.data import Subset
 
 from .._domain import DomainAwareMixin, check_sample_domain, unlabeled_mask
 from ..utils._sklearn import Interval, StrOptions, validate_parameter_constraints
+from ._device import resolve_device
 from ._domain_loader import DomainDataset, _is_grid_source, make_domain_loader
 from ._layers import CDANModule, MLPFeatures, _PendingModule, grl_coefficient
 from ._losses import cdan_loss, domain_accuracy, entropy_weights
@@ -133,7 +134,8 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
         Seeds weight init, random map, dropout and batch order: CPU runs are
         repeatable. Global RNG states are left untouched.
     device : str, default="cpu"
-        ``"cuda"`` to train on a GPU.
+        ``"cuda"`` to train on a GPU; without one, ``fit`` warns and sets
+        ``device="cpu"`` (as skorch does when it loads a CUDA net there).
     verbose : int, default=0
         ``1`` prints skorch's epoch table (with the domain metrics).
     **kwargs
@@ -297,6 +299,7 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
             yield
 
     def initialize(self):
+        resolve_device(self)
         self._fresh_init_ = True
         return super().initialize()
 

@@ -28,6 +28,7 @@ from skorch.utils import is_dataset, to_device
 from torch.utils.data import DataLoader, Subset
 
 from ._data import VoxelDataset, as_grid_source, voxel_collate
+from ._device import resolve_device
 from ._modules import VoxNetModule
 
 __all__ = ["VoxNetFeaturizer"]
@@ -139,7 +140,8 @@ class VoxNetFeaturizer(
         leaves torch's setting. On a small shared machine 1 thread avoids
         OpenMP spin-wait oversubscription.
     device : str, default="cpu"
-        ``"cuda"`` trains on the GPU (when torch sees one).
+        ``"cuda"`` trains on the GPU; without one, ``fit`` warns and sets
+        ``device="cpu"`` (as skorch does when it loads a CUDA net there).
     verbose : int, default=0
         1 prints skorch's epoch table.
     **kwargs
@@ -383,7 +385,9 @@ class VoxNetFeaturizer(
 
     def initialize(self):
         """skorch's ``initialize``; the next training call re-reads the data
-        shape (``fit`` and a first ``partial_fit``)."""
+        shape (``fit`` and a first ``partial_fit``); ``device="cuda"`` falls
+        back to the CPU, with a warning, when torch sees no GPU."""
+        resolve_device(self)
         super().initialize()
         self._reset_data_ = True
         return self
