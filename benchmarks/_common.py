@@ -60,3 +60,23 @@ def save_results(topic, results, markdown):
     )
     (RESULTS / f"{topic}.md").write_text(markdown)
     print(markdown)
+
+
+def peak_rss_gib():
+    """Peak resident memory of this process so far, in GiB.
+
+    Reads ``VmHWM`` from ``/proc/self/status`` (the high-water mark of this
+    process's own address space, which starts afresh at ``exec``).
+    ``ru_maxrss`` is the fallback off Linux; on Linux it would also count the
+    parent's resident set at the ``fork`` that started a benchmark child.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 2**20
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20

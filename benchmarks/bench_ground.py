@@ -211,14 +211,15 @@ def corridor(length_m, n_ground, seed=0):
 
 
 _CORRIDOR_CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 import numpy as np
 sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
 from bench_ground import corridor
+from _common import peak_rss_gib
 from sklearn.metrics import f1_score
 from sklearn_mls import GroundFilter
 X, truth = corridor({length}, {n})
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+rss0 = peak_rss_gib()
 t0 = time.perf_counter()
 try:
     gf = GroundFilter(tile_size={tile!r}).fit(X)
@@ -226,7 +227,7 @@ try:
 except ValueError as exc:
     gf, err = None, str(exc)
 dt = time.perf_counter() - t0
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+rss = peak_rss_gib()
 if gf is not None:
     np.save({labels!r}, gf.labels_)
 print(json.dumps(dict(length_m={length}, points=len(X), tile_size={tile!r},

@@ -13,7 +13,7 @@ Run: ``python benchmarks/bench_segmentation.py [--quick]``.
    (exact Euclidean clustering) on the same 1,000,000 non-ground points, in
    the same run, with a check that both give the same partition.
 3. Scale: a 10,000,000-point scene segmented in a subprocess; peak resident
-   memory (``ru_maxrss``) reported; tiled equals untiled there too.
+   memory (``VmHWM``) reported; tiled equals untiled there too.
 """
 
 from __future__ import annotations
@@ -228,9 +228,10 @@ def speed(quick):
 
 
 _MEMORY_CHILD = r"""
-import json, resource, sys, time
+import json, sys, time
 import numpy as np
-sys.path.insert(0, {root!r})
+sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
+from _common import peak_rss_gib
 from sklearn_mls import ConnectedComponentSegmenter
 from sklearn_mls._scene_synth import synthetic_street
 n = {n}
@@ -242,11 +243,11 @@ for k in range(reps):
     xyz[k * len(block):(k + 1) * len(block)] = block + [105.0 * k, 0, 0]
 xyz = xyz[:n]
 del b, block
-rss_data = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+rss_data = peak_rss_gib()
 t0 = time.perf_counter()
 seg = ConnectedComponentSegmenter(tile_size={tile}).fit(xyz)
 dt = time.perf_counter() - t0
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+rss = peak_rss_gib()
 print(json.dumps(dict(n_points=len(xyz), seconds=dt, segments=seg.n_segments_,
                       peak_rss_gib=rss, rss_after_data_gib=rss_data,
                       data_gib=xyz.nbytes / 2**30, tile_size={tile})))
@@ -258,7 +259,9 @@ def memory(quick):
     root = str(Path(__file__).resolve().parents[1])
     res = []
     for tile in (None, 100.0):
-        code = _MEMORY_CHILD.format(root=root, n=n, tile=tile)
+        code = _MEMORY_CHILD.format(
+            root=root, bench=str(Path(__file__).resolve().parent), n=n, tile=tile
+        )
         out = subprocess.run(
             [sys.executable, "-c", code], capture_output=True, text=True, check=True
         )
