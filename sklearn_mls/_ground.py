@@ -231,7 +231,7 @@ def _tile_job(ix, iy, z, lo, hi, frame, cell, kw):
     return tuple(out)
 
 
-def fit_tiles(cells, z, shape, tile, cell, kw, *, n_jobs=None, verbose=0):
+def fit_tiles(cells, z, shape, tile, cell, kw, *, only=None, n_jobs=None, verbose=0):
     """Terrain tile by tile over the global cell indices ``cells`` (n, 2) of a
     ``shape = (ny, nx)`` raster.
 
@@ -242,6 +242,7 @@ def fit_tiles(cells, z, shape, tile, cell, kw, *, n_jobs=None, verbose=0):
     within memory. Tiles go through joblib, so any backend distributes them.
     Returns ``{(tx, ty): (surface, slope, object_cells)}``, each array
     covering cells ``tx * tile - 1 ... (tx + 1) * tile`` (and likewise in y).
+    ``only``: build just these tiles (the others' points serve as context).
     """
     from joblib import Parallel, delayed
 
@@ -257,6 +258,9 @@ def fit_tiles(cells, z, shape, tile, cell, kw, *, n_jobs=None, verbose=0):
     stops = np.append(starts[1:], order.size)
     where = {int(k): (int(a), int(b)) for k, a, b in zip(ukeys, starts, stops)}
     reach = int(np.ceil(margin / tile))
+    if only is not None:
+        wanted = [tx + ntx * ty for tx, ty in only if 0 <= tx < ntx]
+        ukeys = np.array([k for k in wanted if k in where], dtype=np.int64)
 
     def jobs():
         for k in ukeys:

@@ -222,35 +222,10 @@ class GroundFilter(BaseEstimator):
         self
         """
         X = validate_data(self, X, dtype=_DTYPES, ensure_min_features=2)
-        unit = float(self.unit)
-        cell = float(self.cell_size) / unit
         xy, z = _xy_z(X)
         origin = xy.min(axis=0)
-        extent = xy.max(axis=0) - origin
-        nx, ny = (int(v) for v in np.floor(extent / cell) + 1)
-        if self.tile_size == "auto":
-            tile = _AUTO_TILE_CELLS if nx * ny > _AUTO_MAX_CELLS else None
-        elif self.tile_size is None:
-            tile = None
-        else:
-            tile = max(1, int(round(float(self.tile_size) / unit / cell)))
-        if tile is None and nx * ny > _MAX_CELLS:
-            raise ValueError(
-                f"GroundFilter: the scan's extent needs a {nx} x {ny} raster at "
-                f"cell_size={self.cell_size} m (more than {_MAX_CELLS} cells); "
-                "raise cell_size, check `unit` (coordinates in feet need "
-                "unit=0.3048), or set tile_size (e.g. 'auto')."
-            )
-        kw = {
-            "slope": float(self.slope),
-            "max_window": float(self.max_window) / unit,
-            "low_outlier": None
-            if self.low_outlier is None
-            else float(self.low_outlier) / unit,
-            "object_height": None
-            if self.object_threshold is None
-            else _OBJECT_HEIGHT / unit,
-        }
+        cell, (ny, nx), tile = self._layout(origin, xy.max(axis=0))
+        kw = self._terrain_kwargs()
         self.origin_ = origin
         self.cell_ = cell
         self.tile_cells_ = tile
@@ -261,8 +236,7 @@ class GroundFilter(BaseEstimator):
             )
             self.tiles_ = None
         else:
-            cells = np.floor((xy - origin) / cell).astype(np.int64)
-            np.clip(cells, 0, [nx - 1, ny - 1], out=cells)
+            cells = np.column_stack(_ground.cell_index(xy, origin, cell, (ny, nx)))
             self.tiles_ = _ground.fit_tiles(
                 cells,
                 z,
@@ -276,6 +250,42 @@ class GroundFilter(BaseEstimator):
             self.surface_ = self.slope_ = self.object_cells_ = None
         self.labels_ = self._predict(xy, z)
         return self
+
+    def _layout(self, lo, hi):
+        """Cell edge (coordinate units), raster shape ``(ny, nx)`` and tile
+        edge in cells (``None``: one raster) for a scan spanning ``lo``-``hi``
+        in x-y."""
+        unit = float(self.unit)
+        cell = float(self.cell_size) / unit
+        nx, ny = (int(v) for v in np.floor((hi - lo) / cell) + 1)
+        if self.tile_size == "auto":
+            tile = _AUTO_TILE_CELLS if nx * ny > _AUTO_MAX_CELLS else None
+        elif self.tile_size is None:
+            tile = None
+        else:
+            tile = max(1, int(round(float(self.tile_size) / unit / cell)))
+        if tile is None and nx * ny > _MAX_CELLS:
+            raise ValueError(
+                f"GroundFilter: the scan's extent needs a {nx} x {ny} raster at "
+                f"cell_size={self.cell_size} m (more than {_MAX_CELLS} cells); "
+                "raise cell_size, check `unit` (coordinates in feet need "
+                "unit=0.3048), or set tile_size (e.g. 'auto')."
+            )
+        return cell, (ny, nx), tile
+
+    def _terrain_kwargs(self):
+        """Keyword arguments of :func:`_ground.fit_terrain`, in coordinate units."""
+        unit = float(self.unit)
+        return {
+            "slope": float(self.slope),
+            "max_window": float(self.max_window) / unit,
+            "low_outlier": None
+            if self.low_outlier is None
+            else float(self.low_outlier) / unit,
+            "object_height": None
+            if self.object_threshold is None
+            else _OBJECT_HEIGHT / unit,
+        }
 
     def _terrain(self, xy):
         """Terrain height, slope and object-cell flag under each point."""

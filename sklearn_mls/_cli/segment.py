@@ -53,6 +53,12 @@ def add_parser(sub):
     g.add_argument("--max-window", type=float, default=16.0)
     g.add_argument("--slope", type=float, default=0.15)
     g.add_argument("--ground-threshold", type=float, default=0.2)
+    g.add_argument(
+        "--ground-tile-size",
+        type=float,
+        default=None,
+        help="ground filter tiles (metres); default: tiles beyond 4 M raster cells",
+    )
     g.add_argument("--no-ground", action="store_true", help="the scan has no ground")
     s = p.add_argument_group("segmenter (metres)")
     s.add_argument("--max-distance", type=float, default=0.2)
@@ -70,6 +76,25 @@ def add_parser(sub):
         default="none",
         help="also write one file per segment into OUT/segments/",
     )
+    p.add_argument(
+        "--stream",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help=(
+            "process the scan out of core, a few tiles in memory at a time, with "
+            "the same results as in memory (ground filter in tiles); auto: above "
+            f"{_STREAM_ABOVE:,} points"
+        ),
+    )
+    p.add_argument(
+        "--chunk-size", type=int, default=2_000_000, help="points read at a time"
+    )
+    p.add_argument(
+        "--bucket-size",
+        type=float,
+        default=50.0,
+        help="edge of the on-disk buckets (metres) when streaming",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
@@ -77,84 +102,33 @@ def add_parser(sub):
 
 def _read(path):
     """Points (n, 3), attribute dict, header info (scales/offsets/crs)."""
-    try:
-        from ..datasets._io import read_las
-    except ImportError:  # pragma: no cover - IO module is part of the package
-        read_las = None
-    if read_las is not None:
-        scan = read_las(path, attributes="default")
-        return scan.points, scan.attributes, scan.header
-    import laspy  # pragma: no cover
+    from ..datasets._io import read_las
 
-    las = laspy.read(path)  # pragma: no cover
-    pts = np.column_stack([las.x, las.y, las.z]).astype(np.float64)  # pragma: no cover
-    attrs = {
-        a: np.asarray(las[a]) for a in _ATTRS if a in las.point_format.dimension_names
-    }
-    return pts, attrs, {"scales": las.header.scales, "offsets": las.header.offsets}
+    scan = read_las(path, attributes="default")
+    return scan.points, scan.attributes, scan.header
 
 
 def _write(path, points, ground, labels, attrs, header):
-    classification = np.where(ground, 2, 1).astype(np.uint8)
-    keep = {k: v for k, v in attrs.items() if k in _ATTRS}
-    try:
-        from ..datasets._io import write_las
-    except ImportError:  # pragma: no cover
-        write_las = None
-    if write_las is not None:
-        write_las(
-            path,
-            points,
-            classification=classification,
-            segment_id=labels,
-            attributes=keep,
-            scale=header.get("scales", 0.001),
-            offset=header.get("offsets"),
-            crs=header.get("crs"),
-        )
-        return
-    import laspy  # pragma: no cover
+    from ..datasets._io import write_las
 
-    h = laspy.LasHeader(point_format=6, version="1.4")  # pragma: no cover
-    h.scales = header.get("scales", np.full(3, 0.001))
-    h.offsets = header.get("offsets", points.min(axis=0))
-    h.add_extra_dim(laspy.ExtraBytesParams(name="segment_id", type=np.int32))
-    las = laspy.LasData(h)
-    las.x, las.y, las.z = points[:, 0], points[:, 1], points[:, 2]
-    las.classification = classification
-    las.segment_id = labels.astype(np.int32)
-    for k, v in keep.items():
-        las[k] = v
-    las.write(path)
+    write_las(
+        path,
+        points,
+        classification=np.where(ground, 2, 1).astype(np.uint8),
+        segment_id=labels,
+        attributes={k: v for k, v in attrs.items() if k in _ATTRS},
+        scale=header.get("scales", 0.001),
+        offset=header.get("offsets"),
+        crs=header.get("crs"),
+    )
 
 
-def run(args):
-    from tqdm.auto import tqdm
+_STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
 
-    from .._scene import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
 
-    scan = Path(args.scan)
-    if not scan.exists():
-        raise CLIError(f"no such scan: {scan}")
-    if scan.suffix.lower() not in (".las", ".laz"):
-        raise CLIError(f"{scan}: expected a .las or .laz file")
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    quiet = args.quiet
-    steps = ["read", "ground + segments", "write segments", "write scan"]
-    bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
-    t0 = time.perf_counter()
-    bar.set_description("read")
-    try:
-        points, attrs, header = _read(scan)
-    except (ValueError, OSError) as exc:
-        raise CLIError(str(exc)) from None
-    if len(points) == 0:
-        raise CLIError(f"{scan}: the scan has no points")
-    bar.update()
-    bar.set_description("ground + segments")
-    extra = [k for k in _ATTRS if k in attrs]
-    X = np.column_stack([points] + [np.asarray(attrs[k], np.float64) for k in extra])
+def _estimators(args, quiet):
+    from .._scene import ConnectedComponentSegmenter, GroundFilter
+
     ground_filter = (
         "passthrough"
         if args.no_ground
@@ -164,6 +138,7 @@ def run(args):
             slope=args.slope,
             threshold=args.ground_threshold,
             unit=args.unit,
+            tile_size=args.ground_tile_size or "auto",
             n_jobs=args.n_jobs,
             verbose=0 if quiet else 1,
         )
@@ -181,6 +156,108 @@ def run(args):
         n_jobs=args.n_jobs,
         verbose=0 if quiet else 1,
     )
+    return ground_filter, segmenter
+
+
+def _point_count(scan):
+    import laspy
+
+    try:
+        with laspy.open(scan) as reader:
+            return int(reader.header.point_count)
+    except Exception as exc:  # noqa: BLE001 - reported as a CLI error
+        raise CLIError(f"{scan}: not a readable LAS/LAZ file ({exc})") from None
+
+
+def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):
+    return {
+        "scan": str(scan),
+        **counts,
+        "mode": mode,
+        **seconds,
+        "outputs": [str(out / "segments.npz"), str(copy)],
+        "ground_filter": None
+        if isinstance(ground_filter, str)
+        else ground_filter.get_params(),
+        "segmenter": {
+            k: v for k, v in segmenter.get_params().items() if k != "verbose"
+        },
+    }
+
+
+def _finish(scan, out, summary):
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"{scan.name}: {summary['points']} points, {summary['ground_points']} ground, "
+        f"{summary['segments']} segments ({summary['segment_points']} points) in "
+        f"{summary['seconds_total']:.1f} s -> {out}"
+    )
+    return 0
+
+
+def _run_streamed(args, scan, out, copy, ground_filter, segmenter):
+    from .._scene_stream import segment_las
+
+    if args.per_segment != "none":
+        raise CLIError("--per-segment is not available with --stream")
+    t0 = time.perf_counter()
+    try:
+        counts = segment_las(
+            scan,
+            copy,
+            out / "segments.npz",
+            ground_filter,
+            segmenter,
+            attributes=_ATTRS,
+            chunk_size=args.chunk_size,
+            bucket_size=args.bucket_size,
+            verbose=0 if args.quiet else 1,
+        )
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+    counts.pop("columns")
+    seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
+    return _finish(
+        scan,
+        out,
+        _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, "stream"),
+    )
+
+
+def run(args):
+    from tqdm.auto import tqdm
+
+    from .._scene import SceneSegmenter
+
+    scan = Path(args.scan)
+    if not scan.exists():
+        raise CLIError(f"no such scan: {scan}")
+    if scan.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"{scan}: expected a .las or .laz file")
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    copy = out / f"{scan.stem}_segmented{scan.suffix.lower()}"
+    quiet = args.quiet
+    ground_filter, segmenter = _estimators(args, quiet)
+    stream = args.stream == "on" or (
+        args.stream == "auto" and _point_count(scan) > _STREAM_ABOVE
+    )
+    if stream:
+        return _run_streamed(args, scan, out, copy, ground_filter, segmenter)
+    steps = ["read", "ground + segments", "write segments", "write scan"]
+    bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
+    t0 = time.perf_counter()
+    bar.set_description("read")
+    try:
+        points, attrs, header = _read(scan)
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+    if len(points) == 0:
+        raise CLIError(f"{scan}: the scan has no points")
+    bar.update()
+    bar.set_description("ground + segments")
+    extra = [k for k in _ATTRS if k in attrs]
+    X = np.column_stack([points] + [np.asarray(attrs[k], np.float64) for k in extra])
     scene = SceneSegmenter(ground_filter, segmenter)
     try:
         segments, labels = scene.segment(X)
@@ -225,28 +302,21 @@ def run(args):
                 )
     bar.update()
     bar.set_description("write scan")
-    copy = out / f"{scan.stem}_segmented{scan.suffix.lower()}"
     _write(copy, points, scene.ground_, labels, attrs, header)
     bar.update()
     bar.close()
-    summary = {
-        "scan": str(scan),
+    counts = {
         "points": int(len(points)),
         "ground_points": int(scene.ground_.sum()),
         "segments": int(len(segments)),
         "segment_points": int(len(kept)),
+    }
+    seconds = {
         "seconds_segmentation": round(t_seg - t0, 3),
         "seconds_total": round(time.perf_counter() - t0, 3),
-        "outputs": [str(out / "segments.npz"), str(copy)],
-        "ground_filter": None if args.no_ground else ground_filter.get_params(),
-        "segmenter": {
-            k: v for k, v in segmenter.get_params().items() if k != "verbose"
-        },
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(
-        f"{scan.name}: {len(points)} points, {summary['ground_points']} ground, "
-        f"{len(segments)} segments ({len(kept)} points) in "
-        f"{summary['seconds_total']:.1f} s -> {out}"
+    return _finish(
+        scan,
+        out,
+        _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, "memory"),
     )
-    return 0

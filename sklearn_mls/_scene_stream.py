@@ -1,0 +1,505 @@
+"""Out-of-core scene segmentation: a LAS/LAZ scan larger than memory, files out.
+
+:func:`segment_las` gives the same ground labels and segments as
+``SceneSegmenter(GroundFilter(tile_size=T), ConnectedComponentSegmenter(...))``
+on the whole scan in memory, while holding only a few tiles of points at a
+time:
+
+1. *spill*: the scan is read chunk by chunk (:func:`iter_las_chunks`) and its
+   points are appended to square bucket files on disk (x, y, z and the
+   point's index in the file);
+2. *ground*: each ground tile is filtered with its context from the buckets
+   around it (the same tiles, context and cells as
+   :meth:`GroundFilter.fit` with ``tile_size``), and its core points labelled;
+3. *components*: each bucket's non-ground points are cut into radius-graph
+   components; the points within the link distance of a bucket border (a
+   thin strip) are kept in memory and, linked exactly, say which bucket
+   components join (as :func:`_ccl.tiled_radius_components` does). With the
+   refinement on, the same is done at ``refine_distance``: a component at
+   the tighter distance never crosses one at ``max_distance``, so the parts
+   an oversized component splits into are those components, restricted to it;
+4. *rules*: sizes, extents and first appearances of the components, merged
+   from per-bucket statistics, apply ``min_points``, the refinement and the
+   removal rules, and number segments by first appearance in the file;
+5. *write*: the scan is read again in file order; each chunk is written to
+   the output LAS/LAZ with ground class and ``segment_id``, and its segment
+   points are scattered into a disk-backed array saved as ``segments.npz``.
+
+Per-point state (ground flag, component ids) lives in memory-mapped files in
+a work folder, removed at the end.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+from sklearn.base import clone
+
+from . import _ccl, _ground
+from .utils._progress import progress
+
+__all__ = ["segment_las"]
+
+_RECORD = np.dtype([("x", "f8"), ("y", "f8"), ("z", "f8"), ("i", "i8")])
+
+
+class _Buckets:
+    """Points spilled to disk in square ``size`` x ``size`` buckets (x-y)."""
+
+    def __init__(self, folder, size):
+        self.folder = Path(folder)
+        self.size = float(size)
+        self.origin = None
+        self.counts = {}
+
+    def _path(self, key):
+        return self.folder / f"bucket_{key[0]}_{key[1]}.bin"
+
+    def add(self, xyz, index):
+        if self.origin is None:
+            self.origin = np.floor(xyz[:, :2].min(axis=0))
+        keys = np.floor((xyz[:, :2] - self.origin) / self.size).astype(np.int64)
+        code = (keys[:, 0] << 32) + keys[:, 1]
+        order = np.argsort(code, kind="stable")
+        uniq, starts = np.unique(code[order], return_index=True)
+        stops = np.append(starts[1:], order.size)
+        rec = np.empty(order.size, dtype=_RECORD)
+        for a, b in zip(starts, stops):
+            sel = order[a:b]
+            key = (int(keys[sel[0], 0]), int(keys[sel[0], 1]))
+            r = rec[: sel.size]
+            r["x"], r["y"], r["z"] = xyz[sel, 0], xyz[sel, 1], xyz[sel, 2]
+            r["i"] = index[sel]
+            with open(self._path(key), "ab") as f:
+                r.tofile(f)
+            self.counts[key] = self.counts.get(key, 0) + sel.size
+
+    def read(self, key):
+        """Points (n, 3) and file indices of one bucket, in file order."""
+        rec = np.fromfile(self._path(key), dtype=_RECORD)
+        xyz = np.column_stack([rec["x"], rec["y"], rec["z"]])
+        return xyz, rec["i"].copy()
+
+    def bounds(self, key):
+        lo = self.origin + np.asarray(key, dtype=np.float64) * self.size
+        return lo, lo + self.size
+
+    def load(self, lo, hi):
+        """Points with ``lo <= (x, y) <= hi`` (file order within each bucket)."""
+        k0 = np.floor((np.asarray(lo) - self.origin) / self.size).astype(int)
+        k1 = np.floor((np.asarray(hi) - self.origin) / self.size).astype(int)
+        parts, index = [], []
+        for kx in range(k0[0], k1[0] + 1):
+            for ky in range(k0[1], k1[1] + 1):
+                if (kx, ky) not in self.counts:
+                    continue
+                xyz, idx = self.read((kx, ky))
+                m = np.all((xyz[:, :2] >= lo) & (xyz[:, :2] <= hi), axis=1)
+                parts.append(xyz[m])
+                index.append(idx[m])
+        if not parts:
+            return np.empty((0, 3)), np.empty(0, dtype=np.int64)
+        return np.concatenate(parts), np.concatenate(index)
+
+
+@njit(cache=True, nogil=True)
+def _join(strip_comp, strip_labels, n_comp):
+    """Roots of components that strip components join (union-find)."""
+    parent = np.arange(n_comp)
+    n_strip = 0
+    for i in range(strip_labels.shape[0]):
+        if strip_labels[i] + 1 > n_strip:
+            n_strip = strip_labels[i] + 1
+    rep = np.full(n_strip, -1, dtype=np.int64)
+    for i in range(strip_labels.shape[0]):
+        g = strip_comp[i]
+        s = strip_labels[i]
+        if rep[s] < 0:
+            rep[s] = g
+            continue
+        ra = _ccl._find(parent, rep[s])
+        rb = _ccl._find(parent, g)
+        if ra != rb:
+            if ra < rb:
+                parent[rb] = ra
+            else:
+                parent[ra] = rb
+    for i in range(n_comp):
+        parent[i] = _ccl._find(parent, i)
+    return parent
+
+
+@njit(cache=True, nogil=True)
+def _local_stats(labels, xyz, index, k):
+    """Count, x-y box and first file index of each of ``k`` local components."""
+    count = np.zeros(k, dtype=np.int64)
+    lo = np.full((k, 2), np.inf)
+    hi = np.full((k, 2), -np.inf)
+    first = np.full(k, np.iinfo(np.int64).max, dtype=np.int64)
+    for i in range(labels.shape[0]):
+        c = labels[i]
+        count[c] += 1
+        for j in range(2):
+            if xyz[i, j] < lo[c, j]:
+                lo[c, j] = xyz[i, j]
+            if xyz[i, j] > hi[c, j]:
+                hi[c, j] = xyz[i, j]
+        if index[i] < first[c]:
+            first[c] = index[i]
+    return count, lo, hi, first
+
+
+@njit(cache=True, nogil=True)
+def _positions(seg, offsets):
+    """Slot of each point of a chunk in the segment-ordered output (file order
+    within a segment); ``offsets`` advances as slots are taken."""
+    out = np.full(seg.shape[0], -1, dtype=np.int64)
+    for i in range(seg.shape[0]):
+        s = seg[i]
+        if s >= 0:
+            out[i] = offsets[s]
+            offsets[s] += 1
+    return out
+
+
+def _disk_array(path, shape, dtype=np.float64):
+    """A zeroed array backed by a ``.npy`` file (in memory when empty)."""
+    if 0 in shape:
+        return np.zeros(shape, dtype=dtype)
+    return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
+
+
+class _Components:
+    """Radius-graph components over all buckets, at one link distance."""
+
+    def __init__(self, radius, n_points, folder, name):
+        self.radius = float(radius)
+        self.comp = _disk_array(Path(folder) / f"{name}.npy", (n_points,), np.int64)
+        self.comp[:] = -1
+        self.n = 0
+        self.stats = []
+        self.strip_xyz, self.strip_comp = [], []
+
+    def add(self, xyz, index, lo, hi):
+        labels, k = _ccl.radius_components(xyz, self.radius)
+        self.comp[index] = labels + self.n
+        self.stats.append(_local_stats(labels, xyz, index, k))
+        eps = self.radius + 1e-9 * max(float(np.max(hi - lo)), 1.0) + 1e-12
+        near = np.any((xyz[:, :2] - lo <= eps) | (hi - xyz[:, :2] <= eps), axis=1)
+        self.strip_xyz.append(xyz[near])
+        self.strip_comp.append(labels[near] + self.n)
+        self.n += k
+
+    def finish(self):
+        """Join across bucket borders; per-root count, width, first index."""
+        if self.n == 0:
+            self.root = np.empty(0, dtype=np.int64)
+            return
+        xyz = np.concatenate(self.strip_xyz)
+        comp = np.concatenate(self.strip_comp)
+        labels, _ = _ccl.radius_components(xyz, self.radius)
+        self.root = _join(comp, labels, self.n)
+        count = np.concatenate([s[0] for s in self.stats])
+        lo = np.concatenate([s[1] for s in self.stats])
+        hi = np.concatenate([s[2] for s in self.stats])
+        first = np.concatenate([s[3] for s in self.stats])
+        self.count = np.bincount(self.root, weights=count, minlength=self.n)
+        self.lo = np.full((self.n, 2), np.inf)
+        self.hi = np.full((self.n, 2), -np.inf)
+        np.minimum.at(self.lo, self.root, lo)
+        np.maximum.at(self.hi, self.root, hi)
+        self.first = np.full(self.n, np.iinfo(np.int64).max, dtype=np.int64)
+        np.minimum.at(self.first, self.root, first)
+        self.width = (self.hi - self.lo).max(axis=1)
+        self.strip_xyz = self.strip_comp = self.stats = None
+
+    def roots(self, start, stop):
+        c = np.asarray(self.comp[start:stop])
+        return np.where(c >= 0, self.root[np.maximum(c, 0)], -1)
+
+
+def segment_las(
+    path,
+    out_scan,
+    out_segments,
+    ground_filter,
+    segmenter,
+    *,
+    attributes=("intensity", "return_number", "number_of_returns", "gps_time"),
+    chunk_size=2_000_000,
+    bucket_size=50.0,
+    work_dir=None,
+    verbose=0,
+):
+    """Ground filter and segment a LAS/LAZ scan out of core.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Input ``.las`` / ``.laz``.
+    out_scan : str or path-like
+        Output copy of the scan: classification 2 (ground) / 1 (other) and
+        the extra dimension ``segment_id`` (-1 for ground and discarded).
+    out_segments : str or path-like
+        Output ``.npz``: ``points`` (segments' points concatenated, x, y, z
+        and the ``attributes`` the file has), ``offsets``, ``columns``,
+        ``point_index`` (each row's point in the file) — the layout of
+        ``sklearn-mls segment``.
+    ground_filter : GroundFilter or "passthrough"
+        Always run in tiles (its ``tile_size``, or 500 cells for ``"auto"``
+        and ``None``).
+    segmenter : ConnectedComponentSegmenter
+    attributes : sequence of str
+        Attributes carried into the segments and the output scan.
+    chunk_size : int, default=2_000_000
+        Points read at a time.
+    bucket_size : float, default=50.0
+        Edge of the spill buckets, in metres (the segmenter's tiles).
+    work_dir : path-like, default=None
+        Folder for the spill files (a temporary folder next to
+        ``out_segments`` by default); removed at the end.
+    verbose : int, default=0
+        Progress bars.
+
+    Returns
+    -------
+    summary : dict
+        ``points``, ``ground_points``, ``segments``, ``segment_points``,
+        ``columns``.
+    """
+    from .datasets._io import iter_las_chunks
+
+    seg = clone(segmenter)
+    seg._validate_params()
+    unit = float(seg.unit)
+    parent = Path(out_segments).resolve().parent
+    work = Path(tempfile.mkdtemp(prefix=".sklearn_mls_", dir=work_dir or parent))
+    try:
+        # ------------------------------------------------------------ spill
+        buckets = _Buckets(work, float(bucket_size) / unit)
+        lo, hi, n, header = np.full(3, np.inf), np.full(3, -np.inf), 0, None
+        for chunk in progress(
+            iter_las_chunks(path, chunk_size, attributes=None),
+            verbose=verbose,
+            desc="spill",
+        ):
+            xyz = chunk.points
+            buckets.add(xyz, np.arange(chunk.start, chunk.stop, dtype=np.int64))
+            lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+            n, header = chunk.stop, chunk.header
+        if n == 0:
+            raise ValueError(f"{path}: the scan has no points")
+        ground = _disk_array(work / "ground.npy", (n,), bool)
+        if not isinstance(ground_filter, str):
+            _ground_pass(clone(ground_filter), buckets, lo, hi, ground, verbose)
+        # ------------------------------------------------------- components
+        comps = [_Components(float(seg.max_distance) / unit, n, work, "comp")]
+        if seg.refine:
+            comps.append(
+                _Components(float(seg.refine_distance) / unit, n, work, "refined")
+            )
+        for key in progress(sorted(buckets.counts), verbose=verbose, desc="segment"):
+            xyz, idx = buckets.read(key)
+            rest = ~ground[idx]
+            if not rest.any():
+                continue
+            b_lo, b_hi = buckets.bounds(key)
+            for c in comps:
+                c.add(xyz[rest], idx[rest], b_lo, b_hi)
+        for c in comps:
+            c.finish()
+        rank, over, n_seg = _rules(seg, comps, unit)
+        # ------------------------------------------------------------ write
+        return _write(
+            path, out_scan, out_segments, header, attributes, chunk_size,
+            ground, comps, rank, over, n_seg, work, verbose,
+        )  # fmt: skip
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _ground_pass(gf, buckets, lo, hi, ground, verbose):
+    from ._scene import _AUTO_TILE_CELLS
+
+    gf._validate_params()
+    if gf.tile_size in (None, "auto"):  # always tiles here
+        gf.set_params(tile_size=_AUTO_TILE_CELLS * float(gf.cell_size))
+    origin = lo[:2]
+    cell, shape, tile = gf._layout(origin, hi[:2])
+    kw = gf._terrain_kwargs()
+    margin = _ground.terrain_margin(cell, kw["max_window"])
+    # the tiles holding points: those the non-empty buckets overlap
+    keys = set()
+    for key in buckets.counts:
+        b_lo, b_hi = buckets.bounds(key)
+        t0 = np.floor((np.maximum(b_lo, origin) - origin) / cell / tile).astype(int)
+        t1 = np.floor((np.minimum(b_hi, hi[:2]) - origin) / cell / tile).astype(int)
+        keys.update(
+            (tx, ty) for tx in range(t0[0], t1[0] + 1) for ty in range(t0[1], t1[1] + 1)
+        )
+    gf.origin_, gf.cell_, gf.tile_cells_ = origin, cell, tile
+    gf.surface_ = gf.slope_ = gf.object_cells_ = None
+    for tx, ty in progress(sorted(keys), verbose=verbose, desc="ground tiles"):
+        start = origin + np.array([tx, ty]) * tile * cell
+        xyz, idx = buckets.load(
+            start - (margin + 1) * cell, start + (tile + margin + 1) * cell
+        )
+        if not idx.size:
+            continue
+        cells = np.column_stack(_ground.cell_index(xyz[:, :2], origin, cell, shape))
+        core = np.all(cells // tile == (tx, ty), axis=1)
+        if not core.any():
+            continue
+        gf.tiles_ = _ground.fit_tiles(
+            cells, xyz[:, 2], shape, tile, cell, kw, only=[(tx, ty)]
+        )
+        ground[idx[core]] = gf._predict(xyz[core, :2], xyz[core, 2]) == 1
+
+
+def _rules(seg, comps, unit):
+    """Final segment of each component id, numbered by first appearance.
+
+    Returns ``rank`` (for the coarse components, ids ``0 .. n1 - 1``, and
+    the refined ones, ``n1 + id``: the segment number or -1), ``over`` (the
+    coarse components whose points take their refined part) and the number
+    of segments.
+    """
+    coarse = comps[0]
+    n1 = coarse.n
+    final = np.full(n1 + (comps[1].n if len(comps) > 1 else 0), -1, dtype=np.int64)
+    over = np.zeros(n1, dtype=bool)
+    if n1 == 0:
+        return final, over, 0
+    keep = coarse.count >= seg.min_points
+    alive = np.zeros(final.size, dtype=bool)
+    width = np.zeros(final.size)
+    count = np.zeros(final.size)
+    first = np.zeros(final.size, dtype=np.int64)
+    roots = np.unique(coarse.root)
+    if seg.refine:
+        over[roots] = keep[roots] & (coarse.width[roots] > seg.refine_extent / unit)
+        fine = comps[1]
+        froots = np.unique(fine.root) if fine.n else np.empty(0, dtype=np.int64)
+        ok = froots[fine.count[froots] >= seg.refine_min_points]
+        # a refined part lies inside one coarse component (a link at the
+        # refined distance is a link at max_distance); it is a segment when
+        # that component is oversized
+        if ok.size:
+            ok = ok[over[_coarse_of_first(coarse, fine, ok)]]
+        alive[n1 + ok] = True
+        width[n1 + ok], count[n1 + ok], first[n1 + ok] = (
+            fine.width[ok],
+            fine.count[ok],
+            fine.first[ok],
+        )
+    plain = roots[keep[roots] & ~over[roots]]
+    alive[plain] = True
+    width[plain], count[plain], first[plain] = (
+        coarse.width[plain],
+        coarse.count[plain],
+        coarse.first[plain],
+    )
+    if seg.max_extent is not None:
+        alive &= ~(width > seg.max_extent / unit)
+    if seg.max_points is not None:
+        alive &= ~(count > seg.max_points)
+    ids = np.flatnonzero(alive)
+    ids = ids[np.argsort(first[ids], kind="stable")]
+    final[ids] = np.arange(ids.size)
+    return final, over, int(ids.size)
+
+
+def _coarse_of_first(coarse, fine, parts):
+    """Coarse component root of each refined part, read at its first point."""
+    idx = fine.first[parts]
+    order = np.argsort(idx)
+    out = np.empty(parts.size, dtype=np.int64)
+    c = np.asarray(coarse.comp[idx[order]])
+    out[order] = coarse.root[c]
+    return out
+
+
+def _write(
+    path, out_scan, out_segments, header, attributes, chunk_size,
+    ground, comps, rank, over, n_seg, work, verbose,
+):  # fmt: skip
+    from .datasets._io import LasWriter, iter_las_chunks
+
+    n = ground.shape[0]
+    n1 = comps[0].n
+
+    def segments_of(start, stop):
+        c1 = comps[0].roots(start, stop)
+        out = np.where(c1 >= 0, rank[np.maximum(c1, 0)], -1)
+        if len(comps) > 1:
+            # points of oversized components take their refined part
+            c2 = comps[1].roots(start, stop)
+            split = (c1 >= 0) & over[np.maximum(c1, 0)]
+            out = np.where(split, rank[n1 + np.maximum(c2, 0)], out)
+        return out
+
+    # sizes first (one pass over the memory-mapped labels, in blocks)
+    sizes = np.zeros(max(n_seg, 1), dtype=np.int64)
+    for a in range(0, n, chunk_size):
+        s = segments_of(a, min(a + chunk_size, n))
+        sizes += np.bincount(s[s >= 0], minlength=sizes.size)
+    sizes = sizes[:n_seg]
+    offsets = np.zeros(n_seg + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    n_kept = int(offsets[-1])
+    columns = None
+    points = index = None
+    cursor = offsets[:-1].copy()
+    writer = LasWriter(
+        out_scan,
+        scale=header.get("scales", 0.001),
+        offset=header.get("offsets"),
+        crs=header.get("crs"),
+    )
+    with writer:
+        for chunk in progress(
+            iter_las_chunks(path, chunk_size, attributes="default"),
+            verbose=verbose,
+            desc="write",
+        ):
+            a, b = chunk.start, chunk.stop
+            keep = {k: chunk.attributes[k] for k in attributes if k in chunk.attributes}
+            if columns is None:
+                columns = ["x", "y", "z", *keep]
+                points = _disk_array(work / "points.npy", (n_kept, len(columns)))
+                index = _disk_array(work / "index.npy", (n_kept,), np.int64)
+            g = np.asarray(ground[a:b])
+            s = segments_of(a, b)
+            writer.write(
+                chunk.points,
+                np.where(g, 2, 1).astype(np.uint8),
+                segment_id=s,
+                attributes=keep,
+            )
+            pos = _positions(s, cursor)
+            m = pos >= 0
+            if m.any():
+                rows = np.column_stack(
+                    [chunk.points[m]]
+                    + [np.asarray(keep[k], np.float64)[m] for k in keep]
+                )
+                points[pos[m]] = rows
+                index[pos[m]] = np.arange(a, b, dtype=np.int64)[m]
+    np.savez_compressed(
+        out_segments,
+        points=points,
+        offsets=offsets,
+        columns=np.array(columns),
+        point_index=index,
+    )
+    return {
+        "points": int(n),
+        "ground_points": int(np.count_nonzero(ground)),
+        "segments": int(n_seg),
+        "segment_points": n_kept,
+        "columns": columns,
+    }

@@ -1,0 +1,142 @@
+"""Out-of-core segmentation of a LAS/LAZ scan (``sklearn_mls._scene_stream``)."""
+
+import numpy as np
+import pytest
+
+from sklearn_mls import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
+from sklearn_mls._scene_stream import segment_las
+from sklearn_mls._scene_synth import synthetic_street
+
+laspy = pytest.importorskip("laspy")
+ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
+
+
+@pytest.fixture(scope="module")
+def scan(tmp_path_factory):
+    """A 40 m street with objects (113k points) as LAS, and its points as read."""
+    from sklearn_mls.datasets import read_las
+
+    b = synthetic_street(40.0, density=150.0, random_state=0)
+    path = tmp_path_factory.mktemp("scan") / "street.las"
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [0.0001] * 3
+    header.offsets = np.floor(b.points.min(axis=0))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = b.points.T
+    las.intensity = np.arange(len(b.points)) % 1000
+    las.write(path)
+    X = read_las(path, attributes="default")
+    extra = [X.attributes[k] for k in ATTRS]  # as `sklearn-mls segment` stacks them
+    return path, np.column_stack([X.points, *extra])
+
+
+def _run(path, tmp_path, gf, seg, **kw):
+    out_scan, out_npz = tmp_path / "out.las", tmp_path / "segments.npz"
+    summary = segment_las(path, out_scan, out_npz, gf, seg, **kw)
+    las = laspy.read(out_scan)
+    with np.load(out_npz) as f:
+        arrays = {k: f[k] for k in f.files}
+    return summary, las, arrays
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {},  # refinement on, extent rule on
+        {"refine": False, "max_extent": None},
+        {"refine_extent": 2.0, "max_extent": 6.0, "max_points": 5000},
+    ],
+)
+def test_streamed_equals_in_memory(scan, tmp_path, params):
+    path, X = scan
+    gf = GroundFilter(tile_size=8.0)
+    seg = ConnectedComponentSegmenter(min_points=80, **params)
+    segments, labels = SceneSegmenter(gf, seg).segment(X)
+    ground = SceneSegmenter(gf, seg).fit(X).ground_
+    # small chunks and 6 m buckets: many chunks, buckets and border strips
+    summary, las, f = _run(path, tmp_path, gf, seg, chunk_size=17_000, bucket_size=6.0)
+    assert summary["segments"] == len(segments) > 5
+    np.testing.assert_array_equal(np.asarray(las.classification) == 2, ground)
+    np.testing.assert_array_equal(np.asarray(las.segment_id), labels)
+    np.testing.assert_array_equal(f["offsets"], segments.offsets)
+    np.testing.assert_allclose(f["points"], segments.points, atol=1e-9)
+    assert f["columns"].tolist() == ["x", "y", "z", *ATTRS]
+    kept = np.flatnonzero(labels >= 0)
+    np.testing.assert_array_equal(
+        f["point_index"], kept[np.argsort(labels[kept], kind="stable")]
+    )
+    # the work folder is gone
+    assert not list(tmp_path.glob(".sklearn_mls_*"))
+
+
+def test_streamed_without_ground_filter(scan, tmp_path):
+    path, X = scan
+    seg = ConnectedComponentSegmenter(max_distance=0.5, min_points=200)
+    _, labels = SceneSegmenter("passthrough", seg).segment(X)
+    summary, las, _ = _run(path, tmp_path, "passthrough", seg, bucket_size=9.0)
+    assert summary["ground_points"] == 0
+    np.testing.assert_array_equal(np.asarray(las.segment_id), labels)
+
+
+def test_streamed_auto_ground_tiles_match_one_raster(scan, tmp_path):
+    """``tile_size="auto"`` always tiles when streaming (500 cells): on this
+    street (one tile) the labels are the one-raster labels."""
+    path, X = scan
+    gf = GroundFilter()
+    ground = gf.fit_predict(X) == 1
+    summary, las, _ = _run(
+        path, tmp_path, gf, ConnectedComponentSegmenter(), chunk_size=50_000
+    )
+    np.testing.assert_array_equal(np.asarray(las.classification) == 2, ground)
+    assert summary["ground_points"] == ground.sum()
+
+
+def test_cli_stream_on_equals_off(scan, tmp_path):
+    from sklearn_mls._cli import main
+
+    path, _ = scan
+    common = ["-q", "--min-points", "80", "--ground-tile-size", "8"]
+    out = {}
+    for mode in ("on", "off"):
+        o = tmp_path / mode
+        assert (
+            main(["segment", str(path), "-o", str(o), "--stream", mode, *common]) == 0
+        )
+        las = laspy.read(o / "street_segmented.las")
+        with np.load(o / "segments.npz") as f:
+            out[mode] = (
+                np.asarray(las.classification),
+                np.asarray(las.segment_id),
+                f["points"],
+                f["offsets"],
+            )
+    for a, b in zip(out["on"], out["off"]):
+        np.testing.assert_array_equal(a, b)
+    import json
+
+    summary = json.loads((tmp_path / "on" / "summary.json").read_text())
+    assert summary["mode"] == "stream" and summary["segments"] == len(out["on"][3]) - 1
+
+
+def test_cli_stream_errors(scan, tmp_path, capsys):
+    from sklearn_mls._cli import main
+
+    path, _ = scan
+    code = main(
+        [
+            "segment",
+            str(path),
+            "-o",
+            str(tmp_path),
+            "--stream",
+            "on",
+            "--per-segment",
+            "xyz",
+        ]
+    )
+    assert code == 2
+    assert "--per-segment is not available with --stream" in capsys.readouterr().err
+    bad = tmp_path / "bad.las"
+    bad.write_bytes(b"not a las file")
+    assert main(["segment", str(bad), "-o", str(tmp_path / "o"), "--stream", "on"]) == 2
+    assert not list(tmp_path.rglob(".sklearn_mls_*"))
