@@ -4,8 +4,9 @@ the in-memory run of the same command on the same scan (same run).
 Run: ``python benchmarks/bench_stream.py [--quick]``.
 
 The scan: simulated streets with ground (``synthetic_street``, 100 m,
-400 points/m²) placed end to end until 10,000,000 points (2,000,000 with
-``--quick``), written as an uncompressed LAS. Each mode runs in its own
+400 points/m², 691,215 points each) placed end to end, whole streets up to
+at least 10,000,000 points (2,000,000 with ``--quick``; then three times as
+many, streamed only), written as an uncompressed LAS. Each mode runs in its own
 subprocess (peak resident memory from ``VmHWM``); both use 250 m ground-filter
 tiles so their outputs must be identical, which is checked.
 """
@@ -38,7 +39,8 @@ print(json.dumps(dict(rc=rc, seconds=time.perf_counter() - t0, peak_rss_gib=peak
 
 
 def make_scan(path, n_points):
-    """Streets end to end, written chunk by chunk; returns the point count."""
+    """Whole streets end to end (at least ``n_points`` points), written chunk
+    by chunk; returns the point count."""
     from sklearn_mls._scene_synth import synthetic_street
     from sklearn_mls.datasets import LasWriter
 
@@ -48,7 +50,7 @@ def make_scan(path, n_points):
     with LasWriter(path, scale=0.001, offset=[0.0, -50.0, -10.0]) as writer:
         k = 0
         while total < n_points:
-            block = street[: min(len(street), n_points - total)] + [105.0 * k, 0, 0]
+            block = street + [105.0 * k, 0, 0]
             writer.write(
                 block,
                 attributes={"intensity": rng.integers(0, 4000, len(block))},

@@ -14,6 +14,11 @@ Writes into ``OUT/``:
   classification 2 (ground) / 1 (other) and the extra dimension
   ``segment_id`` (int32, -1 for ground and discarded points).
 - ``summary.json``: counts, parameters, timings.
+
+``--stream on`` (the default above 30 million points) processes the scan out
+of core with :func:`sklearn_mls._scene_stream.segment_las`: the same outputs
+as the in-memory run with the ground filter in tiles, a few tiles of points in
+memory at a time (``--per-segment`` is not available there).
 """
 
 from __future__ import annotations
