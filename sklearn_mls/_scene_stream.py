@@ -219,6 +219,8 @@ class _Components:
 
     def roots(self, start, stop):
         c = np.asarray(self.comp[start:stop])
+        if self.n == 0:
+            return c
         return np.where(c >= 0, self.root[np.maximum(c, 0)], -1)
 
 
@@ -273,6 +275,8 @@ def segment_las(
     """
     from .datasets._io import iter_las_chunks
 
+    if not float(bucket_size) > 0:
+        raise ValueError(f"bucket_size must be > 0 metres, got {bucket_size!r}.")
     seg = clone(segmenter)
     seg._validate_params()
     unit = float(seg.unit)
@@ -433,6 +437,8 @@ def _write(
     n1 = comps[0].n
 
     def segments_of(start, stop):
+        if n_seg == 0:
+            return np.full(stop - start, -1, dtype=np.int64)
         c1 = comps[0].roots(start, stop)
         out = np.where(c1 >= 0, rank[np.maximum(c1, 0)], -1)
         if len(comps) > 1:

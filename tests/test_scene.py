@@ -292,9 +292,7 @@ def test_ground_filter_tiles_n_jobs_and_feet(street):
     a = GroundFilter(tile_size=10.0).fit_predict(street.points)
     b = GroundFilter(tile_size=10.0, n_jobs=2).fit_predict(street.points)
     np.testing.assert_array_equal(a, b)
-    feet = GroundFilter(tile_size=10.0, unit=0.3048).fit_predict(
-        street.points / 0.3048
-    )
+    feet = GroundFilter(tile_size=10.0, unit=0.3048).fit_predict(street.points / 0.3048)
     assert (feet == a).mean() > 0.999
 
 

@@ -91,6 +91,27 @@ def test_streamed_auto_ground_tiles_match_one_raster(scan, tmp_path):
     assert summary["ground_points"] == ground.sum()
 
 
+def test_streamed_scan_without_objects(tmp_path):
+    from sklearn_mls.datasets import write_las
+
+    rng = np.random.default_rng(0)
+    flat = np.column_stack(
+        [rng.uniform(0, 30, (20_000, 2)), rng.normal(0, 0.01, 20_000)]
+    )
+    path = tmp_path / "flat.laz"
+    write_las(path, flat)
+    summary, las, f = _run(
+        path, tmp_path, GroundFilter(), ConnectedComponentSegmenter(), bucket_size=7.0
+    )
+    assert summary["segments"] == 0 and summary["ground_points"] > 19_900
+    assert (np.asarray(las.segment_id) == -1).all()
+    assert len(f["points"]) == 0 and f["offsets"].tolist() == [0]
+    with pytest.raises(ValueError, match="bucket_size"):
+        _run(
+            path, tmp_path, GroundFilter(), ConnectedComponentSegmenter(), bucket_size=0
+        )
+
+
 def test_cli_stream_on_equals_off(scan, tmp_path):
     from sklearn_mls._cli import main
 

@@ -16,7 +16,7 @@ Writes into ``OUT/``:
 - ``summary.json``: counts, parameters, timings.
 
 ``--stream on`` (the default above 30 million points) processes the scan out
-of core with :func:`sklearn_mls._scene_stream.segment_las`: the same outputs
+of core with ``sklearn_mls._scene_stream.segment_las``: the same outputs
 as the in-memory run with the ground filter in tiles, a few tiles of points in
 memory at a time (``--per-segment`` is not available there).
 """
