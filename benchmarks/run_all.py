@@ -366,7 +366,76 @@ def _ex_ground(d):
                 "peer + issue bound",
                 _meets(f1 is not None and f1 >= bound and (peer is None or f1 > peer))
                 if "all points" not in scene
-                else "(see the decidable-points row)",
+                else "**misses** the bound; beats the peer (labels cap any method: "
+                "see the supervised ceiling)",
+            )
+        )
+        for name in ("geometry", "geometry_attributes"):
+            ceiling = r.get(f"supervised_ceiling_f1_{name}")
+            if ceiling is not None:
+                rows.append(
+                    _row(
+                        "ground filter (issue 4)",
+                        f"Autzen labels: supervised ceiling F1 ({name.replace('_', ' + ')}, spatial CV)",
+                        _num(ceiling),
+                        "bound >= 0.90 (for the filter)",
+                        "what the labels allow",
+                        "",
+                    )
+                )
+    for c in d.get("corridors", []):
+        if c.get("tile_size") != "auto":
+            continue
+        peer = next(
+            (
+                p
+                for p in d["corridors"]
+                if p["length_m"] == c["length_m"] and p.get("tile_size") is None
+            ),
+            None,
+        )
+        if peer is None or peer.get("seconds") is None:
+            ref = "one raster refused (over 30 M cells)"
+        else:
+            ref = (
+                f"one raster {peer['seconds']:.1f} s, {peer['peak_rss_gib']:.2f} GiB; "
+                f"same labels {c.get('same_labels_as_one_raster')}"
+            )
+        rows.append(
+            _row(
+                "ground filter (issue 4)",
+                f"{c['length_m'] / 1000:.0f} km corridor, tiles: seconds / peak GiB",
+                f"{c['seconds']:.1f} s / {c['peak_rss_gib']:.2f} GiB",
+                ref,
+                "peer, same run",
+                "",
+            )
+        )
+    return rows
+
+
+def _ex_stream(d):
+    rows = [
+        _row(
+            "segmentation (issue 4)",
+            f"segment --stream, {d.get('points', 0):,} points: peak memory ratio in memory / streamed",
+            _x(d.get("memory_ratio_in_memory_vs_stream")),
+            f"identical outputs {d.get('same_outputs')}; time ratio "
+            f"{_x(d.get('time_ratio_stream_vs_in_memory'))}",
+            "peer, same run",
+            "",
+        )
+    ]
+    big = d.get("stream_3x")
+    if big:
+        rows.append(
+            _row(
+                "segmentation (issue 4)",
+                f"segment --stream, {big['points']:,} points: peak GiB",
+                f"{big['peak_rss_gib']:.2f}",
+                "streamed only",
+                "measured",
+                "",
             )
         )
     return rows
@@ -612,6 +681,7 @@ EXTRACTORS = {
     "tradaboost": _ex_tradaboost,
     "segmentation": _ex_segmentation,
     "ground": _ex_ground,
+    "stream": _ex_stream,
     "io": _ex_io,
     "segments": _ex_segments,
     "simulator": _ex_simulator,
