@@ -13,7 +13,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 __all__ = [
-    "min_raster",
+    "cell_index",
     "progressive_opening",
     "fill_surface",
     "sample_surface",
@@ -41,20 +41,6 @@ def cell_index(xy, origin, cell, shape):
     np.clip(ij[:, 0], 0, nx - 1, out=ij[:, 0])
     np.clip(ij[:, 1], 0, ny - 1, out=ij[:, 1])
     return ij[:, 0], ij[:, 1]
-
-
-def min_raster(xy, z, origin, cell, shape):
-    """Lowest ``z`` per cell of a ``shape = (ny, nx)`` grid (inf where empty)."""
-    ix, iy = cell_index(xy, origin, cell, shape)
-    ny, nx = shape
-    return _min_raster(ix, iy, np.ascontiguousarray(z, dtype=np.float64), nx, ny)
-
-
-def max_raster(xy, z, origin, cell, shape):
-    """Highest ``z`` per cell (-inf where empty)."""
-    ix, iy = cell_index(xy, origin, cell, shape)
-    ny, nx = shape
-    return -_min_raster(ix, iy, -np.ascontiguousarray(z, dtype=np.float64), nx, ny)
 
 
 def _nearest_fill(values, valid):
