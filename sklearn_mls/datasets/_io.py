@@ -840,7 +840,11 @@ class LasWriter:
             offset = np.broadcast_to(np.asarray(self.offset, dtype=np.float64), (3,))
         else:
             offset = np.floor(pts.min(axis=0))
-        if np.abs((pts - offset) / scale).max() >= 2**31 - 1:
+        # the extremes per axis decide it (no (n, 3) temporaries)
+        span = np.maximum(
+            np.abs(pts.min(axis=0) - offset), np.abs(pts.max(axis=0) - offset)
+        )
+        if (span / scale).max() >= 2**31 - 1:
             raise ValueError(
                 f"coordinates span too far for scale {np.asarray(scale).tolist()} "
                 f"and offset {np.asarray(offset).tolist()}: use a coarser scale "
