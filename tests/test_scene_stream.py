@@ -161,3 +161,31 @@ def test_cli_stream_errors(scan, tmp_path, capsys):
     bad.write_bytes(b"not a las file")
     assert main(["segment", str(bad), "-o", str(tmp_path / "o"), "--stream", "on"]) == 2
     assert not list(tmp_path.rglob(".sklearn_mls_*"))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_streamed_equals_in_memory_at_utm_coordinates_on_bucket_borders(tmp_path, seed):
+    """Clusters far from the origin (UTM-like), links exactly on bucket borders
+    and buckets barely wider than the link distance: still the same segments."""
+    from sklearn_mls.datasets import read_las, write_las
+
+    rng = np.random.default_rng(seed)
+    base = np.array([512_000.0, 5_400_000.0, 100.0])
+    blobs = [rng.normal(c, 0.3, (400, 3)) for c in rng.uniform(0, 12, (25, 3))]
+    # a chain of points 0.2 m apart along x, crossing bucket borders at 1 m steps
+    chain = np.column_stack(
+        [np.arange(0, 6.01, 0.2), np.full(31, 3.0), np.full(31, 1.0)]
+    )
+    pts = base + np.vstack(blobs + [chain])
+    path = tmp_path / "utm.laz"
+    write_las(path, pts, scale=0.001, offset=base)
+    X = read_las(path, attributes=None).points
+    seg = ConnectedComponentSegmenter(
+        max_distance=0.2, min_points=20, refine_extent=1.0, refine_min_points=10
+    )
+    _, labels = SceneSegmenter("passthrough", seg).segment(X)
+    summary, las, _ = _run(
+        path, tmp_path, "passthrough", seg, chunk_size=3_000, bucket_size=0.5
+    )
+    np.testing.assert_array_equal(np.asarray(las.segment_id), labels)
+    assert summary["segments"] == labels.max() + 1 > 5
