@@ -7,8 +7,8 @@ The scan: simulated streets with ground (``synthetic_street``, 100 m,
 400 points/m², 691,215 points each) placed end to end, whole streets up to
 at least 10,000,000 points (2,000,000 with ``--quick``; then three times as
 many, streamed only), written as an uncompressed LAS. Each mode runs in its own
-subprocess (peak resident memory from ``VmHWM``); both use 250 m ground-filter
-tiles so their outputs must be identical, which is checked.
+subprocess (peak resident memory from ``VmHWM``) with the command's defaults;
+their outputs must be identical, which is checked.
 """
 
 from __future__ import annotations
@@ -64,7 +64,6 @@ def run_mode(scan, out, mode):
     here = Path(__file__).resolve().parent
     argv = [
         "segment", str(scan), "-o", str(out), "-q", "--stream", mode,
-        "--ground-tile-size", "250",
     ]  # fmt: skip
     code = _CHILD.format(bench=str(here), root=str(here.parent), argv=argv)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -126,7 +125,7 @@ def main(quick: bool = False) -> dict:
     md = [f"# Out-of-core segmentation (`--stream`){' (quick)' if quick else ''}", ""]
     md.append(
         f"`sklearn-mls segment` on {n:,} points ({size_gib:.2f} GiB LAS: simulated streets "
-        "with ground, end to end), 250 m ground tiles; one subprocess per mode."
+        "with ground, end to end), the command's defaults; one subprocess per mode."
     )
     md.append("")
     md.append("| mode | seconds | peak RSS GiB | segments | ground points |")

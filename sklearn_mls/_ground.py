@@ -177,9 +177,30 @@ def fit_terrain(
     points more than ``object_height`` above it (``object_height=None``: no
     such cells). Lengths in coordinate units.
     """
+    zmin, zmax = height_rasters(ix, iy, z, shape)
+    return terrain_from_rasters(
+        zmin,
+        zmax,
+        cell,
+        slope=slope,
+        max_window=max_window,
+        low_outlier=low_outlier,
+        object_height=object_height,
+    )
+
+
+def height_rasters(ix, iy, z, shape):
+    """Lowest and highest ``z`` per cell (``inf`` / ``-inf`` where empty);
+    rasters of parts of a scan combine with ``np.minimum`` / ``np.maximum``."""
     ny, nx = shape
     z = np.ascontiguousarray(z, dtype=np.float64)
-    zmin = _min_raster(ix, iy, z, nx, ny)
+    return _min_raster(ix, iy, z, nx, ny), -_min_raster(ix, iy, -z, nx, ny)
+
+
+def terrain_from_rasters(
+    zmin, zmax, cell, *, slope, max_window, low_outlier, object_height
+):
+    """:func:`fit_terrain` from the height rasters (:func:`height_rasters`)."""
     valid = np.isfinite(zmin)
     if low_outlier is not None:
         valid &= ~_low_outliers(zmin, valid, cell, low_outlier)
@@ -187,10 +208,9 @@ def fit_terrain(
     surface = fill_surface(zmin, valid & ~objects)
     slopes = slope_raster(surface, cell)
     if object_height is not None:
-        zmax = -_min_raster(ix, iy, -z, nx, ny)
         object_cells = valid & (zmax - surface > object_height)
     else:
-        object_cells = np.zeros(shape, dtype=bool)
+        object_cells = np.zeros(zmin.shape, dtype=bool)
     return surface, slopes, object_cells
 
 

@@ -106,8 +106,9 @@ class GroundFilter(BaseEstimator):
         ``"auto"`` uses one raster while the bounding box needs at most
         4 million cells (1 km² at 0.5 m) and tiles of 500 cells beyond;
         ``None`` always uses one raster (and refuses one over 30 million
-        cells). Tiles give the same labels as one raster (tested) except,
-        rarely, next to a void wider than the context.
+        cells). On dense street scans tiles give the labels of one raster
+        (tested); on sparse airborne data the masked opening can reach past
+        the context, and a few labels differ (137 of Autzen's 110,000).
     n_jobs : int or None, default=None
         Parallel jobs over tiles (joblib; ``None`` means 1 unless in a
         :func:`joblib.parallel_config` context, whose backend is used).

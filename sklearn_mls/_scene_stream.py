@@ -1,16 +1,17 @@
 """Out-of-core scene segmentation: a LAS/LAZ scan larger than memory, files out.
 
 :func:`segment_las` gives the same ground labels and segments as
-``SceneSegmenter(GroundFilter(tile_size=T), ConnectedComponentSegmenter(...))``
-on the whole scan in memory, while holding only a few tiles of points at a
-time:
+``SceneSegmenter(GroundFilter(...), ConnectedComponentSegmenter(...))`` on the
+whole scan in memory, while holding only a few tiles of points at a time:
 
 1. *spill*: the scan is read chunk by chunk (:func:`iter_las_chunks`) and its
    points are appended to square bucket files on disk (x, y, z and the
    point's index in the file);
-2. *ground*: each ground tile is filtered with its context from the buckets
-   around it (the same tiles, context and cells as
-   :meth:`GroundFilter.fit` with ``tile_size``), and its core points labelled;
+2. *ground*: the ground filter's own layout for the whole scan — one raster,
+   whose lowest / highest-point rasters are accumulated bucket by bucket, or
+   tiles (beyond 4 million cells with ``tile_size="auto"``), each filtered
+   with its context from the buckets around it, with the cells and context
+   of :meth:`GroundFilter.fit` — then every point labelled;
 3. *components*: each bucket's non-ground points are cut into radius-graph
    components; the points within the link distance of a bucket border (a
    thin strip) are kept in memory and, linked exactly, say which bucket
@@ -252,8 +253,10 @@ def segment_las(
         ``point_index`` (each row's point in the file) — the layout of
         ``sklearn-mls segment``.
     ground_filter : GroundFilter or "passthrough"
-        Always run in tiles (its ``tile_size``, or 500 cells for ``"auto"``
-        and ``None``).
+        Run with the layout its ``fit`` would choose for the whole scan: one
+        raster (built from height rasters accumulated bucket by bucket) or
+        tiles (``tile_size``; ``"auto"`` above 4 million raster cells), so the
+        labels are those of ``fit_predict`` on the scan in memory.
     segmenter : ConnectedComponentSegmenter
     attributes : sequence of str
         Attributes carried into the segments and the output scan.
@@ -327,27 +330,44 @@ def segment_las(
 
 
 def _ground_pass(gf, buckets, lo, hi, ground, verbose):
-    from ._scene import _AUTO_TILE_CELLS
-
+    """Ground labels, bucket by bucket, with the layout ``gf.fit`` would choose
+    for the whole scan: one raster (its height rasters accumulated over the
+    buckets) or tiles (each built from the buckets around it)."""
     gf._validate_params()
-    if gf.tile_size in (None, "auto"):  # always tiles here
-        gf.set_params(tile_size=_AUTO_TILE_CELLS * float(gf.cell_size))
     origin = lo[:2]
     cell, shape, tile = gf._layout(origin, hi[:2])
     kw = gf._terrain_kwargs()
+    gf.origin_, gf.cell_, gf.tile_cells_ = origin, cell, tile
+    gf.surface_ = gf.slope_ = gf.object_cells_ = gf.tiles_ = None
+    keys = sorted(buckets.counts)
+    if tile is None:
+        zmin = np.full(shape, np.inf)
+        zmax = np.full(shape, -np.inf)
+        for key in progress(keys, verbose=verbose, desc="ground raster"):
+            xyz, _ = buckets.read(key)
+            ix, iy = _ground.cell_index(xyz[:, :2], origin, cell, shape)
+            lo_z, hi_z = _ground.height_rasters(ix, iy, xyz[:, 2], shape)
+            np.minimum(zmin, lo_z, out=zmin)
+            np.maximum(zmax, hi_z, out=zmax)
+        gf.surface_, gf.slope_, gf.object_cells_ = _ground.terrain_from_rasters(
+            zmin, zmax, cell, **kw
+        )
+        del zmin, zmax
+        for key in progress(keys, verbose=verbose, desc="ground"):
+            xyz, idx = buckets.read(key)
+            ground[idx] = gf._predict(xyz[:, :2], xyz[:, 2]) == 1
+        return
     margin = _ground.terrain_margin(cell, kw["max_window"])
     # the tiles holding points: those the non-empty buckets overlap
-    keys = set()
-    for key in buckets.counts:
+    tiles = set()
+    for key in keys:
         b_lo, b_hi = buckets.bounds(key)
         t0 = np.floor((np.maximum(b_lo, origin) - origin) / cell / tile).astype(int)
         t1 = np.floor((np.minimum(b_hi, hi[:2]) - origin) / cell / tile).astype(int)
-        keys.update(
+        tiles.update(
             (tx, ty) for tx in range(t0[0], t1[0] + 1) for ty in range(t0[1], t1[1] + 1)
         )
-    gf.origin_, gf.cell_, gf.tile_cells_ = origin, cell, tile
-    gf.surface_ = gf.slope_ = gf.object_cells_ = None
-    for tx, ty in progress(sorted(keys), verbose=verbose, desc="ground tiles"):
+    for tx, ty in progress(sorted(tiles), verbose=verbose, desc="ground tiles"):
         start = origin + np.array([tx, ty]) * tile * cell
         xyz, idx = buckets.load(
             start - (margin + 1) * cell, start + (tile + margin + 1) * cell

@@ -138,6 +138,30 @@ def test_predict_scene_end_to_end(files, tmp_path, capsys):
         assert np.mean([r["class"] == "car" for r in car_rows]) >= 0.5
 
 
+def test_predict_stream_equals_in_memory(files, tmp_path):
+    """``--stream on`` (out of core) writes the same LAS and CSV as the
+    in-memory run; 20 m of street fits one ground tile, so even the ground
+    filter's single raster and its tiles agree."""
+    outs = {}
+    for mode in ("on", "off"):
+        out = tmp_path / mode / "classified.laz"
+        out.parent.mkdir()
+        argv = ["predict", str(files["scan"]), "--model", str(files["model"])]
+        argv += ["-o", str(out), "-q", "--stream", mode, "--chunk-size", "40000"]
+        assert main(argv + ["--bucket-size", "7"]) == 0
+        res = read_las(out, attributes=["classification", "segment_id"])
+        outs[mode] = (res, (out.parent / "classified_objects.csv").read_text())
+        assert not list(out.parent.glob(".sklearn_mls_*"))
+    (a, csv_a), (b, csv_b) = outs["on"], outs["off"]
+    np.testing.assert_array_equal(a.points, b.points)
+    for k in ("classification", "segment_id"):
+        np.testing.assert_array_equal(a.attributes[k], b.attributes[k])
+    assert a.class_names == b.class_names
+    assert csv_a == csv_b and len(csv_a.splitlines()) > 3
+    missing = ["predict", str(tmp_path / "nope.laz"), "--model", str(files["model"])]
+    assert main(missing + ["-o", str(tmp_path / "x.laz"), "--stream", "on"]) == 2
+
+
 def test_train_from_labelled_scan(files, tmp_path):
     model_path = tmp_path / "from_scan.skmls"
     rc = main(
@@ -513,6 +537,25 @@ def test_predict_autzen_airborne_feet(files, tmp_path):
     # centroids in the file's unit (feet), inside the scan's bounds
     c = np.array([[float(r[f"centroid_{a}"]) for a in "xyz"] for r in rows])
     assert np.all(c >= src.points.min(0) - 1) and np.all(c <= src.points.max(0) + 1)
+
+
+@pytest.mark.data
+@pytest.mark.skipif(not AUTZEN.exists(), reason=f"{AUTZEN} not present")
+def test_predict_stream_equals_in_memory_on_autzen(files, tmp_path):
+    """Feet (unit from the CRS), the airborne preset, one 718 x 1040 raster."""
+    res = {}
+    for mode in ("on", "off"):
+        out = tmp_path / mode / "autzen.laz"
+        out.parent.mkdir()
+        argv = ["predict", str(AUTZEN), "--model", str(files["model"]), "-o", str(out)]
+        assert main(argv + ["-q", "--stream", mode, "--chunk-size", "30000"]) == 0
+        las = read_las(out, attributes=["classification", "segment_id"])
+        res[mode] = (las, (out.parent / "autzen_objects.csv").read_text())
+    for k in ("classification", "segment_id"):
+        np.testing.assert_array_equal(
+            res["on"][0].attributes[k], res["off"][0].attributes[k]
+        )
+    assert res["on"][1] == res["off"][1]
 
 
 def test_benchmark_summary_from_result_files(tmp_path, monkeypatch):

@@ -78,9 +78,9 @@ def test_streamed_without_ground_filter(scan, tmp_path):
     np.testing.assert_array_equal(np.asarray(las.segment_id), labels)
 
 
-def test_streamed_auto_ground_tiles_match_one_raster(scan, tmp_path):
-    """``tile_size="auto"`` always tiles when streaming (500 cells): on this
-    street (one tile) the labels are the one-raster labels."""
+def test_streamed_auto_ground_is_the_in_memory_layout(scan, tmp_path):
+    """``tile_size="auto"``: one raster here, built from the height rasters
+    accumulated bucket by bucket; the labels are ``fit_predict``'s."""
     path, X = scan
     gf = GroundFilter()
     ground = gf.fit_predict(X) == 1

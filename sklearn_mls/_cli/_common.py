@@ -284,16 +284,20 @@ def _density(xyz_m):
     return len(xyz_m) / area
 
 
-def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0):
+def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0, density=None):
     """A :class:`~sklearn_mls.SceneSegmenter` for points in metres.
 
-    Returns the segmenter and the name of the preset used.
+    ``density`` (points per square metre) replaces the one measured on
+    ``xyz_m`` to choose the preset. Returns the segmenter and the name of
+    the preset used.
     """
     from .._scene import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
 
     preset = getattr(args, "preset", "auto")
     if preset == "auto":
-        preset = "airborne" if _density(xyz_m) < _AIRBORNE_DENSITY else "mobile"
+        if density is None:
+            density = _density(xyz_m)
+        preset = "airborne" if density < _AIRBORNE_DENSITY else "mobile"
     params = dict(_SEGMENTATION_PRESETS[preset])
     for name in ("max_distance", "min_points", "max_extent"):
         value = getattr(args, name, None)

@@ -26,6 +26,7 @@ from ._common import (
     add_common_args,
     add_segmentation_args,
     add_unit_arg,
+    build_scene_segmenter,
     geometry,
     read_scan,
     resolve_unit,
@@ -48,6 +49,7 @@ _KEEP = (
     "green",
     "blue",
 )
+_STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
 CSV_COLUMNS = (
     "id",
     "class",
@@ -88,6 +90,25 @@ def add_parser(sub):
     )
     add_unit_arg(p)
     add_segmentation_args(p)
+    p.add_argument(
+        "--stream",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help=(
+            "segment and write the scan out of core, a few tiles in memory at a "
+            "time, with the same results as in memory; auto: above "
+            f"{_STREAM_ABOVE:,} points"
+        ),
+    )
+    p.add_argument(
+        "--chunk-size", type=int, default=2_000_000, help="points read at a time"
+    )
+    p.add_argument(
+        "--bucket-size",
+        type=float,
+        default=50.0,
+        help="edge of the on-disk buckets (metres) when streaming",
+    )
     add_common_args(p, random_state=False)
     p.set_defaults(func=run)
     return p
@@ -173,6 +194,8 @@ def run(args):
         f"classes {', '.join(header.get('classes') or [])}"
     )
 
+    if _stream(args):
+        return _run_streamed(args, model, trained_unit, out, csv_path, prog)
     prog.step(f"reading and segmenting {args.scan}")
     scan = read_scan(args.scan)
     unit = resolve_unit(args.unit, scan.header)
@@ -211,13 +234,23 @@ def run(args):
     except OSError as exc:
         raise CLIError(f"cannot write the outputs: {exc}") from None
     prog.done()
+    return _report(
+        args, out, csv_path, prog, labels, len(scan.points), int(ground.sum()),
+        preset, unit, trained_unit,
+    )  # fmt: skip
+
+
+def _report(
+    args, out, csv_path, prog, labels, n_points, n_ground, preset, unit, trained_unit
+):
     classes, counts = np.unique(labels, return_counts=True)
+    n_segments = len(labels)
     summary = {
         "scan": str(args.scan),
         "model": str(args.model),
-        "points": int(len(scan.points)),
-        "ground_points": int(ground.sum()),
-        "segments": int(len(segments)),
+        "points": int(n_points),
+        "ground_points": int(n_ground),
+        "segments": int(n_segments),
         "segmentation_preset": preset,
         "unit": unit,
         "classes": {str(c): int(n) for c, n in zip(classes, counts)},
@@ -227,14 +260,126 @@ def run(args):
     if not args.quiet:
         prog.say(json.dumps(summary))
     print(
-        f"{Path(args.scan).name}: {len(segments)} objects ("
+        f"{Path(args.scan).name}: {n_segments} objects ("
         + (", ".join(f"{c} {n}" for c, n in zip(classes, counts)) or "none")
         + f") in {prog.elapsed:.1f} s -> {out}, {csv_path}"
     )
-    if not len(segments):
+    if not n_segments:
         print(
             "no segment found: every point is ground or unclassified; try "
             "--preset or --max-distance / --min-points",
         )
         return 1
     return 0
+
+
+def _stream(args):
+    if args.stream != "auto":
+        return args.stream == "on"
+    return _header(args.scan)["point_count"] > _STREAM_ABOVE
+
+
+def _header(path):
+    from ..datasets._io import las_header
+
+    path = Path(path)
+    if path.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"{path}: expected a .las or .laz file")
+    try:
+        return las_header(path)
+    except FileNotFoundError:
+        raise CLIError(f"no such scan: {path}") from None
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+
+
+def _run_streamed(args, model, trained_unit, out, csv_path, prog):
+    """``predict`` out of core: :func:`segment_las` (ground, segments), the
+    segments classified in memory, then the scan rewritten chunk by chunk.
+    The same outputs as the in-memory run."""
+    import tempfile
+
+    from .._scene_stream import segment_las
+    from .._segments import SegmentArray
+    from ..datasets._io import LasWriter, iter_las_chunks
+
+    header = _header(args.scan)
+    unit = resolve_unit(args.unit, header)
+    span = (header["maxs"][:2] - header["mins"][:2]) * unit
+    density = header["point_count"] / max(float(span[0]) * float(span[1]), 1.0)
+    scene, preset = build_scene_segmenter(
+        args, None, n_jobs=args.n_jobs, verbose=prog.verbose, density=density
+    )
+    ground_filter, segmenter = (
+        scene.ground_filter,
+        scene.segmenter.set_params(unit=unit),
+    )
+    if not isinstance(ground_filter, str):
+        ground_filter.set_params(unit=unit)
+    prog.step(f"segmenting {args.scan} out of core (preset {preset!r})")
+    with tempfile.TemporaryDirectory(prefix=".sklearn_mls_", dir=out.parent) as tmp:
+        tmp = Path(tmp)
+        try:
+            counts = segment_las(
+                args.scan, tmp / "segmented.las", tmp / "segments.npz",
+                ground_filter, segmenter, attributes=(),
+                chunk_size=args.chunk_size, bucket_size=args.bucket_size,
+                verbose=prog.verbose,
+            )  # fmt: skip
+        except (ValueError, OSError) as exc:
+            raise CLIError(f"segmentation failed: {exc}") from None
+        with np.load(tmp / "segments.npz") as f:
+            segments = SegmentArray(f["points"][:, :3] * unit, f["offsets"])
+        prog.done(
+            f": {counts['points']:,} points (unit {unit:g} m), "
+            f"{counts['ground_points']:,} ground, {len(segments)} segments"
+        )
+        prog.step(f"classifying {len(segments)} segments")
+        labels, probs = classify(model, segments)
+        prog.done()
+        prog.step(f"writing {out} and {csv_path}")
+        present = set(labels.tolist())
+        if counts["ground_points"]:
+            present.add("ground")
+        if counts["points"] - counts["ground_points"] - counts["segment_points"]:
+            present.add("unclassified")
+        keep = [k for k in _KEEP if k in header["dimensions"]]
+        try:
+            with LasWriter(
+                out,
+                labels=sorted(present),
+                scale=header["scales"],
+                offset=header["offsets"],
+                crs=header.get("crs"),
+            ) as writer:
+                chunks = zip(
+                    iter_las_chunks(args.scan, args.chunk_size, attributes=keep),
+                    iter_las_chunks(
+                        tmp / "segmented.las",
+                        args.chunk_size,
+                        attributes=["classification", "segment_id"],
+                    ),
+                )
+                for chunk, seg in chunks:
+                    index = seg.attributes["segment_id"].astype(np.int64)
+                    ground = seg.attributes["classification"] == 2
+                    per_point = np.where(ground, "ground", "unclassified").astype(
+                        object
+                    )
+                    inside = index >= 0
+                    per_point[inside] = labels[index[inside]]
+                    writer.write(
+                        chunk.points, per_point, segment_id=index,
+                        attributes=chunk.attributes,
+                    )  # fmt: skip
+            centroid, size = geometry(segments)
+            write_objects_csv(
+                csv_path, labels, probs, centroid / unit, size / unit, segments.lengths
+            )
+        except OSError as exc:
+            raise CLIError(f"cannot write the outputs: {exc}") from None
+    prog.done()
+    return _report(
+        args, out, csv_path, prog, labels, counts["points"], counts["ground_points"],
+        preset, unit, trained_unit,
+    )  # fmt: skip

@@ -17,8 +17,8 @@ Writes into ``OUT/``:
 
 ``--stream on`` (the default above 30 million points) processes the scan out
 of core with ``sklearn_mls._scene_stream.segment_las``: the same outputs
-as the in-memory run with the ground filter in tiles, a few tiles of points in
-memory at a time (``--per-segment`` is not available there).
+as the in-memory run, a few tiles of points in memory at a time
+(``--per-segment`` is not available there).
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def add_parser(sub):
         default="auto",
         help=(
             "process the scan out of core, a few tiles in memory at a time, with "
-            "the same results as in memory (ground filter in tiles); auto: above "
+            "the same results as in memory; auto: above "
             f"{_STREAM_ABOVE:,} points"
         ),
     )
@@ -165,13 +165,12 @@ def _estimators(args, quiet):
 
 
 def _point_count(scan):
-    import laspy
+    from ..datasets._io import las_header
 
     try:
-        with laspy.open(scan) as reader:
-            return int(reader.header.point_count)
-    except Exception as exc:  # noqa: BLE001 - reported as a CLI error
-        raise CLIError(f"{scan}: not a readable LAS/LAZ file ({exc})") from None
+        return las_header(scan)["point_count"]
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
 
 
 def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):

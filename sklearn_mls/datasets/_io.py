@@ -471,6 +471,23 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
     )
 
 
+def las_header(path):
+    """The header of a LAS/LAZ file as :func:`read_las` reports it (a dict:
+    ``point_count``, ``mins``, ``maxs``, ``scales``, ``offsets``, ``crs``,
+    ``dimensions``, ...), without reading any point."""
+    laspy = _laspy()
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
+    try:
+        with laspy.open(path) as reader:
+            return _header_info(reader.header, path)
+    except PointCloudFileError:
+        raise
+    except Exception as exc:  # noqa: BLE001
+        raise _wrap(path, exc) from exc
+
+
 def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
     """Stream a LAS/LAZ file chunk by chunk (for files larger than memory).
 
