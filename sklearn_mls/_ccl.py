@@ -279,16 +279,18 @@ def radius_components(xyz, radius):
 
 
 @njit(cache=True, nogil=True)
-def _stitch(tile_labels, strip_idx, strip_labels, n_global):
-    """Union tile-local components that a strip component joins."""
-    parent = np.arange(n_global)
-    n_strip_comp = 0
+def join_components(strip_comp, strip_labels, n_comp):
+    """Root of each of ``n_comp`` tile components after joining those that a
+    strip component links (``strip_comp``: each strip point's tile component,
+    ``strip_labels``: its component among the strip points)."""
+    parent = np.arange(n_comp)
+    n_strip = 0
     for i in range(strip_labels.shape[0]):
-        if strip_labels[i] + 1 > n_strip_comp:
-            n_strip_comp = strip_labels[i] + 1
-    rep = np.full(n_strip_comp, -1, dtype=np.int64)
-    for i in range(strip_idx.shape[0]):
-        g = tile_labels[strip_idx[i]]
+        if strip_labels[i] + 1 > n_strip:
+            n_strip = strip_labels[i] + 1
+    rep = np.full(n_strip, -1, dtype=np.int64)
+    for i in range(strip_labels.shape[0]):
+        g = strip_comp[i]
         s = strip_labels[i]
         if rep[s] < 0:
             rep[s] = g
@@ -300,10 +302,9 @@ def _stitch(tile_labels, strip_idx, strip_labels, n_global):
                 parent[rb] = ra
             else:
                 parent[ra] = rb
-    out = np.empty(tile_labels.shape[0], dtype=np.int64)
-    for i in range(tile_labels.shape[0]):
-        out[i] = _find(parent, tile_labels[i])
-    return out
+    for i in range(n_comp):
+        parent[i] = _find(parent, i)
+    return parent
 
 
 def _tile_job(xyz, radius):
@@ -352,7 +353,8 @@ def tiled_radius_components(xyz, radius, tile_size, *, n_jobs=None, verbose=0):
     strip_idx = np.flatnonzero(near)
     if strip_idx.size:
         strip_labels, _ = radius_components(xyz[strip_idx], radius)
-        merged = _stitch(tile_labels, strip_idx, strip_labels, offset)
+        root = join_components(tile_labels[strip_idx], strip_labels, offset)
+        merged = root[tile_labels]
     else:
         merged = tile_labels
     labels = _canonical(merged)

@@ -108,33 +108,6 @@ class _Buckets:
 
 
 @njit(cache=True, nogil=True)
-def _join(strip_comp, strip_labels, n_comp):
-    """Roots of components that strip components join (union-find)."""
-    parent = np.arange(n_comp)
-    n_strip = 0
-    for i in range(strip_labels.shape[0]):
-        if strip_labels[i] + 1 > n_strip:
-            n_strip = strip_labels[i] + 1
-    rep = np.full(n_strip, -1, dtype=np.int64)
-    for i in range(strip_labels.shape[0]):
-        g = strip_comp[i]
-        s = strip_labels[i]
-        if rep[s] < 0:
-            rep[s] = g
-            continue
-        ra = _ccl._find(parent, rep[s])
-        rb = _ccl._find(parent, g)
-        if ra != rb:
-            if ra < rb:
-                parent[rb] = ra
-            else:
-                parent[ra] = rb
-    for i in range(n_comp):
-        parent[i] = _ccl._find(parent, i)
-    return parent
-
-
-@njit(cache=True, nogil=True)
 def _local_stats(labels, xyz, index, k):
     """Count, x-y box and first file index of each of ``k`` local components."""
     count = np.zeros(k, dtype=np.int64)
@@ -203,7 +176,7 @@ class _Components:
         xyz = np.concatenate(self.strip_xyz)
         comp = np.concatenate(self.strip_comp)
         labels, _ = _ccl.radius_components(xyz, self.radius)
-        self.root = _join(comp, labels, self.n)
+        self.root = _ccl.join_components(comp, labels, self.n)
         count = np.concatenate([s[0] for s in self.stats])
         lo = np.concatenate([s[1] for s in self.stats])
         hi = np.concatenate([s[2] for s in self.stats])

@@ -147,6 +147,53 @@ def add_segmentation_args(p):
     )
 
 
+STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
+
+
+def add_stream_args(p):
+    """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core scans)."""
+    p.add_argument(
+        "--stream",
+        choices=("auto", "on", "off"),
+        default="auto",
+        help=(
+            "process the scan out of core, a few tiles in memory at a time, with "
+            f"the same results as in memory; auto: above {STREAM_ABOVE:,} points"
+        ),
+    )
+    p.add_argument(
+        "--chunk-size", type=int, default=2_000_000, help="points read at a time"
+    )
+    p.add_argument(
+        "--bucket-size",
+        type=float,
+        default=50.0,
+        help="edge of the on-disk buckets (metres) when streaming",
+    )
+
+
+def scan_header(path):
+    """The header of a LAS/LAZ scan; user errors become :class:`CLIError`."""
+    from ..datasets._io import las_header
+
+    path = Path(path)
+    if path.suffix.lower() not in (".las", ".laz"):
+        raise CLIError(f"{path}: expected a .las or .laz file")
+    try:
+        return las_header(path)
+    except FileNotFoundError:
+        raise CLIError(f"no such scan: {path}") from None
+    except (ValueError, OSError) as exc:
+        raise CLIError(str(exc)) from None
+
+
+def use_stream(args):
+    """Whether ``--stream`` (``auto``: by the header's point count) is on."""
+    if args.stream != "auto":
+        return args.stream == "on"
+    return scan_header(args.scan)["point_count"] > STREAM_ABOVE
+
+
 def add_model_args(p):
     g = p.add_argument_group("model")
     g.add_argument(

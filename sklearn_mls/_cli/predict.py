@@ -25,12 +25,15 @@ from ._common import (
     Progress,
     add_common_args,
     add_segmentation_args,
+    add_stream_args,
     add_unit_arg,
     build_scene_segmenter,
     geometry,
     read_scan,
     resolve_unit,
+    scan_header,
     segment_scan,
+    use_stream,
 )
 
 # attributes copied from the input scan to the output
@@ -49,7 +52,6 @@ _KEEP = (
     "green",
     "blue",
 )
-_STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
 CSV_COLUMNS = (
     "id",
     "class",
@@ -90,25 +92,7 @@ def add_parser(sub):
     )
     add_unit_arg(p)
     add_segmentation_args(p)
-    p.add_argument(
-        "--stream",
-        choices=("auto", "on", "off"),
-        default="auto",
-        help=(
-            "segment and write the scan out of core, a few tiles in memory at a "
-            "time, with the same results as in memory; auto: above "
-            f"{_STREAM_ABOVE:,} points"
-        ),
-    )
-    p.add_argument(
-        "--chunk-size", type=int, default=2_000_000, help="points read at a time"
-    )
-    p.add_argument(
-        "--bucket-size",
-        type=float,
-        default=50.0,
-        help="edge of the on-disk buckets (metres) when streaming",
-    )
+    add_stream_args(p)
     add_common_args(p, random_state=False)
     p.set_defaults(func=run)
     return p
@@ -135,6 +119,15 @@ def _set_n_jobs(model, n_jobs):
         model.set_params(**new)
 
 
+def point_classes(ground, index, labels):
+    """Class of every point: its segment's, else ground or unclassified."""
+    per_point = np.where(ground, "ground", "unclassified").astype(object)
+    inside = index >= 0
+    if len(labels):
+        per_point[inside] = labels[index[inside]]
+    return per_point
+
+
 def classify(model, segments, batch=2048):
     """Class and probability of each segment (probability NaN without
     ``predict_proba``)."""
@@ -159,7 +152,10 @@ def classify(model, segments, batch=2048):
     return np.concatenate(labels).astype(str), np.concatenate(probs)
 
 
-def write_objects_csv(path, labels, probs, centroid, size, n_points):
+def write_objects_csv(path, labels, probs, segments, unit):
+    """One row per segment (metres in ``segments``; the CSV in scan units)."""
+    centroid, size = geometry(segments)
+    centroid, size, n_points = centroid / unit, size / unit, segments.lengths
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
@@ -194,7 +190,7 @@ def run(args):
         f"classes {', '.join(header.get('classes') or [])}"
     )
 
-    if _stream(args):
+    if use_stream(args):
         return _run_streamed(args, model, trained_unit, out, csv_path, prog)
     prog.step(f"reading and segmenting {args.scan}")
     scan = read_scan(args.scan)
@@ -211,10 +207,7 @@ def run(args):
     prog.done()
 
     prog.step(f"writing {out} and {csv_path}")
-    per_point = np.where(ground, "ground", "unclassified").astype(object)
-    inside = index >= 0
-    if len(segments):
-        per_point[inside] = labels[index[inside]]
+    per_point = point_classes(ground, index, labels)
     attrs = {k: scan.attributes[k] for k in _KEEP if k in scan.attributes}
     try:
         write_las(
@@ -227,10 +220,7 @@ def run(args):
             offset=scan.header.get("offsets"),
             crs=scan.header.get("crs"),
         )
-        centroid, size = geometry(segments)
-        write_objects_csv(
-            csv_path, labels, probs, centroid / unit, size / unit, segments.lengths
-        )
+        write_objects_csv(csv_path, labels, probs, segments, unit)
     except OSError as exc:
         raise CLIError(f"cannot write the outputs: {exc}") from None
     prog.done()
@@ -273,26 +263,6 @@ def _report(
     return 0
 
 
-def _stream(args):
-    if args.stream != "auto":
-        return args.stream == "on"
-    return _header(args.scan)["point_count"] > _STREAM_ABOVE
-
-
-def _header(path):
-    from ..datasets._io import las_header
-
-    path = Path(path)
-    if path.suffix.lower() not in (".las", ".laz"):
-        raise CLIError(f"{path}: expected a .las or .laz file")
-    try:
-        return las_header(path)
-    except FileNotFoundError:
-        raise CLIError(f"no such scan: {path}") from None
-    except (ValueError, OSError) as exc:
-        raise CLIError(str(exc)) from None
-
-
 def _run_streamed(args, model, trained_unit, out, csv_path, prog):
     """``predict`` out of core: :func:`segment_las` (ground, segments), the
     segments classified in memory, then the scan rewritten chunk by chunk.
@@ -303,7 +273,7 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
     from .._segments import SegmentArray
     from ..datasets._io import LasWriter, iter_las_chunks
 
-    header = _header(args.scan)
+    header = scan_header(args.scan)
     unit = resolve_unit(args.unit, header)
     span = (header["maxs"][:2] - header["mins"][:2]) * unit
     density = header["point_count"] / max(float(span[0]) * float(span[1]), 1.0)
@@ -363,19 +333,12 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
                 for chunk, seg in chunks:
                     index = seg.attributes["segment_id"].astype(np.int64)
                     ground = seg.attributes["classification"] == 2
-                    per_point = np.where(ground, "ground", "unclassified").astype(
-                        object
-                    )
-                    inside = index >= 0
-                    per_point[inside] = labels[index[inside]]
+                    per_point = point_classes(ground, index, labels)
                     writer.write(
                         chunk.points, per_point, segment_id=index,
                         attributes=chunk.attributes,
                     )  # fmt: skip
-            centroid, size = geometry(segments)
-            write_objects_csv(
-                csv_path, labels, probs, centroid / unit, size / unit, segments.lengths
-            )
+            write_objects_csv(csv_path, labels, probs, segments, unit)
         except OSError as exc:
             raise CLIError(f"cannot write the outputs: {exc}") from None
     prog.done()

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from . import CLIError
+from ._common import add_stream_args, use_stream
 
 _ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
 
@@ -81,25 +82,7 @@ def add_parser(sub):
         default="none",
         help="also write one file per segment into OUT/segments/",
     )
-    p.add_argument(
-        "--stream",
-        choices=("auto", "on", "off"),
-        default="auto",
-        help=(
-            "process the scan out of core, a few tiles in memory at a time, with "
-            "the same results as in memory; auto: above "
-            f"{_STREAM_ABOVE:,} points"
-        ),
-    )
-    p.add_argument(
-        "--chunk-size", type=int, default=2_000_000, help="points read at a time"
-    )
-    p.add_argument(
-        "--bucket-size",
-        type=float,
-        default=50.0,
-        help="edge of the on-disk buckets (metres) when streaming",
-    )
+    add_stream_args(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
@@ -126,9 +109,6 @@ def _write(path, points, ground, labels, attrs, header):
         offset=header.get("offsets"),
         crs=header.get("crs"),
     )
-
-
-_STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
 
 
 def _estimators(args, quiet):
@@ -162,15 +142,6 @@ def _estimators(args, quiet):
         verbose=0 if quiet else 1,
     )
     return ground_filter, segmenter
-
-
-def _point_count(scan):
-    from ..datasets._io import las_header
-
-    try:
-        return las_header(scan)["point_count"]
-    except (ValueError, OSError) as exc:
-        raise CLIError(str(exc)) from None
 
 
 def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):
@@ -243,10 +214,7 @@ def run(args):
     copy = out / f"{scan.stem}_segmented{scan.suffix.lower()}"
     quiet = args.quiet
     ground_filter, segmenter = _estimators(args, quiet)
-    stream = args.stream == "on" or (
-        args.stream == "auto" and _point_count(scan) > _STREAM_ABOVE
-    )
-    if stream:
+    if use_stream(args):
         return _run_streamed(args, scan, out, copy, ground_filter, segmenter)
     steps = ["read", "ground + segments", "write segments", "write scan"]
     bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
