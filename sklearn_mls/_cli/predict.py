@@ -280,10 +280,9 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
     scene, preset = build_scene_segmenter(
         args, None, n_jobs=args.n_jobs, verbose=prog.verbose, density=density
     )
-    ground_filter, segmenter = (
-        scene.ground_filter,
-        scene.segmenter.set_params(unit=unit),
-    )
+    # the estimators were built for metres; here they read the file's units
+    ground_filter, segmenter = scene.ground_filter, scene.segmenter
+    segmenter.set_params(unit=unit)
     if not isinstance(ground_filter, str):
         ground_filter.set_params(unit=unit)
     prog.step(f"segmenting {args.scan} out of core (preset {preset!r})")
