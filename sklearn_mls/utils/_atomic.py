@@ -1,0 +1,240 @@
+"""Safe output files: written beside their final path, moved in when complete.
+
+Every file the package writes for a user (LAS/LAZ scans, CSV tables, model
+files, segment folders) goes through :class:`OutputGroup`: each output is first
+written to a temporary path in the same folder, named
+``.<name>.mls-partial-<pid>-<token><suffix>`` so that it keeps its suffix (laspy
+chooses LAZ compression by it) and is recognisable. When every output of the
+group is complete they are moved into place with :func:`os.replace`, one after
+the other; when anything fails, the temporaries are removed and earlier files
+at the final paths are untouched. A run killed with ``kill -9`` leaves only
+temporaries behind, which :func:`remove_stale_partials` (called by every new
+group for its folders) deletes when the process that made them is gone.
+
+:func:`check_outputs` refuses an output that is one of the inputs (same file by
+:func:`os.path.samefile` or by resolved path) or that names one output twice.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import shutil
+from pathlib import Path
+
+__all__ = [
+    "OutputGroup",
+    "SameFileError",
+    "check_outputs",
+    "partial_name",
+    "remove_stale_partials",
+]
+
+_MARK = ".mls-partial-"
+_PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.mls-partial-(?P<pid>\d+)-[0-9a-f]+")
+
+
+class SameFileError(ValueError):
+    """An output path is an input, or two outputs are the same path."""
+
+
+def _same(a, b):
+    a, b = Path(a), Path(b)
+    try:
+        if a.exists() and b.exists() and os.path.samefile(a, b):
+            return True
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def check_outputs(outputs, inputs=()):
+    """Refuse outputs that are inputs, or that repeat one another.
+
+    Parameters
+    ----------
+    outputs : dict of {str: path-like}
+        Output kind (used in the message, e.g. ``"--output"``) -> path.
+        ``None`` paths are skipped.
+    inputs : dict of {str: path-like}
+        Input kind -> path. A folder input also protects every file in it.
+
+    Raises
+    ------
+    SameFileError
+        Naming the two arguments and the path.
+
+    Examples
+    --------
+    >>> check_outputs({"-o": "out.las"}, {"SCAN": "in.las"})
+    >>> check_outputs({"-o": "in.las"}, {"SCAN": "in.las"})
+    Traceback (most recent call last):
+    ...
+    sklearn_mls.utils._atomic.SameFileError: -o in.las is the input SCAN; ...
+    """
+    outs = [(k, Path(v)) for k, v in outputs.items() if v is not None]
+    ins = [(k, Path(v)) for k, v in inputs.items() if v is not None]
+    for i, (ko, po) in enumerate(outs):
+        for ki, pi in ins:
+            inside = pi.is_dir() and _is_within(po, pi)
+            if _same(po, pi) or inside or (po.is_dir() and _is_within(pi, po)):
+                where = "inside the input" if inside else "the input"
+                raise SameFileError(
+                    f"{ko} {po} is {where} {ki}; refusing to overwrite an input "
+                    "(choose another output path)"
+                )
+        for kj, pj in outs[i + 1 :]:
+            if _same(po, pj):
+                raise SameFileError(
+                    f"{ko} and {kj} are the same path {po}; choose two paths"
+                )
+
+
+def _is_within(path, folder):
+    try:
+        Path(path).resolve().relative_to(Path(folder).resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def partial_name(path):
+    """The temporary path beside ``path`` that an output is written to first.
+
+    Examples
+    --------
+    >>> p = partial_name("out/scan.laz")
+    >>> p.parent.name, p.name.startswith(".scan.laz.mls-partial-"), p.suffix
+    ('out', True, '.laz')
+    """
+    path = Path(path)
+    token = secrets.token_hex(4)
+    return path.with_name(f".{path.name}{_MARK}{os.getpid()}-{token}{path.suffix}")
+
+
+def _alive(pid):
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale_partials(folder):
+    """Delete temporaries left in ``folder`` by runs that were killed.
+
+    Only names made by :func:`partial_name` whose process no longer runs are
+    removed. Returns the removed paths.
+    """
+    folder = Path(folder)
+    removed = []
+    if not folder.is_dir():
+        return removed
+    for entry in folder.iterdir():
+        m = _PARTIAL_RE.match(entry.name)
+        if m is None or _alive(int(m.group("pid"))):
+            continue
+        _remove(entry)
+        removed.append(entry)
+    return removed
+
+
+def _remove(path):
+    path = Path(path)
+    try:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink()
+    except FileNotFoundError:
+        pass
+
+
+class OutputGroup:
+    """Outputs that appear together, complete, or not at all.
+
+    Use as a context manager: :meth:`path` gives the temporary path to write
+    each output to; on a clean exit every temporary is moved to its final
+    path, on an exception every temporary is removed and the final paths keep
+    what they had.
+
+    Parameters
+    ----------
+    inputs : dict of {str: path-like}, default=None
+        Inputs the outputs must not be (checked by :meth:`path`).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> final = os.path.join(d, "table.csv")
+    >>> with OutputGroup() as out:
+    ...     with open(out.path(final), "w") as fh:
+    ...         _ = fh.write("a,b\\n")
+    >>> open(final).read()
+    'a,b\\n'
+    >>> sorted(os.listdir(d))
+    ['table.csv']
+    """
+
+    def __init__(self, inputs=None):
+        self.inputs = dict(inputs or {})
+        self._pending = []  # (temporary, final)
+
+    def path(self, final, *, kind="output", folder=False):
+        """A temporary path for ``final`` (created as a folder if ``folder``).
+
+        The folder that will hold ``final`` is created if missing, and stale
+        temporaries in it are removed.
+        """
+        final = Path(final)
+        check_outputs(
+            {kind: final, **{f"output {f}": f for _, f in self._pending}},
+            self.inputs,
+        )
+        final.parent.mkdir(parents=True, exist_ok=True)
+        remove_stale_partials(final.parent)
+        tmp = partial_name(final)
+        if folder:
+            tmp.mkdir()
+        self._pending.append((tmp, final))
+        return tmp
+
+    def commit(self):
+        """Move every temporary to its final path."""
+        for tmp, final in self._pending:
+            if tmp.is_dir() and final.is_dir():
+                # a folder replaces an earlier folder: move the old one aside
+                # first, so a failure in between leaves one of the two whole
+                old = partial_name(final)
+                os.replace(final, old)
+                os.replace(tmp, final)
+                _remove(old)
+            else:
+                os.replace(tmp, final)
+        self._pending = []
+
+    def abort(self):
+        """Remove every temporary; final paths are untouched."""
+        for tmp, _ in self._pending:
+            _remove(tmp)
+        self._pending = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            try:
+                self.commit()
+            except BaseException:
+                self.abort()
+                raise
+        else:
+            self.abort()
+        return False
