@@ -24,6 +24,7 @@ _LAZY = {
     "VoxNetFeaturizer": ".deep",
     "CDANClassifier": ".deep",
     "MultiClassTrAdaBoostClassifier": "._tradaboost",
+    "OpenSetClassifier": "._open_set",
     "GroundFilter": "._scene",
     "ConnectedComponentSegmenter": "._scene",
     "SceneSegmenter": "._scene",

@@ -1,0 +1,234 @@
+"""Open-set classification: segments unlike every trained class are rejected.
+
+A street scan is mostly things nobody trained for. :class:`OpenSetClassifier`
+wraps any probabilistic classifier and sends a sample to ``unknown_label``
+when one of two rules fires:
+
+* ``"min_probability"``: the classifier's highest class probability is below
+  ``min_probability``;
+* ``"novelty"``: the sample lies far from every training sample in feature
+  space. Features are standardised with the training mean and spread; the
+  distance to the ``n_neighbors``-th nearest training sample is compared with
+  the ``novelty_quantile`` of the same distance over the training samples
+  themselves (each left out of its own neighbours), times ``novelty_factor``.
+
+:meth:`OpenSetClassifier.predict_with_rule` says, per sample, which rule fired
+(``"classifier"`` when none did).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.neighbors import NearestNeighbors
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
+
+__all__ = ["OpenSetClassifier"]
+
+RULES = ("classifier", "min_probability", "novelty")
+
+
+class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
+    """A classifier that answers ``unknown`` for samples unlike its training set.
+
+    Parameters
+    ----------
+    estimator : classifier, default=None
+        A classifier with ``predict_proba``; ``None`` means
+        ``RandomForestClassifier(n_estimators=200, random_state=0)``.
+    min_probability : float in [0, 1], default=0.0
+        Samples whose highest class probability is below this are rejected.
+    novelty : {"knn", None}, default="knn"
+        ``"knn"``: reject samples far from every training sample (see the
+        module description); ``None``: no novelty rule.
+    n_neighbors : int, default=5
+        Neighbour whose distance measures how far a sample is from the
+        training set (fewer training samples: all but one of them).
+    novelty_quantile : float in (0, 1], default=0.99
+        Quantile of the training samples' own neighbour distances taken as
+        the edge of the training distribution.
+    novelty_factor : float, default=2.0
+        How far past that edge (as a multiple of it) a sample must be to be
+        rejected. Larger is more lenient.
+    unknown_label : str, int or "auto", default="auto"
+        Label of rejected samples. ``"auto"``: ``"unknown"`` for string
+        classes; for integer classes ``-1``, or one below the smallest class
+        when ``-1`` is a class.
+
+    Attributes
+    ----------
+    estimator_ : classifier
+        The fitted classifier.
+    classes_ : ndarray
+        The trained classes (the columns of :meth:`predict_proba`);
+        :meth:`predict` may also return :attr:`unknown_label_`.
+    unknown_label_ : str or int
+        The label given to rejected samples.
+    novelty_threshold_ : float or None
+        Standardised neighbour distance above which a sample is novel.
+    n_features_in_ : int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls import OpenSetClassifier
+    >>> rng = np.random.default_rng(0)
+    >>> X = np.r_[rng.normal(0, 1, (40, 2)), rng.normal(6, 1, (40, 2))]
+    >>> y = np.array(["car"] * 40 + ["tree"] * 40)
+    >>> clf = OpenSetClassifier(random_state=0).fit(X, y)
+    >>> clf.predict([[0.0, 0.0], [6.0, 6.0], [60.0, -60.0]]).tolist()
+    ['car', 'tree', 'unknown']
+    >>> clf.predict_with_rule([[60.0, -60.0]])[2].tolist()
+    ['novelty']
+    """
+
+    _parameter_constraints = {
+        "estimator": [HasMethods(["fit", "predict_proba"]), None],
+        "min_probability": [Interval(numbers.Real, 0, 1, closed="both")],
+        "novelty": [StrOptions({"knn"}), None],
+        "n_neighbors": [Interval(numbers.Integral, 1, None, closed="left")],
+        "novelty_quantile": [Interval(numbers.Real, 0, 1, closed="right")],
+        "novelty_factor": [Interval(numbers.Real, 0, None, closed="neither")],
+        "unknown_label": [str, numbers.Integral],
+        "random_state": ["random_state"],
+    }
+
+    def __init__(
+        self,
+        estimator=None,
+        *,
+        min_probability=0.0,
+        novelty="knn",
+        n_neighbors=5,
+        novelty_quantile=0.99,
+        novelty_factor=2.0,
+        unknown_label="auto",
+        random_state=None,
+    ):
+        self.estimator = estimator
+        self.min_probability = min_probability
+        self.novelty = novelty
+        self.n_neighbors = n_neighbors
+        self.novelty_quantile = novelty_quantile
+        self.novelty_factor = novelty_factor
+        self.unknown_label = unknown_label
+        self.random_state = random_state
+
+    @_fit_context(prefer_skip_nested_validation=False)
+    def fit(self, X, y, **fit_params):
+        """Fit the classifier and the novelty rule.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+        y : array-like of shape (n_samples,)
+        **fit_params : dict
+            Passed to the classifier's ``fit`` (e.g. ``sample_weight``).
+
+        Returns
+        -------
+        self
+        """
+        X, y = validate_data(self, X, y)
+        check_classification_targets(y)
+        if self.estimator is None:
+            est = RandomForestClassifier(
+                n_estimators=200, random_state=self.random_state
+            )
+        else:
+            est = clone(self.estimator)
+        self.estimator_ = est.fit(X, y, **fit_params)
+        self.classes_ = self.estimator_.classes_
+        self.unknown_label_ = self._resolve_unknown(self.classes_)
+        self._fit_novelty(X)
+        return self
+
+    def _resolve_unknown(self, classes):
+        label = self.unknown_label
+        numeric = classes.dtype.kind in "iub"
+        if isinstance(label, str) and label == "auto":
+            label = "unknown"
+            if numeric:
+                label = -1 if -1 not in classes else int(classes.min()) - 1
+        if numeric != isinstance(label, numbers.Integral):
+            raise ValueError(
+                f"unknown_label={self.unknown_label!r} does not match the "
+                f"classes' type ({classes.dtype}); give a label of the same type"
+            )
+        if label in set(classes.tolist()):
+            raise ValueError(
+                f"unknown_label={label!r} is one of the trained classes; "
+                "choose a label the training data does not use"
+            )
+        return label
+
+    def _fit_novelty(self, X):
+        self.novelty_threshold_ = None
+        if self.novelty is None or len(X) < 3:
+            return
+        self.center_ = X.mean(axis=0)
+        scale = X.std(axis=0)
+        self.scale_ = np.where(scale > 0, scale, 1.0)
+        Z = (X - self.center_) / self.scale_
+        self.k_ = min(self.n_neighbors, len(X) - 1)
+        self.neighbors_ = NearestNeighbors(n_neighbors=self.k_ + 1).fit(Z)
+        dist, _ = self.neighbors_.kneighbors(Z)
+        # each training sample is its own first neighbour: leave it out
+        own = dist[:, self.k_]
+        edge = float(np.quantile(own, self.novelty_quantile))
+        self.novelty_threshold_ = edge * self.novelty_factor
+
+    def _novelty_scores(self, X):
+        Z = (X - self.center_) / self.scale_
+        dist, _ = self.neighbors_.kneighbors(Z, n_neighbors=self.k_)
+        return dist[:, -1]
+
+    def predict_proba(self, X):
+        """Class probabilities of the wrapped classifier (trained classes)."""
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        return self.estimator_.predict_proba(X)
+
+    def predict_with_rule(self, X):
+        """Labels, highest probability and the rule that decided each sample.
+
+        Returns
+        -------
+        labels : ndarray of shape (n_samples,)
+            Trained classes, or :attr:`unknown_label_` for rejected samples.
+        probability : ndarray of shape (n_samples,)
+            Highest class probability (of the classifier, before rejection).
+        rule : ndarray of str, shape (n_samples,)
+            ``"classifier"``, ``"min_probability"`` or ``"novelty"``.
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False)
+        proba = self.estimator_.predict_proba(X)
+        best = proba.argmax(axis=1)
+        top = proba[np.arange(len(X)), best]
+        labels = self.classes_[best].astype(object)
+        rule = np.full(len(X), RULES[0], dtype=object)
+        low = top < self.min_probability
+        rule[low] = RULES[1]
+        if self.novelty_threshold_ is not None:
+            novel = self._novelty_scores(X) > self.novelty_threshold_
+            rule[novel] = RULES[2]
+        labels[rule != RULES[0]] = self.unknown_label_
+        dtype = self.classes_.dtype if self.classes_.dtype.kind in "iub" else None
+        labels = np.asarray(labels.tolist(), dtype=dtype)
+        return labels, top, rule.astype(str)
+
+    def predict(self, X):
+        """Trained classes, or :attr:`unknown_label_` for rejected samples."""
+        return self.predict_with_rule(X)[0]
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.classifier_tags.poor_score = False
+        return tags

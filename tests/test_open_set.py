@@ -1,0 +1,88 @@
+import numpy as np
+import pytest
+from sklearn.linear_model import LogisticRegression
+
+from sklearn_mls import OpenSetClassifier
+
+
+def _blobs(seed=0, n=40):
+    rng = np.random.default_rng(seed)
+    X = np.r_[rng.normal(0, 1, (n, 3)), rng.normal(8, 1, (n, 3))]
+    y = np.array(["car"] * n + ["tree"] * n)
+    return X, y
+
+
+def test_in_distribution_samples_keep_their_class():
+    X, y = _blobs()
+    clf = OpenSetClassifier(random_state=0).fit(X, y)
+    Xt, yt = _blobs(seed=1)
+    labels, proba, rule = clf.predict_with_rule(Xt)
+    assert (labels == yt).mean() >= 0.97
+    assert (rule == "classifier").mean() >= 0.97
+    assert proba.shape == (len(Xt),) and np.all((proba >= 0) & (proba <= 1))
+
+
+def test_far_samples_are_unknown_by_novelty():
+    X, y = _blobs()
+    clf = OpenSetClassifier(random_state=0).fit(X, y)
+    far = np.array([[40.0, -40.0, 0.0], [0.0, 0.0, 30.0]])
+    labels, _, rule = clf.predict_with_rule(far)
+    assert labels.tolist() == ["unknown", "unknown"]
+    assert rule.tolist() == ["novelty", "novelty"]
+    # without the rule the classifier is forced to pick a trained class
+    plain = OpenSetClassifier(novelty=None, random_state=0).fit(X, y)
+    assert set(plain.predict(far)) <= {"car", "tree"}
+
+
+def test_min_probability_rule_fires_between_classes():
+    X, y = _blobs()
+    clf = OpenSetClassifier(
+        LogisticRegression(), min_probability=0.9, novelty=None
+    ).fit(X, y)
+    mid = np.full((1, 3), 4.0)  # half way between the two blobs
+    labels, proba, rule = clf.predict_with_rule(mid)
+    assert proba[0] < 0.9
+    assert labels.tolist() == ["unknown"] and rule.tolist() == ["min_probability"]
+
+
+def test_novelty_factor_makes_the_rule_lenient():
+    X, y = _blobs()
+    near = np.array([[3.5, 3.5, 3.5]])
+    strict = OpenSetClassifier(novelty_factor=0.5, random_state=0).fit(X, y)
+    lenient = OpenSetClassifier(novelty_factor=20.0, random_state=0).fit(X, y)
+    assert strict.predict_with_rule(near)[2][0] == "novelty"
+    assert lenient.predict_with_rule(near)[2][0] == "classifier"
+    assert lenient.novelty_threshold_ > strict.novelty_threshold_
+
+
+def test_integer_classes_get_an_integer_unknown():
+    X, y = _blobs()
+    yi = (y == "tree").astype(int)
+    clf = OpenSetClassifier(random_state=0).fit(X, yi)
+    assert clf.unknown_label_ == -1
+    assert clf.predict([[50.0, 50.0, 50.0]]).tolist() == [-1]
+    clf = OpenSetClassifier(random_state=0).fit(X, yi - 1)  # classes -1, 0
+    assert clf.unknown_label_ == -2
+
+
+@pytest.mark.parametrize(
+    "label, match", [("car", "one of the trained classes"), (7, "type")]
+)
+def test_bad_unknown_label_is_refused(label, match):
+    X, y = _blobs()
+    with pytest.raises(ValueError, match=match):
+        OpenSetClassifier(unknown_label=label).fit(X, y)
+
+
+def test_inputs_are_not_modified_and_fit_params_reach_the_classifier():
+    X, y = _blobs()
+    X0, y0 = X.copy(), y.copy()
+    w = np.ones(len(y))
+    w[:40] = 1e-6  # almost no weight on "car"
+    clf = OpenSetClassifier(
+        LogisticRegression(), novelty=None, min_probability=0.0
+    ).fit(X, y, sample_weight=w)
+    np.testing.assert_array_equal(X, X0)
+    np.testing.assert_array_equal(y, y0)
+    # the weights moved the boundary toward the car blob
+    assert clf.predict_proba([[2.0, 2.0, 2.0]])[0, 1] > 0.5
