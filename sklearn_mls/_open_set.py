@@ -13,7 +13,9 @@ when one of two rules fires:
   themselves (each left out of its own neighbours), times ``novelty_factor``.
 
 :meth:`OpenSetClassifier.predict_with_rule` says, per sample, which rule fired
-(``"classifier"`` when none did).
+(``"classifier"`` when none did); :func:`classify_segments` applies any fitted
+model, open-set or not, to many segments in batches and gives the same three
+answers.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
 
-__all__ = ["OpenSetClassifier"]
+__all__ = ["OpenSetClassifier", "classify_segments"]
 
 RULES = ("classifier", "min_probability", "novelty")
 
@@ -232,3 +234,69 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         tags = super().__sklearn_tags__()
         tags.classifier_tags.poor_score = False
         return tags
+
+
+def _final_step(model):
+    return model.steps[-1][1] if hasattr(model, "steps") else model
+
+
+def classify_segments(model, segments, *, batch_size=2048):
+    """Class, probability and deciding rule of every segment, in batches.
+
+    Parameters
+    ----------
+    model : fitted classifier or Pipeline
+        A model whose input is segments (e.g. what ``sklearn-mls train``
+        saves). When its last step is an :class:`OpenSetClassifier`, rejected
+        segments get its ``unknown_label_`` and the rule that fired.
+    segments : SegmentArray
+    batch_size : int, default=2048
+        Segments featurised and classified at a time (bounds the memory of
+        the feature matrices).
+
+    Returns
+    -------
+    labels : ndarray of str, shape (n_segments,)
+    probability : ndarray of float, shape (n_segments,)
+        Highest class probability; NaN for a model without ``predict_proba``.
+    rule : ndarray of str, shape (n_segments,)
+        ``"classifier"``, ``"min_probability"`` or ``"novelty"``.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from sklearn_mls import GlobalShapeFeatures, OpenSetClassifier
+    >>> from sklearn_mls.datasets import make_street_objects
+    >>> X, y = make_street_objects(8, classes=["car", "pole"], random_state=0)
+    >>> model = make_pipeline(GlobalShapeFeatures(), OpenSetClassifier()).fit(X, y)
+    >>> labels, probability, rule = classify_segments(model, X[:3])
+    >>> labels.tolist(), rule.tolist()
+    (['car', 'car', 'car'], ['classifier', 'classifier', 'classifier'])
+    """
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}.")
+    final = _final_step(model)
+    open_set = isinstance(final, OpenSetClassifier)
+    has_proba = hasattr(model, "predict_proba") and hasattr(final, "classes_")
+    labels, probs, rules = [], [], []
+    for start in range(0, len(segments), batch_size):
+        part = segments[start : start + batch_size]
+        if open_set:
+            features = model[:-1].transform(part) if final is not model else part
+            lab, top, rule = final.predict_with_rule(features)
+        elif has_proba:
+            proba = np.asarray(model.predict_proba(part))
+            best = proba.argmax(axis=1)
+            lab = np.asarray(final.classes_)[best]
+            top = proba[np.arange(len(best)), best]
+            rule = np.full(len(best), RULES[0])
+        else:
+            lab = np.asarray(model.predict(part))
+            top = np.full(len(lab), np.nan)
+            rule = np.full(len(lab), RULES[0])
+        labels.append(np.asarray(lab).astype(str))
+        probs.append(np.asarray(top, dtype=np.float64))
+        rules.append(np.asarray(rule).astype(str))
+    if not labels:
+        return np.zeros(0, dtype=str), np.zeros(0), np.zeros(0, dtype=str)
+    return np.concatenate(labels), np.concatenate(probs), np.concatenate(rules)

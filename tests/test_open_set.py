@@ -86,3 +86,52 @@ def test_inputs_are_not_modified_and_fit_params_reach_the_classifier():
     np.testing.assert_array_equal(y, y0)
     # the weights moved the boundary toward the car blob
     assert clf.predict_proba([[2.0, 2.0, 2.0]])[0, 1] > 0.5
+
+
+def _segments_model(final):
+    from sklearn.pipeline import make_pipeline
+
+    from sklearn_mls import GlobalShapeFeatures
+    from sklearn_mls.datasets import make_street_objects
+
+    X, y = make_street_objects(6, classes=["car", "pole"], random_state=0)
+    return X, y, make_pipeline(GlobalShapeFeatures(), final).fit(X, y)
+
+
+def test_classify_segments_batches_equal_one_batch():
+    from sklearn_mls._open_set import classify_segments
+
+    X, y, model = _segments_model(OpenSetClassifier(random_state=0))
+    one = classify_segments(model, X)
+    small = classify_segments(model, X, batch_size=5)
+    for a, b in zip(one, small):
+        np.testing.assert_array_equal(a, b)
+    labels, proba, rule = one
+    assert labels.dtype.kind == "U" and (labels == y).mean() >= 0.9
+    assert set(rule) <= {"classifier", "min_probability", "novelty"}
+    np.testing.assert_allclose(proba, model.predict_proba(X).max(axis=1))
+
+
+def test_classify_segments_reports_open_set_rejections():
+    from sklearn_mls import SegmentArray
+    from sklearn_mls._open_set import classify_segments
+
+    X, _, model = _segments_model(OpenSetClassifier(random_state=0))
+    # a 40 m x 40 m flat slab: nothing like a car or a pole
+    rng = np.random.default_rng(0)
+    slab = np.c_[rng.uniform(0, 40, (2000, 2)), rng.normal(0, 0.02, 2000)]
+    labels, _, rule = classify_segments(model, SegmentArray.from_list([slab]))
+    assert labels.tolist() == ["unknown"] and rule.tolist() == ["novelty"]
+
+
+def test_classify_segments_plain_models():
+    from sklearn.svm import SVC
+
+    from sklearn_mls._open_set import classify_segments
+
+    X, y, model = _segments_model(SVC())  # no predict_proba
+    labels, proba, rule = classify_segments(model, X)
+    np.testing.assert_array_equal(labels, model.predict(X).astype(str))
+    assert np.isnan(proba).all() and set(rule) == {"classifier"}
+    with pytest.raises(ValueError, match="batch_size"):
+        classify_segments(model, X, batch_size=0)
