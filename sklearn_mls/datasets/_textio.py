@@ -109,81 +109,17 @@ def read_xyz(
     path = os.fspath(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f"No such point file: {path!r}")
-    head, skip = [], 0
-    try:
-        with open(path, encoding="utf-8") as fh:
-            for line in fh:
-                s = line.strip()
-                if not head and (not s or (comments and s.startswith(comments))):
-                    skip += 1
-                    continue
-                if s and not (comments and s.startswith(comments)):
-                    head.append(s)
-                if len(head) >= 12:
-                    break
-    except UnicodeDecodeError as exc:
-        raise PointCloudFileError(
-            path, "not a text point file (binary content)"
-        ) from exc
-    if "\x00" in "".join(head):
-        raise PointCloudFileError(path, "not a text point file (binary content)")
-    if not head:
-        raise PointCloudFileError(path, "contains no points")
+    head, skip = _read_head(path, comments)
     expected = None
     if len(head) > 1 and head[0].isdigit() and len(_split(head[1], delimiter)) >= 3:
         # Leica PTS style: a first line holding the point count
         expected = int(head[0])
         head = head[1:]
         skip += 1
-    first = head[0]
-    if header == "infer":
-        d0 = _sniff(path, head[1:] or head, delimiter)
-        has_header = not all(_is_float(t) for t in _split(first, d0))
-    else:
-        has_header = bool(header)
-    data_lines = head[1:] if has_header else head
-    if not data_lines:
-        raise PointCloudFileError(path, "contains no points (header only)")
-    delim = _sniff(path, data_lines, delimiter)
-    sample = _split(data_lines[0], delim)
-    n_cols = len(sample)
-    if has_header:
-        names = _split(first, delim)
-        if len(names) != n_cols:
-            raise PointCloudFileError(
-                path, f"header has {len(names)} names, rows have {n_cols} columns"
-            )
-    else:
-        names = list(_DEFAULT_NAMES[:n_cols]) + [f"c{i}" for i in range(3, n_cols)]
-    if columns is not None:
-        columns = [str(c) for c in columns]
-        if len(columns) != n_cols:
-            raise ValueError(
-                f"{path}: columns has {len(columns)} names for {n_cols} columns."
-            )
-        names = columns
+    names, delim, has_header, sample = _columns(path, head, delimiter, header, columns)
     numeric = [i for i, t in enumerate(sample) if _is_float(t)]
-    skipped = [names[i] for i in range(n_cols) if i not in numeric]
     num_names = [names[i] for i in numeric]
-    if xyz is None:
-        low = [n.lower() for n in num_names]
-        if all(a in low for a in "xyz"):
-            xyz_idx = [low.index(a) for a in "xyz"]
-        else:
-            xyz_idx = [0, 1, 2]
-    else:
-        xyz = [str(c) for c in xyz]
-        missing = [c for c in xyz if c not in num_names]
-        if len(xyz) != 3 or missing:
-            raise ValueError(
-                f"{path}: xyz must name 3 numeric columns of {num_names}; "
-                f"missing {missing}."
-            )
-        xyz_idx = [num_names.index(c) for c in xyz]
-    if len(num_names) < 3:
-        raise PointCloudFileError(
-            path, f"needs at least 3 numeric columns, found {len(num_names)}"
-        )
+    xyz_idx = _xyz_index(path, num_names, xyz)
     try:
         arr = np.loadtxt(
             path,
@@ -221,11 +157,94 @@ def read_xyz(
             "columns": names,
             "delimiter": " " if delim is None else delim,
             "has_header": has_header,
-            "skipped_columns": skipped,
+            "skipped_columns": [
+                names[i] for i in range(len(names)) if i not in numeric
+            ],
             "xyz": [num_names[j] for j in xyz_idx],
         },
         filename=path,
     )
+
+
+def _read_head(path, comments, n_lines=12):
+    """The first non-comment lines of a text file and the lines before them."""
+    head, skip = [], 0
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                s = line.strip()
+                if not head and (not s or (comments and s.startswith(comments))):
+                    skip += 1
+                    continue
+                if s and not (comments and s.startswith(comments)):
+                    head.append(s)
+                if len(head) >= n_lines:
+                    break
+    except UnicodeDecodeError as exc:
+        raise PointCloudFileError(
+            path, "not a text point file (binary content)"
+        ) from exc
+    if "\x00" in "".join(head):
+        raise PointCloudFileError(path, "not a text point file (binary content)")
+    if not head:
+        raise PointCloudFileError(path, "contains no points")
+    return head, skip
+
+
+def _columns(path, head, delimiter, header, columns):
+    """Column names, delimiter, whether a header row exists, a sample row."""
+    first = head[0]
+    if header == "infer":
+        d0 = _sniff(path, head[1:] or head, delimiter)
+        has_header = not all(_is_float(t) for t in _split(first, d0))
+    else:
+        has_header = bool(header)
+    data_lines = head[1:] if has_header else head
+    if not data_lines:
+        raise PointCloudFileError(path, "contains no points (header only)")
+    delim = _sniff(path, data_lines, delimiter)
+    sample = _split(data_lines[0], delim)
+    n_cols = len(sample)
+    if has_header:
+        names = _split(first, delim)
+        if len(names) != n_cols:
+            raise PointCloudFileError(
+                path, f"header has {len(names)} names, rows have {n_cols} columns"
+            )
+    else:
+        names = list(_DEFAULT_NAMES[:n_cols]) + [f"c{i}" for i in range(3, n_cols)]
+    if columns is not None:
+        columns = [str(c) for c in columns]
+        if len(columns) != n_cols:
+            raise ValueError(
+                f"{path}: columns has {len(columns)} names for {n_cols} columns."
+            )
+        names = columns
+    return names, delim, has_header, sample
+
+
+def _xyz_index(path, num_names, xyz):
+    """Positions (among the numeric columns) of the x, y, z columns."""
+    if xyz is None:
+        low = [n.lower() for n in num_names]
+        if all(a in low for a in "xyz"):
+            xyz_idx = [low.index(a) for a in "xyz"]
+        else:
+            xyz_idx = [0, 1, 2]
+    else:
+        xyz = [str(c) for c in xyz]
+        missing = [c for c in xyz if c not in num_names]
+        if len(xyz) != 3 or missing:
+            raise ValueError(
+                f"{path}: xyz must name 3 numeric columns of {num_names}; "
+                f"missing {missing}."
+            )
+        xyz_idx = [num_names.index(c) for c in xyz]
+    if len(num_names) < 3:
+        raise PointCloudFileError(
+            path, f"needs at least 3 numeric columns, found {len(num_names)}"
+        )
+    return xyz_idx
 
 
 def write_xyz(
