@@ -35,8 +35,8 @@ import math
 
 import numpy as np
 from joblib import Parallel, delayed
-from numba import njit
 
+from ._jit import njit
 from .utils._progress import progress
 
 __all__ = [

@@ -8,9 +8,10 @@ parameters with its ``unit`` parameter.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from scipy import ndimage
 from scipy.spatial import cKDTree
+
+from ._jit import njit
 
 __all__ = [
     "cell_index",

@@ -83,8 +83,9 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
     groups : dict or list of lists, default=None
         ``{coarse_label: [fine_label, ...]}`` (a list of lists is named
         ``"a+b+..."`` after its members). Classes in no group pass through to
-        the first step unchanged. Labels of a group absent from ``y`` are
-        ignored; a fine label may belong to one group only. ``None`` learns
+        the first step unchanged. Every label of a group must be a class of
+        ``y`` (a misspelt or absent label raises ``ValueError``); a fine label
+        may belong to one group only. ``None`` learns
         the groups from the cross-validated confusion of a one-step model
         (a clone of the coarse estimator trained on all classes), by this
         rule: with ``C[i, j]`` the number of samples of class ``i`` predicted
@@ -304,10 +305,13 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
                         "a label may belong to one group only."
                     )
                 owner[m] = g
-                if m in known:
-                    present.append(known[m])
-            if present:
-                out[g] = sorted(present)
+                if m not in known:
+                    raise ValueError(
+                        f"groups[{g!r}] names {m!r}, which is not a class of y "
+                        f"(classes: {', '.join(map(repr, known))})."
+                    )
+                present.append(known[m])
+            out[g] = sorted(present)
         return out
 
     def _learn_groups(self, X, y_enc, n_classes, params):

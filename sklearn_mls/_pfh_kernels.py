@@ -21,7 +21,9 @@ import types
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from ._jit import njit
 
 # orientation codes of the normals
 ORIENT_VIEWPOINT = 0

@@ -29,6 +29,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from . import _ccl, _ground
 from ._segments import SegmentArray
+from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
 
@@ -222,7 +223,8 @@ class GroundFilter(BaseEstimator):
         -------
         self
         """
-        X = validate_data(self, X, dtype=_DTYPES, ensure_min_features=2)
+        X = _check_points(self, validate_data(self, X, dtype=_DTYPES))
+        self._warn_precision(X)
         xy, z = _xy_z(X)
         origin = xy.min(axis=0)
         cell, (ny, nx), tile = self._layout(origin, xy.max(axis=0))
@@ -274,6 +276,17 @@ class GroundFilter(BaseEstimator):
             )
         return cell, (ny, nx), tile
 
+    def _warn_precision(self, X):
+        sizes = [("cell_size", self.cell_size), ("threshold", self.threshold)]
+        name, size = min((p for p in sizes if p[1] > 0), key=lambda p: p[1])
+        warn_if_float32_too_coarse(
+            X,
+            float(size) / float(self.unit),
+            estimator=type(self).__name__,
+            what=f"{name}={size} m",
+            stacklevel=4,
+        )
+
     def _terrain_kwargs(self):
         """Keyword arguments of :func:`_ground.fit_terrain`, in coordinate units."""
         unit = float(self.unit)
@@ -321,6 +334,7 @@ class GroundFilter(BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, dtype=_DTYPES, reset=False)
+        self._warn_precision(X)
         return self._predict(*_xy_z(X))
 
     def fit_predict(self, X, y=None):
@@ -351,8 +365,20 @@ class GroundFilter(BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, dtype=_DTYPES, reset=False)
+        self._warn_precision(X)
         xy, z = _xy_z(X)
         return z - self._terrain(xy)[0]
+
+
+def _check_points(estimator, X):
+    """Refuse one-column input: a scan is x, y (, z, ...) per row."""
+    if X.shape[1] < 2:
+        raise ValueError(
+            f"{type(estimator).__name__}: X has 1 column (1 feature(s)); points "
+            "need x, y, z columns (two columns: x-y points, or a profile for "
+            "GroundFilter)."
+        )
+    return X
 
 
 def _xy_z(X):
@@ -449,8 +475,14 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
 
     Notes
     -----
-    Columns after the third (intensity, ...) are ignored; with fewer than
-    three columns the points are taken as 1-D or 2-D.
+    Columns after the third (intensity, ...) are ignored; with two columns
+    the points are taken as 2-D (x, y); one column is refused.
+
+    Coordinates are recentred in float64 before linking, so float64 input at
+    map-projection magnitudes (UTM) gives the same segments as the same points
+    near the origin. Float32 input at such magnitudes is already rounded to
+    steps wider than the link distance: a
+    :class:`~sklearn_mls.exceptions.PrecisionWarning` says so.
 
     Examples
     --------
@@ -523,8 +555,18 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
         self
         """
         t0 = time.perf_counter()
-        X = validate_data(self, X, dtype=_DTYPES)
+        X = _check_points(self, validate_data(self, X, dtype=_DTYPES))
         unit = float(self.unit)
+        distances = [("max_distance", self.max_distance)]
+        if self.refine:
+            distances.append(("refine_distance", self.refine_distance))
+        name, value = min(distances, key=lambda p: p[1])
+        warn_if_float32_too_coarse(
+            X,
+            float(value) / unit,
+            estimator=type(self).__name__,
+            what=f"{name}={value} m",
+        )
         xyz = _ccl._xyz3(X)
         radius = float(self.max_distance) / unit
         if self.tile_size is None:
@@ -670,7 +712,7 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
         -------
         self
         """
-        X = validate_data(self, X, dtype=_DTYPES)
+        X = _check_points(self, validate_data(self, X, dtype=_DTYPES))
         n = X.shape[0]
         t0 = time.perf_counter()
         if isinstance(self.ground_filter, str):

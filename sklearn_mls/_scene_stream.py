@@ -37,10 +37,10 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 from sklearn.base import clone
 
 from . import _ccl, _ground
+from ._jit import njit
 from .utils._progress import progress
 
 __all__ = ["segment_las"]

@@ -40,15 +40,25 @@ def _clf(**kw):
 
 # --------------------------------------------------------------- conformance
 # check_estimator on TEST_PARAMS (groups learnt) runs in tests/test_common.py
-def test_check_estimator_fixed_groups_and_cascade():
-    # fixed groups (labels absent from the checks' data are ignored) and
-    # sub-estimators without predict_proba (hard cascade)
-    check_estimator(_clf(groups={"g": [1, 2]}))
+def test_check_estimator_cascade():
+    # sub-estimators without predict_proba (hard cascade). Fixed groups are not
+    # run through check_estimator: its data sets use different class labels,
+    # and a group naming a label absent from y is an error
     check_estimator(
         TwoStepHierarchicalClassifier(
-            groups=[[0, 1]], coarse_estimator=LinearSVC(), fine_estimator=LinearSVC()
+            coarse_estimator=LinearSVC(), fine_estimator=LinearSVC(), cv=3
         )
     )
+
+
+@pytest.mark.parametrize(
+    "groups", [{"pole": ["lamp", "sing"]}, [["lamp", "sing"]], {"g": ["tree", 7]}]
+)
+def test_group_naming_an_unknown_class_raises(groups):
+    X, y = _data()
+    bad = "sing" if "sing" in str(groups) else "7"
+    with pytest.raises(ValueError, match=rf"names '?{bad}'?, which is not a class"):
+        _clf(groups=groups).fit(X, y)
 
 
 # --------------------------------------------------------------- behaviour
@@ -114,8 +124,9 @@ def test_group_validation():
         _clf(groups={"a": []}).fit(X, y)
     with pytest.raises(ValueError, match="list of fine labels"):
         _clf(groups={"a": "lamp"}).fit(X, y)
-    # labels not in y are ignored; a group left with one member is trivial
-    clf = _clf(groups={"pole": ["lamp", "bollard"]}).fit(X, y)
+    # a label not in y is an error (test_group_naming_an_unknown_class_raises);
+    # a group of one member is trivial
+    clf = _clf(groups={"pole": ["lamp"]}).fit(X, y)
     assert clf.groups_ == {"pole": ["lamp"]}
     assert clf.fine_estimators_ == {}
     assert set(clf.predict(X)) <= set(clf.classes_)

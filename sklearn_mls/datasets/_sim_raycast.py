@@ -39,7 +39,9 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
+
+from .._jit import njit
 
 __all__ = ["BOX", "CONE", "ELLIPSOID", "NCOL", "TRIANGLE", "ZPLANE", "cast"]
 

@@ -22,9 +22,9 @@ from __future__ import annotations
 import numbers
 
 import numpy as np
-from numba import njit
 from sklearn.utils import Bunch
 
+from .._jit import njit
 from ..utils._progress import progress
 from ._sim_models import CLASSES, build_model, place
 from ._sim_raycast import (

@@ -5,7 +5,8 @@ numba.
 """
 
 import numpy as np
-from numba import njit
+
+from .._jit import njit
 
 _TOP = float((1 << 21) - 1)
 
