@@ -19,6 +19,7 @@ from ._normals import (
 )
 from ._segments import RaggedArray
 from .base import SegmentInputMixin
+from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
 
@@ -327,7 +328,36 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
             return int(chunk_size)
         return int(self.chunk_size) if self.chunk_size is not None else _DEFAULT_CHUNK
 
+    def _warn_precision(self, X):
+        """Float32 points too coarse for the neighbourhoods warn once per call.
+
+        The descriptors are computed from segment-local float64 coordinates
+        (``_SortedBlock``), so only rounding already in float32 input matters.
+        """
+        pts = X.points
+        if pts.dtype != np.float32 or X.n_points == 0:
+            return
+        if self.radius is not None:
+            distance, what = float(self.radius), f"radius={self.radius}"
+        else:
+            # typical point spacing of a sampled surface: diagonal / sqrt(n)
+            starts, lens = X.offsets[:-1], np.diff(X.offsets)
+            xyz = pts[:, :3].astype(np.float64)
+            ext = np.maximum.reduceat(xyz, starts, axis=0) - np.minimum.reduceat(
+                xyz, starts, axis=0
+            )
+            many = lens > 1
+            spacing = np.sqrt((ext[many] ** 2).sum(axis=1)) / np.sqrt(lens[many])
+            if not spacing.size:
+                return
+            distance = float(np.median(spacing))
+            what = f"the typical point spacing ({distance:.3g})"
+        warn_if_float32_too_coarse(
+            pts, distance, estimator=type(self).__name__, what=what, stacklevel=4
+        )
+
     def _iter(self, X, chunk_size, out):
+        self._warn_precision(X)
         threads = _resolve_threads(self.n_jobs)
         ncols = self._normal_cols(X)
         blocks = list(_iter_blocks(X.offsets, chunk_size))

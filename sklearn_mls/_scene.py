@@ -224,7 +224,7 @@ class GroundFilter(BaseEstimator):
         self
         """
         X = _check_points(self, validate_data(self, X, dtype=_DTYPES))
-        self._warn_precision(X)
+        self._warn_precision(X, stacklevel=5)  # under fit's _fit_context
         xy, z = _xy_z(X)
         origin = xy.min(axis=0)
         cell, (ny, nx), tile = self._layout(origin, xy.max(axis=0))
@@ -276,7 +276,7 @@ class GroundFilter(BaseEstimator):
             )
         return cell, (ny, nx), tile
 
-    def _warn_precision(self, X):
+    def _warn_precision(self, X, stacklevel=4):
         sizes = [("cell_size", self.cell_size), ("threshold", self.threshold)]
         name, size = min((p for p in sizes if p[1] > 0), key=lambda p: p[1])
         warn_if_float32_too_coarse(
@@ -284,7 +284,7 @@ class GroundFilter(BaseEstimator):
             float(size) / float(self.unit),
             estimator=type(self).__name__,
             what=f"{name}={size} m",
-            stacklevel=4,
+            stacklevel=stacklevel,
         )
 
     def _terrain_kwargs(self):
@@ -566,6 +566,7 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
             float(value) / unit,
             estimator=type(self).__name__,
             what=f"{name}={value} m",
+            stacklevel=4,
         )
         xyz = _ccl._xyz3(X)
         radius = float(self.max_distance) / unit

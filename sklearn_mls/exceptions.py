@@ -2,13 +2,12 @@
 
 Examples
 --------
->>> import warnings
->>> from sklearn_mls.exceptions import PrecisionWarning
->>> warnings.simplefilter("error", PrecisionWarning)  # make them errors
->>> warnings.resetwarnings()
+>>> from sklearn_mls.exceptions import LasFormatWarning, PrecisionWarning
+>>> issubclass(PrecisionWarning, UserWarning), issubclass(LasFormatWarning, UserWarning)
+(True, True)
 """
 
-__all__ = ["PrecisionWarning"]
+__all__ = ["LasFormatWarning", "PrecisionWarning"]
 
 
 class PrecisionWarning(UserWarning):
@@ -20,4 +19,14 @@ class PrecisionWarning(UserWarning):
     linked, which cell a point falls in and every local geometric feature.
     Pass float64 coordinates, or subtract a float64 origin before casting to
     float32.
+    """
+
+
+class LasFormatWarning(UserWarning):
+    """A LAS/LAZ output cannot keep the point format of the input it is
+    written like.
+
+    Point formats 0-5 store class codes 0..31 only; classes with higher codes
+    are written in the LAS 1.4 format that holds the same fields (3 -> 7,
+    ...). The warning names the formats and what changed.
     """

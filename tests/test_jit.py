@@ -147,10 +147,12 @@ def test_reinstall_editable_after_compiling_an_installed_copy(tmp_path):
     assert _numba_files(tmp_path / "xdg" / "sklearn_mls" / "numba")
 
     run(*pip, "-e", str(src))
-    assert not installed.exists(), sorted(map(str, installed.rglob("*")))
+    # a leftover folder would shadow the editable install ("cannot import name
+    # ... (unknown location)"): the command and the import must work from here
     script = python.parent / ("sklearn-mls.exe" if os.name == "nt" else "sklearn-mls")
     assert "usage: sklearn-mls" in run(str(script), "--help")
+    run(python, "-c", _COMPILE)
     where = run(python, "-c", "import sklearn_mls; print(sklearn_mls.__file__)")
     assert Path(where.strip()).parent == src / "sklearn_mls"
-    run(python, "-c", _COMPILE)
+    assert not installed.exists(), sorted(map(str, installed.rglob("*")))
     assert not _numba_files(src / "sklearn_mls")

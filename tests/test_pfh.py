@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from sklearn_mls import PFHExtractor, RaggedArray, SegmentArray
+from sklearn_mls.exceptions import PrecisionWarning
 from sklearn_mls.utils.estimator_checks import check_segment_estimator
 
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
@@ -299,6 +300,30 @@ def test_invariance_order_translation_rotation(feature):
     for s in range(len(segs)):
         close = np.all(np.abs(a[s] - b[s]) < 1e-3, axis=1)
         assert close.mean() >= 0.99, close.mean()
+
+
+@pytest.mark.parametrize("radius", [None, 0.3])
+def test_utm_coordinates_float64_exact_float32_warns(radius):
+    import warnings
+
+    rng = np.random.default_rng(4)
+    segs = [_surface_cloud(rng, 300), _surface_cloud(rng, 200) + 5.0]
+    utm = np.array([500_000.0, 5_000_000.0, 100.0])
+    est = PFHExtractor(k=7, radius=radius).fit(SegmentArray.from_list(segs))
+    base = est.transform(SegmentArray.from_list(segs)).data
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PrecisionWarning)
+        # float64: recentred per segment in float64 before any computation
+        far = est.transform(SegmentArray.from_list([s + utm for s in segs])).data
+        np.testing.assert_allclose(far, base, atol=1e-4)
+        # float32 near the origin is precise enough: no warning
+        est.transform(SegmentArray.from_list([s.astype(np.float32) for s in segs]))
+    X32 = SegmentArray.from_list([(s + utm).astype(np.float32) for s in segs])
+    what = "radius=0.3" if radius else "typical point spacing"
+    with pytest.warns(PrecisionWarning, match=f"PFHExtractor: X is float32.*{what}"):
+        est.transform(X32)
+    with pytest.warns(PrecisionWarning):
+        next(est.iter_transform(X32))
 
 
 def test_output_contract_and_small_segments():

@@ -1,5 +1,6 @@
 """Scene-level estimators: ground filter, connected-component segmenter, CLI."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from sklearn_mls._ccl import (
     tiled_radius_components,
 )
 from sklearn_mls._scene_synth import synthetic_street
+from sklearn_mls.exceptions import PrecisionWarning
 from sklearn_mls.utils._test_common import EXPECTED_FAILED_CHECKS, TEST_PARAMS
 
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
@@ -221,6 +223,56 @@ def test_invalid_parameters():
         GroundFilter(tile_size=None).fit(np.array([[0.0, 0, 0], [1e5, 1e5, 0]]))
     with pytest.raises(ValueError, match="tile_size"):
         GroundFilter(tile_size=-5.0).fit(X)
+
+
+def test_one_column_is_refused():
+    X = np.random.default_rng(0).uniform(size=(50, 1))
+    for est in (
+        GroundFilter(),
+        ConnectedComponentSegmenter(min_points=1),
+        SceneSegmenter(ground_filter="passthrough"),
+    ):
+        with pytest.raises(ValueError, match=r"X has 1 column \(1 feature"):
+            est.fit(X)
+
+
+UTM = np.array([500_000.0, 5_000_000.0, 0.0])
+
+
+def _scene_results(X):
+    gf = GroundFilter().fit(X)
+    seg = ConnectedComponentSegmenter(min_points=50).fit(X[gf.labels_ == 0])
+    return gf.labels_, seg.labels_
+
+
+def test_utm_float64_results_equal_local_ones_without_warning(street):
+    X = street.points[:, :3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PrecisionWarning)
+        ground, labels = _scene_results(X)
+        ground_utm, labels_utm = _scene_results(X + UTM)
+        # float32 near the origin is precise enough: no warning
+        _scene_results(X.astype(np.float32))
+    assert labels.max() > 3
+    np.testing.assert_array_equal(ground_utm, ground)
+    np.testing.assert_array_equal(labels_utm, labels)
+
+
+def test_utm_float32_warns(street):
+    X32 = (street.points[:, :3] + UTM).astype(np.float32)
+    with pytest.warns(
+        PrecisionWarning, match=r"GroundFilter: X is float32 .* up to 5\.0+1?e\+06"
+    ):
+        GroundFilter().fit(X32)
+    with pytest.warns(PrecisionWarning, match="max_distance=0.2 m"):
+        ConnectedComponentSegmenter(refine=False).fit(X32)
+    with pytest.warns(PrecisionWarning, match="refine_distance=0.15 m"):
+        ConnectedComponentSegmenter().fit(X32)
+    with pytest.warns(PrecisionWarning, match="ConnectedComponentSegmenter"):
+        SceneSegmenter(ground_filter="passthrough").fit(X32)
+    gf = GroundFilter().fit(street.points[:, :3] + UTM)
+    with pytest.warns(PrecisionWarning, match="float32"):
+        gf.predict(X32)
 
 
 # ------------------------------------------------------------- ground filter

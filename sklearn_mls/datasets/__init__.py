@@ -18,6 +18,7 @@ _LAZY = {
     "write_las": "._io",
     "LasWriter": "._io",
     "iter_las_chunks": "._io",
+    "carried_dimensions": "._io",
     "read_xyz": "._io",
     "write_xyz": "._io",
     "PointCloudFileError": "._io",

@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +54,15 @@ from sklearn.utils import Bunch
 
 from ..utils._spatial import morton_order
 from ._errors import PointCloudFileError
+from ._las_classes import (
+    _CLASS_VLR_RECORD_ID,
+    _CLASS_VLR_USER_ID,
+    ASPRS_CLASSES,
+    USER_CLASS_CODES,
+    _factorize_labels,
+    class_codes,
+)
+from ._las_layout import LasLayout, carried_dimensions, template_header
 from ._textio import read_xyz, write_xyz
 
 __all__ = [
@@ -62,6 +70,7 @@ __all__ = [
     "LasWriter",
     "USER_CLASS_CODES",
     "PointCloudFileError",
+    "carried_dimensions",
     "class_codes",
     "iter_las_chunks",
     "read_las",
@@ -71,91 +80,6 @@ __all__ = [
 ]
 
 
-# ASPRS LAS 1.4 R15 standard point classes (table 17).
-ASPRS_CLASSES = {
-    0: "never_classified",
-    1: "unclassified",
-    2: "ground",
-    3: "low_vegetation",
-    4: "medium_vegetation",
-    5: "high_vegetation",
-    6: "building",
-    7: "low_noise",
-    8: "model_key_point",
-    9: "water",
-    10: "rail",
-    11: "road_surface",
-    12: "overlap",
-    13: "wire_guard",
-    14: "wire_conductor",
-    15: "transmission_tower",
-    16: "wire_connector",
-    17: "bridge_deck",
-    18: "high_noise",
-}
-
-# label -> ASPRS code for labels that have one.
-_ASPRS_LABELS = {
-    "never_classified": 0,
-    "unclassified": 1,
-    "__unlabeled__": 1,
-    "unlabeled": 1,
-    "ground": 2,
-    "low_vegetation": 3,
-    "grass": 3,
-    "bush": 4,
-    "shrub": 4,
-    "medium_vegetation": 4,
-    "tree": 5,
-    "high_vegetation": 5,
-    "vegetation": 5,
-    "building": 6,
-    "noise": 7,
-    "low_noise": 7,
-    "water": 9,
-    "rail": 10,
-    "road": 11,
-    "road_surface": 11,
-    "wire": 14,
-    "wire_conductor": 14,
-    "transmission_tower": 15,
-    "bridge": 17,
-    "bridge_deck": 17,
-    "high_noise": 18,
-}
-
-# Stable user-range codes (64-255) for street objects without an ASPRS code.
-USER_CLASS_CODES = {
-    "car": 64,
-    "pedestrian": 65,
-    "pole": 66,
-    "lamp_post": 67,
-    "street_light": 68,
-    "traffic_sign": 69,
-    "traffic_light": 70,
-    "fence": 71,
-    "bicycle": 72,
-    "cyclist": 73,
-    "bus": 74,
-    "truck": 75,
-    "van": 76,
-    "motorcycle": 77,
-    "bench": 78,
-    "trash_can": 79,
-    "post": 80,
-    "pillar": 81,
-    "trunk": 82,
-    "bollard": 83,
-    "hydrant": 84,
-    "ticket_machine": 85,
-    "umbrella": 86,
-    "wall": 87,
-    "curb": 88,
-}
-_FIRST_FREE_CODE = 100
-_CLASS_VLR_USER_ID = "sklearn_mls"
-_CLASS_VLR_RECORD_ID = 1
-
 DEFAULT_LAS_ATTRIBUTES = (
     "intensity",
     "return_number",
@@ -163,92 +87,6 @@ DEFAULT_LAS_ATTRIBUTES = (
     "gps_time",
     "classification",
 )
-
-
-def _factorize_labels(labels, max_distinct=32):
-    """``(sorted distinct labels, inverse)`` of a str array, exact.
-
-    A scan has few classes: one vectorised comparison per distinct label
-    (up to ``max_distinct``) is several times faster than ``np.unique``'s
-    string sort on millions of points; more labels fall back to it.
-    """
-    arr = np.asarray(labels)
-    if arr.dtype.kind != "U":
-        arr = arr.astype(str)
-    arr = arr.reshape(-1)
-    inv = np.full(arr.size, -1, dtype=np.int64)
-    found, nxt = [], 0 if arr.size else None
-    while nxt is not None:
-        if len(found) >= max_distinct:
-            uniq, inverse = np.unique(arr, return_inverse=True)
-            return uniq, inverse.reshape(-1)
-        inv[arr == arr[nxt]] = len(found)
-        found.append(arr[nxt])
-        rest = np.flatnonzero(inv[nxt:] < 0)
-        nxt = nxt + int(rest[0]) if rest.size else None
-    found = np.asarray(found, dtype=arr.dtype)
-    order = np.argsort(found)
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return found[order], rank[inv]
-
-
-def _norm_label(label):
-    return re.sub(r"[\s\-]+", "_", str(label).strip().lower())
-
-
-def class_codes(labels, class_codes=None):
-    """LAS class code of each label (the mapping :func:`write_las` uses).
-
-    Parameters
-    ----------
-    labels : iterable of str
-        Class labels.
-    class_codes : dict of {str: int}, default=None
-        Explicit codes that take precedence over the defaults.
-
-    Returns
-    -------
-    mapping : dict of {str: int}
-        Code of each distinct label: ASPRS code where one exists, else the
-        stable user code of :data:`USER_CLASS_CODES`, else a free code from
-        100 up (sorted label order).
-
-    Examples
-    --------
-    >>> from sklearn_mls.datasets._io import class_codes
-    >>> class_codes(["tree", "ground", "car", "kiosk"])
-    {'car': 64, 'ground': 2, 'kiosk': 100, 'tree': 5}
-    """
-    explicit = {}
-    for k, v in (class_codes or {}).items():
-        v = int(v)
-        if not 0 <= v <= 255:
-            raise ValueError(f"class_codes[{k!r}] = {v} is outside 0..255.")
-        explicit[str(k)] = v
-    out, pending = {}, []
-    for lab in sorted({str(lab) for lab in labels}):
-        key = _norm_label(lab)
-        if lab in explicit:
-            out[lab] = explicit[lab]
-        elif key in _ASPRS_LABELS:
-            out[lab] = _ASPRS_LABELS[key]
-        elif key in USER_CLASS_CODES:
-            out[lab] = USER_CLASS_CODES[key]
-        else:
-            pending.append(lab)
-    used = set(out.values()) | set(explicit.values())
-    code = _FIRST_FREE_CODE
-    for lab in pending:
-        while code in used:
-            code += 1
-        if code > 255:
-            raise ValueError(
-                f"too many distinct class labels: no free LAS class code for {lab!r}."
-            )
-        out[lab] = code
-        used.add(code)
-    return dict(sorted(out.items()))
 
 
 # --------------------------------------------------------------------- LAS
@@ -302,6 +140,7 @@ def _header_info(header, path):
     pf = header.point_format
     date = header.creation_date
     return {
+        "path": os.fspath(path),
         "version": str(header.version),
         "point_format": int(pf.id),
         "point_count": int(header.point_count),
@@ -578,14 +417,17 @@ class LasWriter:
 
     The file layout (point format, extra dimensions, class-code table) is
     fixed by the first :meth:`write`; later chunks must carry the same
-    attributes. Use it as a context manager: leaving the block closes the
-    file, and an exception inside the block deletes the partial file, so a
-    half-written scan never looks complete.
+    attributes. With ``like=`` an input file, the output keeps its point
+    format, version, scales, offsets, GPS-time encoding and VLRs (CRS
+    included); see :func:`carried_dimensions` for the attributes to copy.
+    Use it as a context manager: leaving the block closes the file, and an
+    exception inside the block deletes the partial file, so a half-written
+    scan never looks complete.
 
     Parameters
     ----------
     path : str or path-like
-        Output file; ``.laz`` writes compressed LAZ, anything else LAS 1.4.
+        Output file; ``.laz`` writes compressed LAZ, anything else LAS.
     labels : sequence of str, default=None
         Every str class label the chunks may contain (their codes and the
         stored code table are fixed up front). ``None`` takes the labels of
@@ -594,14 +436,23 @@ class LasWriter:
         Names for integer class indices (``-1`` = unclassified).
     class_codes : dict of {str: int}, default=None
         Explicit label -> code overrides (see :func:`class_codes`).
-    scale : float or sequence of 3 floats, default=0.001
-        Coordinate resolution.
+    scale : float or sequence of 3 floats, default=None
+        Coordinate resolution; default ``like``'s scales, else 0.001.
     offset : sequence of 3 floats, default=None
-        Coordinate offset; default the floor of the first chunk's minimum.
+        Coordinate offset; default ``like``'s offsets, else the floor of the
+        first chunk's minimum.
     point_format : int, default=None
-        LAS point format; default 6, or 7 when colours are written.
+        LAS point format; default ``like``'s (changed, with a
+        :class:`~sklearn_mls.exceptions.LasFormatWarning`, only when class
+        codes above 31 need a format >= 6), else 6, or 7 when colours are
+        written.
     crs : str or pyproj.CRS, default=None
-        Coordinate reference system (stored as OGC WKT).
+        Coordinate reference system (stored as OGC WKT; replaces ``like``'s
+        CRS records).
+    like : str, path-like or dict, default=None
+        An input LAS/LAZ file (its path, or the ``header`` dict of
+        :func:`read_las`, :func:`las_header` or :func:`iter_las_chunks`) whose
+        layout the output keeps.
 
     Attributes
     ----------
@@ -631,10 +482,11 @@ class LasWriter:
         labels=None,
         class_names=None,
         class_codes=None,
-        scale=0.001,
+        scale=None,
         offset=None,
         point_format=None,
         crs=None,
+        like=None,
     ):
         self.path = os.fspath(path)
         self.labels = labels
@@ -644,6 +496,9 @@ class LasWriter:
         self.offset = offset
         self.point_format = point_format
         self.crs = crs
+        self.like = like
+        self._template = None
+        self._layout = None
         self._writer = None
         self._schema = None
         self._map = None
@@ -711,40 +566,60 @@ class LasWriter:
             raise ValueError("integer classification codes must lie in 0..255.")
         return cls.astype(np.uint8)
 
-    def _open(self, pts, has_seg, attributes):
-        laspy = _laspy()
-        has_rgb = any(k in attributes for k in _RGB)
-        pf = self.point_format
-        pf = (7 if has_rgb else 6) if pf is None else int(pf)
-        scale = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,)).copy()
+    def _scale_offset(self, pts):
+        """Resolved scale and offset: given, else ``like``'s, else defaults."""
+        tmpl = self._template
+        scale = self.scale
+        if scale is None:
+            scale = tmpl.scales if tmpl is not None else 0.001
+        scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)).copy()
         if not np.all(scale > 0):
             raise ValueError(f"scale must be positive, got {scale}.")
         offset = self.offset
+        if offset is None and tmpl is not None:
+            offset = tmpl.offsets
         if offset is None:
             offset = np.floor(pts.min(axis=0)) if len(pts) else np.zeros(3)
         offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (3,)).copy()
-        header = laspy.LasHeader(point_format=pf, version="1.4" if pf >= 6 else "1.2")
-        header.scales, header.offsets = scale, offset
-        header.generating_software = "sklearn_mls"
-        std = set(header.point_format.dimension_names)
+        return scale, offset
+
+    def _start(self, pts, codes, attributes):
+        """Fix the layout from the first chunk (before any byte is written)."""
+        if self.like is not None and self._template is None:
+            try:
+                self._template = template_header(self.like)
+            except (OSError, ValueError) as exc:
+                msg = f"like={self.like!r}: cannot read it ({exc})."
+                raise ValueError(msg) from exc
+        max_code = max([int(codes.max()) if codes.size else 0, *self.class_table_])
+        pf = self.point_format
+        if pf is not None and int(pf) < 6 and max_code > 31:
+            raise ValueError(
+                f"point format {int(pf)} stores class codes 0..31 only; codes up "
+                f"to {max_code} need point format >= 6."
+            )
+        has_rgb = any(k in attributes for k in _RGB)
+        self._layout = LasLayout(self._template, pf, max_code, has_rgb, self.path)
+
+    def _open(self, pts, has_seg, fields, new):
+        laspy = _laspy()
+        scale, offset = self._scale_offset(pts)
         extra = []
         if has_seg:
             extra.append(("segment_id", np.dtype(np.int32), "segment index (-1: none)"))
-        for k, v in attributes.items():
-            if k not in std:
-                dt = np.asarray(v).dtype
-                if dt.kind not in "iuf":
-                    raise ValueError(f"attributes[{k!r}] must be numeric, got {dt}.")
-                extra.append((k, dt, k[:31]))
-        for name, dt, desc in extra:
-            header.add_extra_dim(
-                laspy.ExtraBytesParams(name=name, type=dt, description=desc)
-            )
+        for k, v in new.items():
+            dt = np.asarray(v).dtype
+            if dt.kind not in "iuf":
+                raise ValueError(f"attributes[{k!r}] must be numeric, got {dt}.")
+            extra.append((k, dt, k[:31]))
+        layout = self._layout
+        header = layout.header(laspy, fields, extra, scale, offset)
         payload = {
             "format": "sklearn_mls class codes",
             "version": 1,
             "classes": {str(k): v for k, v in self.class_table_.items()},
         }
+        layout.drop_records(header, _CLASS_VLR_USER_ID, _CLASS_VLR_RECORD_ID)
         header.vlrs.append(
             laspy.VLR(
                 user_id=_CLASS_VLR_USER_ID,
@@ -753,15 +628,19 @@ class LasWriter:
                 record_data=json.dumps(payload).encode("utf-8"),
             )
         )
+        wkt = None
         if self.crs is not None:
+            layout.drop_crs(header)
+            wkt = self.crs if isinstance(self.crs, str) else self.crs.to_wkt()
+        elif self._template is not None and not layout.has_wkt(header):
+            wkt = layout.template_wkt() if layout.point_format >= 6 else None
+        if wkt is not None:
             from laspy.vlrs.known import WktCoordinateSystemVlr
 
-            wkt = self.crs if isinstance(self.crs, str) else self.crs.to_wkt()
             header.vlrs.append(WktCoordinateSystemVlr(wkt))
-            if pf >= 6:
-                header.global_encoding.wkt = True
+        if layout.point_format >= 6 and layout.has_wkt(header):
+            header.global_encoding.wkt = True
         self._header = header
-        self._schema = (has_seg, tuple(sorted(attributes)))
         compress = Path(self.path).suffix.lower() == ".laz"
         self._writer = laspy.open(
             self.path, mode="w", header=header, do_compress=compress
@@ -816,14 +695,11 @@ class LasWriter:
             if self._map is None:
                 self._setup_classes(classification)
             codes = self._codes(classification, n)
-            pf = self.point_format
-            if pf is not None and int(pf) < 6 and codes.size and codes.max() > 31:
-                raise ValueError(
-                    f"point format {int(pf)} stores class codes 0..31 only; codes up "
-                    f"to {int(codes.max())} need point format >= 6."
-                )
+            self._start(pts, codes, attributes)
+            fields, extra = self._layout.split_attributes(attributes)
             self._check_range(pts)
-            self._open(pts, seg is not None, attributes)
+            self._open(pts, seg is not None, fields, extra)
+            self._schema = (seg is not None, tuple(sorted(attributes)))
         else:
             if (seg is not None, tuple(sorted(attributes))) != self._schema:
                 raise ValueError(
@@ -833,6 +709,7 @@ class LasWriter:
             codes = self._codes(classification, n)
             if self._header.point_format.id < 6 and codes.size and codes.max() > 31:
                 raise ValueError("codes above 31 need point format >= 6.")
+            fields, extra = self._layout.split_attributes(attributes)
             self._check_range(pts)
         if n == 0:
             return
@@ -842,7 +719,7 @@ class LasWriter:
         rec.classification = codes
         if seg is not None:
             rec.segment_id = seg.astype(np.int32)
-        for k, v in attributes.items():
+        for k, v in {**fields, **extra}.items():
             rec[k] = np.asarray(v)
         self._writer.write_points(rec)
         self.n_points_ += n
@@ -850,13 +727,10 @@ class LasWriter:
     def _check_range(self, pts):
         if not len(pts):
             return
-        scale = np.broadcast_to(np.asarray(self.scale, dtype=np.float64), (3,))
         if self._writer is not None:
-            offset = self._header.offsets
-        elif self.offset is not None:
-            offset = np.broadcast_to(np.asarray(self.offset, dtype=np.float64), (3,))
+            scale, offset = self._header.scales, self._header.offsets
         else:
-            offset = np.floor(pts.min(axis=0))
+            scale, offset = self._scale_offset(pts)
         # the extremes per axis decide it (no (n, 3) temporaries)
         span = np.maximum(
             np.abs(pts.min(axis=0) - offset), np.abs(pts.max(axis=0) - offset)
@@ -873,7 +747,9 @@ class LasWriter:
         if self._writer is None:
             if self._map is None:
                 self._setup_classes(None)
-            self._open(np.zeros((0, 3)), False, {})
+            empty = np.zeros((0, 3))
+            self._start(empty, np.zeros(0, dtype=np.uint8), {})
+            self._open(empty, False, {}, {})
         if not getattr(self, "_closed", False):
             self._writer.close()
             self._closed = True
@@ -904,10 +780,11 @@ def write_las(
     class_names=None,
     class_codes=None,
     attributes=None,
-    scale=0.001,
+    scale=None,
     offset=None,
     point_format=None,
     crs=None,
+    like=None,
 ):
     """Write points, per-point classes and segment ids to a LAS or LAZ file.
 
@@ -915,7 +792,8 @@ def write_las(
     ----------
     path : str or path-like
         Output file; a ``.laz`` suffix writes compressed LAZ (needs
-        ``lazrs``), anything else uncompressed LAS (version 1.4).
+        ``lazrs``), anything else uncompressed LAS (version 1.4, or
+        ``like``'s).
     points : array-like of shape (n_points, >=3)
         Real-world ``x, y, z`` (further columns are ignored).
     classification : array-like of shape (n_points,), default=None
@@ -935,15 +813,26 @@ def write_las(
         Further per-point dimensions: standard LAS ones (intensity,
         return_number, gps_time, red/green/blue, ...) are written into their
         field; other names become extra dimensions of the array's dtype.
-    scale : float or sequence of 3 floats, default=0.001
-        Coordinate resolution in file units (points are stored quantised).
+    scale : float or sequence of 3 floats, default=None
+        Coordinate resolution in file units (points are stored quantised);
+        default ``like``'s scales, else 0.001.
     offset : sequence of 3 floats, default=None
-        Coordinate offset; default the floor of the per-axis minimum.
+        Coordinate offset; default ``like``'s offsets, else the floor of the
+        per-axis minimum.
     point_format : int, default=None
-        LAS point format; default 6 (7 with colours). Formats below 6 hold
-        only codes 0..31.
+        LAS point format; default ``like``'s, else 6 (7 with colours).
+        Formats below 6 hold only codes 0..31: an explicit one raises for
+        higher codes, ``like``'s is changed to the LAS 1.4 format with the
+        same fields, with a :class:`~sklearn_mls.exceptions.LasFormatWarning`.
     crs : str or pyproj.CRS, default=None
-        Coordinate reference system, stored as an OGC WKT record.
+        Coordinate reference system, stored as an OGC WKT record (replaces
+        ``like``'s CRS records).
+    like : str, path-like or dict, default=None
+        Write like this input LAS/LAZ file (its path, or the ``header`` dict
+        of :func:`read_las` / :func:`las_header` / :func:`iter_las_chunks`):
+        its point format, version, scales, offsets, GPS-time encoding and
+        VLRs (CRS included) are kept. Pass its dimensions as ``attributes``
+        (:func:`carried_dimensions` lists them) to keep them too.
 
     See Also
     --------
@@ -954,6 +843,11 @@ def write_las(
     The ``code -> label`` mapping of the classes is stored as JSON in a VLR
     (user id ``"sklearn_mls"``, record id 1); :func:`read_las` returns it as
     ``class_names``. Labels sharing a code are stored joined by ``|``.
+
+    Attributes are stored in the point format's own fields by name; the scan
+    angle is converted between ``scan_angle_rank`` (formats 0-5) and
+    ``scan_angle`` (6-10) rather than stored twice, and a standard LAS field
+    the format lacks (colours in format 6, ...) raises ``ValueError``.
 
     Examples
     --------
@@ -987,5 +881,6 @@ def write_las(
         offset=offset,
         point_format=point_format,
         crs=crs,
+        like=like,
     ) as writer:
         writer.write(points, classification, segment_id, attributes)

@@ -1,0 +1,181 @@
+"""LAS class codes of labels (the table in :mod:`sklearn_mls.datasets._io`)."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+
+__all__ = ["ASPRS_CLASSES", "USER_CLASS_CODES", "class_codes"]
+
+
+# ASPRS LAS 1.4 R15 standard point classes (table 17).
+ASPRS_CLASSES = {
+    0: "never_classified",
+    1: "unclassified",
+    2: "ground",
+    3: "low_vegetation",
+    4: "medium_vegetation",
+    5: "high_vegetation",
+    6: "building",
+    7: "low_noise",
+    8: "model_key_point",
+    9: "water",
+    10: "rail",
+    11: "road_surface",
+    12: "overlap",
+    13: "wire_guard",
+    14: "wire_conductor",
+    15: "transmission_tower",
+    16: "wire_connector",
+    17: "bridge_deck",
+    18: "high_noise",
+}
+
+# label -> ASPRS code for labels that have one.
+_ASPRS_LABELS = {
+    "never_classified": 0,
+    "unclassified": 1,
+    "__unlabeled__": 1,
+    "unlabeled": 1,
+    "ground": 2,
+    "low_vegetation": 3,
+    "grass": 3,
+    "bush": 4,
+    "shrub": 4,
+    "medium_vegetation": 4,
+    "tree": 5,
+    "high_vegetation": 5,
+    "vegetation": 5,
+    "building": 6,
+    "noise": 7,
+    "low_noise": 7,
+    "water": 9,
+    "rail": 10,
+    "road": 11,
+    "road_surface": 11,
+    "wire": 14,
+    "wire_conductor": 14,
+    "transmission_tower": 15,
+    "bridge": 17,
+    "bridge_deck": 17,
+    "high_noise": 18,
+}
+
+# Stable user-range codes (64-255) for street objects without an ASPRS code.
+USER_CLASS_CODES = {
+    "car": 64,
+    "pedestrian": 65,
+    "pole": 66,
+    "lamp_post": 67,
+    "street_light": 68,
+    "traffic_sign": 69,
+    "traffic_light": 70,
+    "fence": 71,
+    "bicycle": 72,
+    "cyclist": 73,
+    "bus": 74,
+    "truck": 75,
+    "van": 76,
+    "motorcycle": 77,
+    "bench": 78,
+    "trash_can": 79,
+    "post": 80,
+    "pillar": 81,
+    "trunk": 82,
+    "bollard": 83,
+    "hydrant": 84,
+    "ticket_machine": 85,
+    "umbrella": 86,
+    "wall": 87,
+    "curb": 88,
+}
+_FIRST_FREE_CODE = 100
+_CLASS_VLR_USER_ID = "sklearn_mls"
+_CLASS_VLR_RECORD_ID = 1
+
+
+def _factorize_labels(labels, max_distinct=32):
+    """``(sorted distinct labels, inverse)`` of a str array, exact.
+
+    A scan has few classes: one vectorised comparison per distinct label
+    (up to ``max_distinct``) is several times faster than ``np.unique``'s
+    string sort on millions of points; more labels fall back to it.
+    """
+    arr = np.asarray(labels)
+    if arr.dtype.kind != "U":
+        arr = arr.astype(str)
+    arr = arr.reshape(-1)
+    inv = np.full(arr.size, -1, dtype=np.int64)
+    found, nxt = [], 0 if arr.size else None
+    while nxt is not None:
+        if len(found) >= max_distinct:
+            uniq, inverse = np.unique(arr, return_inverse=True)
+            return uniq, inverse.reshape(-1)
+        inv[arr == arr[nxt]] = len(found)
+        found.append(arr[nxt])
+        rest = np.flatnonzero(inv[nxt:] < 0)
+        nxt = nxt + int(rest[0]) if rest.size else None
+    found = np.asarray(found, dtype=arr.dtype)
+    order = np.argsort(found)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return found[order], rank[inv]
+
+
+def _norm_label(label):
+    return re.sub(r"[\s\-]+", "_", str(label).strip().lower())
+
+
+def class_codes(labels, class_codes=None):
+    """LAS class code of each label (the mapping :func:`write_las` uses).
+
+    Parameters
+    ----------
+    labels : iterable of str
+        Class labels.
+    class_codes : dict of {str: int}, default=None
+        Explicit codes that take precedence over the defaults.
+
+    Returns
+    -------
+    mapping : dict of {str: int}
+        Code of each distinct label: ASPRS code where one exists, else the
+        stable user code of :data:`USER_CLASS_CODES`, else a free code from
+        100 up (sorted label order).
+
+    Examples
+    --------
+    >>> from sklearn_mls.datasets._io import class_codes
+    >>> class_codes(["tree", "ground", "car", "kiosk"])
+    {'car': 64, 'ground': 2, 'kiosk': 100, 'tree': 5}
+    """
+    explicit = {}
+    for k, v in (class_codes or {}).items():
+        v = int(v)
+        if not 0 <= v <= 255:
+            raise ValueError(f"class_codes[{k!r}] = {v} is outside 0..255.")
+        explicit[str(k)] = v
+    out, pending = {}, []
+    for lab in sorted({str(lab) for lab in labels}):
+        key = _norm_label(lab)
+        if lab in explicit:
+            out[lab] = explicit[lab]
+        elif key in _ASPRS_LABELS:
+            out[lab] = _ASPRS_LABELS[key]
+        elif key in USER_CLASS_CODES:
+            out[lab] = USER_CLASS_CODES[key]
+        else:
+            pending.append(lab)
+    used = set(out.values()) | set(explicit.values())
+    code = _FIRST_FREE_CODE
+    for lab in pending:
+        while code in used:
+            code += 1
+        if code > 255:
+            raise ValueError(
+                f"too many distinct class labels: no free LAS class code for {lab!r}."
+            )
+        out[lab] = code
+        used.add(code)
+    return dict(sorted(out.items()))

@@ -1,0 +1,236 @@
+"""The layout of a LAS/LAZ file written "like" an input file.
+
+:class:`~sklearn_mls.datasets.LasWriter` and
+:func:`~sklearn_mls.datasets.write_las` take ``like=`` (an input's path, or
+the ``header`` dict :func:`read_las`, :func:`las_header` and
+:func:`iter_las_chunks` return). The output then keeps the input's point
+format, LAS version, scales, offsets, GPS-time encoding and VLRs (CRS
+records included); new per-point data (``segment_id``, ...) go to extra
+bytes, which every point format holds. Only class codes above 31 force a
+change: formats 0-5 store codes 0..31, so the file is written in the LAS 1.4
+format holding the same fields (0, 1 -> 6; 2, 3 -> 7; 4 -> 9; 5 -> 10) and a
+:class:`~sklearn_mls.exceptions.LasFormatWarning` says so.
+
+Attributes are matched to the output format's fields by name; the scan angle
+is converted between ``scan_angle_rank`` (formats 0-5, whole degrees) and
+``scan_angle`` (formats 6-10, 0.006 degree steps), so it is never stored
+twice.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from functools import lru_cache
+
+import numpy as np
+
+from ..exceptions import LasFormatWarning
+
+__all__ = ["carried_dimensions", "LasLayout"]
+
+# formats 0-5 -> the LAS 1.4 format holding the same fields
+LAS14_FORMAT = {0: 6, 1: 6, 2: 7, 3: 7, 4: 9, 5: 10}
+# records laspy rebuilds itself (compression, extra-bytes description)
+_REBUILT_VLRS = ("LasZipVlr", "ExtraBytesVlr")
+_CRS_RECORDS = {34735, 34736, 34737, 2111, 2112}
+_SCAN_ANGLE_STEP = 0.006  # degrees per unit of the 1.4 ``scan_angle`` field
+_NOT_CARRIED = {"X", "Y", "Z", "x", "y", "z", "classification", "segment_id"}
+
+
+@lru_cache(maxsize=1)
+def _standard_dimensions():
+    import laspy
+
+    return frozenset(d for i in range(11) for d in laspy.PointFormat(i).dimension_names)
+
+
+def carried_dimensions(header):
+    """The per-point dimensions of an input that an output ``like=`` it keeps.
+
+    Every dimension of ``header`` (a dict from :func:`read_las`,
+    :func:`las_header` or :func:`iter_las_chunks`), extra dimensions included,
+    except the coordinates and those a writer sets itself
+    (``classification``, ``segment_id``).
+
+    Examples
+    --------
+    >>> carried_dimensions({"dimensions": ["X", "Y", "Z", "intensity",
+    ...                                    "classification", "gps_time"]})
+    ['intensity', 'gps_time']
+    """
+    return [d for d in header.get("dimensions", ()) if d not in _NOT_CARRIED]
+
+
+def template_header(like):
+    """The laspy header of ``like`` (a path, a header dict or a laspy header)."""
+    if like is None:
+        return None
+    import laspy
+
+    if isinstance(like, laspy.LasHeader):
+        return like
+    if isinstance(like, dict):
+        if "path" not in like:
+            raise ValueError(
+                "like= must be a LAS/LAZ path or the header dict of read_las, "
+                "las_header or iter_las_chunks (it has no 'path')."
+            )
+        like = like["path"]
+    if not isinstance(like, (str, os.PathLike)):
+        raise TypeError(f"like= must be a path or a header dict, got {type(like)}.")
+    with laspy.open(os.fspath(like)) as reader:
+        return reader.header
+
+
+class LasLayout:
+    """Point format, version and header of an output, fixed at its first chunk.
+
+    Parameters
+    ----------
+    template : laspy.LasHeader or None
+        The input to write like (see :func:`template_header`).
+    point_format : int or None
+        Explicit point format (wins over the template's).
+    max_code : int
+        Largest class code the file will hold.
+    has_rgb : bool
+        Colours are written (the default format without a template is 7, else 6).
+    path : str
+        Named in the warning.
+    """
+
+    def __init__(self, template, point_format, max_code, has_rgb, path):
+        self.template = template
+        if point_format is not None:
+            pf, version = int(point_format), None
+        elif template is not None:
+            pf, version = int(template.point_format.id), str(template.version)
+            if max_code > 31 and pf in LAS14_FORMAT:
+                new = LAS14_FORMAT[pf]
+                warnings.warn(
+                    f"{path}: class codes up to {max_code} need LAS point format "
+                    f">= 6 (formats 0-5 store 0..31); writing point format {new} "
+                    f"(LAS 1.4) instead of the input's {pf} (LAS {version}), with "
+                    "the same fields (scan_angle_rank becomes scan_angle).",
+                    LasFormatWarning,
+                    stacklevel=4,
+                )
+                pf, version = new, "1.4"
+        else:
+            pf, version = (7 if has_rgb else 6), None
+        if version is None:
+            version = "1.4" if pf >= 6 else "1.2"
+        self.point_format = pf
+        self.version = version
+
+    def header(self, laspy, fields, extra, scale, offset):
+        """A laspy header: the template's records and encoding, this layout's
+        format, the template's extra dimensions named in ``fields`` and the
+        new ``extra`` dimensions ``[(name, dtype, description)]``."""
+        fmt = laspy.PointFormat(self.point_format)
+        tmpl = self.template
+        new = {name for name, _, _ in extra}
+        if tmpl is not None:
+            for dim in tmpl.point_format.extra_dimensions:
+                if dim.name in fields and dim.name not in new:
+                    fmt.dimensions.append(dim)
+        header = laspy.LasHeader(point_format=fmt, version=self.version)
+        header.scales, header.offsets = scale, offset
+        header.generating_software = "sklearn_mls"
+        for name, dt, desc in extra:
+            header.add_extra_dim(
+                laspy.ExtraBytesParams(name=name, type=dt, description=desc)
+            )
+        if tmpl is not None:
+            header.global_encoding.gps_time_type = tmpl.global_encoding.gps_time_type
+            header.file_source_id = tmpl.file_source_id
+            header.system_identifier = tmpl.system_identifier
+            for vlr in tmpl.vlrs:
+                if type(vlr).__name__ not in _REBUILT_VLRS:
+                    header.vlrs.append(vlr)
+        return header
+
+    @staticmethod
+    def has_crs(header):
+        return any(
+            v.user_id == "LASF_Projection" and int(v.record_id) in _CRS_RECORDS
+            for v in header.vlrs
+        )
+
+    @staticmethod
+    def has_wkt(header):
+        return any(type(v).__name__ == "WktCoordinateSystemVlr" for v in header.vlrs)
+
+    def template_wkt(self):
+        """The template's CRS as WKT when it has GeoTIFF keys only (pyproj)."""
+        try:
+            crs = self.template.parse_crs()
+        except Exception:  # noqa: BLE001 - pyproj missing or keys unparsable
+            return None
+        return crs.to_wkt() if crs is not None else None
+
+    @staticmethod
+    def drop_crs(header):
+        keep = [
+            v
+            for v in header.vlrs
+            if not (v.user_id == "LASF_Projection" and int(v.record_id) in _CRS_RECORDS)
+        ]
+        header.vlrs.clear()
+        header.vlrs.extend(keep)
+
+    @staticmethod
+    def drop_records(header, user_id, record_id):
+        keep = [
+            v
+            for v in header.vlrs
+            if not (v.user_id == user_id and int(v.record_id) == record_id)
+        ]
+        header.vlrs.clear()
+        header.vlrs.extend(keep)
+
+    def split_attributes(self, attributes):
+        """``(fields, extra)``: attributes stored in the format's own fields
+        (scan angle converted to the format's variant), and new extra ones.
+
+        A standard LAS dimension the format lacks (colours in format 6, ...)
+        raises ``ValueError``: it would otherwise become a second, non-standard
+        copy of a standard field.
+        """
+        import laspy
+
+        own = set(laspy.PointFormat(self.point_format).dimension_names)
+        if self.template is not None:
+            own |= set(self.template.point_format.extra_dimension_names)
+        fields, extra = {}, {}
+        angle = _scan_angle(attributes, own)
+        for k, v in attributes.items():
+            if k in ("scan_angle", "scan_angle_rank"):
+                continue
+            if k in own:
+                fields[k] = v
+            elif k in _standard_dimensions():
+                raise ValueError(
+                    f"attributes[{k!r}]: LAS point format {self.point_format} has "
+                    f"no {k!r} field; choose a point format that has it."
+                )
+            else:
+                extra[k] = v
+        fields.update(angle)
+        return fields, extra
+
+
+def _scan_angle(attributes, own):
+    """The scan angle in the field the format has (one copy, never two)."""
+    target = "scan_angle" if "scan_angle" in own else "scan_angle_rank"
+    if target in attributes:
+        return {target: attributes[target]}
+    other = "scan_angle_rank" if target == "scan_angle" else "scan_angle"
+    if other not in attributes:
+        return {}
+    v = np.asarray(attributes[other], dtype=np.float64)
+    if target == "scan_angle":  # whole degrees -> 0.006 degree steps
+        return {target: np.round(v / _SCAN_ANGLE_STEP).astype(np.int16)}
+    deg = np.clip(np.round(v * _SCAN_ANGLE_STEP), -90, 90)
+    return {target: deg.astype(np.int8)}
