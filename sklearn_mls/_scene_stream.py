@@ -219,7 +219,8 @@ def segment_las(
         Input ``.las`` / ``.laz``.
     out_scan : str or path-like
         Output copy of the scan: classification 2 (ground) / 1 (other) and
-        the extra dimension ``segment_id`` (-1 for ground and discarded).
+        the extra dimension ``segment_id`` (-1 for ground and discarded);
+        every other input dimension, the point format and the VLRs are kept.
     out_segments : str or path-like
         Output ``.npz``: ``points`` (segments' points concatenated, x, y, z
         and the ``attributes`` the file has), ``offsets``, ``columns``,
@@ -232,7 +233,7 @@ def segment_las(
         labels are those of ``fit_predict`` on the scan in memory.
     segmenter : ConnectedComponentSegmenter
     attributes : sequence of str
-        Attributes carried into the segments and the output scan.
+        Attributes carried into the segments.
     chunk_size : int, default=2_000_000
         Points read at a time.
     bucket_size : float, default=50.0
@@ -424,7 +425,7 @@ def _write(
     path, out_scan, out_segments, header, attributes, chunk_size,
     ground, comps, rank, over, n_seg, work, verbose,
 ):  # fmt: skip
-    from .datasets._io import LasWriter, iter_las_chunks
+    from .datasets._io import LasWriter, carried_dimensions, iter_las_chunks
 
     n = ground.shape[0]
     n1 = comps[0].n
@@ -453,15 +454,12 @@ def _write(
     columns = None
     points = index = None
     cursor = offsets[:-1].copy()
-    writer = LasWriter(
-        out_scan,
-        scale=header.get("scales", 0.001),
-        offset=header.get("offsets"),
-        crs=header.get("crs"),
-    )
+    # the output scan keeps every input dimension, in the input's point format
+    writer = LasWriter(out_scan, like=header)
+    carried = carried_dimensions(header)
     with writer:
         for chunk in progress(
-            iter_las_chunks(path, chunk_size, attributes="default"),
+            iter_las_chunks(path, chunk_size, attributes="all"),
             verbose=verbose,
             desc="write",
         ):
@@ -477,7 +475,7 @@ def _write(
                 chunk.points,
                 np.where(g, 2, 1).astype(np.uint8),
                 segment_id=s,
-                attributes=keep,
+                attributes={k: chunk.attributes[k] for k in carried},
             )
             pos = _positions(s, cursor)
             m = pos >= 0

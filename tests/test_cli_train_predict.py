@@ -16,11 +16,13 @@ from sklearn_mls import _persist
 from sklearn_mls._cli import main
 from sklearn_mls._cli._common import linear_unit
 from sklearn_mls.datasets import (
+    carried_dimensions,
     make_street_objects,
     make_street_scene,
     read_las,
     write_las,
 )
+from sklearn_mls.exceptions import LasFormatWarning
 
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
 AUTZEN = DATA / "las" / "autzen_trim.laz"
@@ -160,6 +162,48 @@ def test_predict_stream_equals_in_memory(files, tmp_path):
     assert csv_a == csv_b and len(csv_a.splitlines()) > 3
     missing = ["predict", str(tmp_path / "nope.laz"), "--model", str(files["model"])]
     assert main(missing + ["-o", str(tmp_path / "x.laz"), "--stream", "on"]) == 2
+
+
+@pytest.mark.parametrize("stream", ["off", "on"])
+def test_predict_and_segment_keep_the_input_las_layout(
+    files, tmp_path, las12_format3, las_records, stream
+):
+    """LAS 1.2 format 3 in (RGB, GPS time, CRS record): every dimension and
+    record survives; format and version too, unless class codes need more."""
+    src_path = tmp_path / "in.las"
+    las12_format3(src_path, files["scene"].points)
+    src = read_las(src_path, attributes="all")
+    carried = carried_dimensions(src.header)
+    _, rec_in = las_records(src_path)
+    argv = ["-q", "--stream", stream, "--chunk-size", "20000"]
+
+    def check(path, names, layout):
+        out = read_las(path, attributes="all")
+        assert (out.header["version"], out.header["point_format"]) == layout
+        np.testing.assert_allclose(out.points, src.points, atol=1e-9)
+        for k in names:
+            np.testing.assert_array_equal(out.attributes[k], src.attributes[k], k)
+        dims = out.header["dimensions"]
+        assert len(dims) == len(set(dims)) and "segment_id" in dims
+        assert not {"scan_angle", "scan_angle_rank"} <= set(dims)
+        assert set(rec_in) <= set(las_records(path)[1])
+        return out
+
+    # segment: classes 1/2 fit format 3, which is kept with every dimension
+    assert main(["segment", str(src_path), "-o", str(tmp_path / "seg")] + argv) == 0
+    check(tmp_path / "seg" / "in_segmented.las", carried, ("1.2", 3))
+    # predict: object codes (car 64, ...) need format >= 6: 7 holds the same
+    # fields (scan_angle_rank as scan_angle), and a warning says so
+    out = tmp_path / "pred.las"
+    with pytest.warns(LasFormatWarning, match="point format 7"):
+        argv_p = ["predict", str(src_path), "--model", str(files["model"])]
+        assert main(argv_p + ["-o", str(out)] + argv) == 0
+    res = check(out, [k for k in carried if k != "scan_angle_rank"], ("1.4", 7))
+    np.testing.assert_allclose(
+        res.attributes["scan_angle"] * 0.006,
+        src.attributes["scan_angle_rank"],
+        atol=0.003,
+    )
 
 
 def test_train_from_labelled_scan(files, tmp_path):

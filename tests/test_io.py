@@ -2,6 +2,7 @@
 
 import pickle
 import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from sklearn_mls.datasets import (
     ASPRS_CLASSES,
     LasWriter,
     PointCloudFileError,
+    carried_dimensions,
     iter_las_chunks,
     read_las,
     read_xyz,
@@ -18,6 +20,7 @@ from sklearn_mls.datasets import (
     write_xyz,
 )
 from sklearn_mls.datasets._io import _factorize_labels, class_codes
+from sklearn_mls.exceptions import LasFormatWarning
 from sklearn_mls.utils._spatial import morton_codes, morton_order
 
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
@@ -262,6 +265,115 @@ def test_las_writer_errors(tmp_path):
         w.write(np.ones((3, 3)), [1, -1, 0])
     scan = read_las(p)
     assert scan.attributes["classification"].tolist() == [5, 1, 66]
+
+
+# ------------------------------------------------------ writing like an input
+def _assert_kept(out, src, names):
+    """Every named dimension and the coordinates of ``src`` are in ``out``."""
+    np.testing.assert_allclose(out.points, src.points, atol=1e-9)
+    for k in names:
+        np.testing.assert_array_equal(out.attributes[k], src.attributes[k], err_msg=k)
+    dims = out.header["dimensions"]
+    assert len(dims) == len(set(dims)), dims
+    assert not {"scan_angle", "scan_angle_rank"} <= set(dims)
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_write_like_keeps_format_version_and_records(
+    tmp_path, las12_format3, las_records, suffix
+):
+    rng = np.random.default_rng(0)
+    made = las12_format3(tmp_path / "in.las", rng.uniform(0, 50, (400, 3)))
+    src = read_las(tmp_path / "in.las", attributes="all")
+    keep = carried_dimensions(src.header)
+    assert set(made) <= set(keep) and "classification" not in keep
+    attrs = {k: src.attributes[k] for k in keep}
+    seg = rng.integers(-1, 5, 400)
+    for like in (src.header, tmp_path / "in.las"):
+        out_path = tmp_path / f"out{suffix}"
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LasFormatWarning)
+            write_las(
+                out_path, src.points, [2, 1] * 200, seg, attributes=attrs, like=like
+            )
+        out = read_las(out_path, attributes="all")
+        assert (out.header["version"], out.header["point_format"]) == ("1.2", 3)
+        np.testing.assert_array_equal(out.header["scales"], src.header["scales"])
+        np.testing.assert_array_equal(out.header["offsets"], src.header["offsets"])
+        _assert_kept(out, src, keep)
+        np.testing.assert_array_equal(out.attributes["segment_id"], seg)
+        assert out.header["crs"] == src.header["crs"] and "UTM" in out.header["crs"]
+        h_in, rec_in = las_records(tmp_path / "in.las")
+        h_out, rec_out = las_records(out_path)
+        assert set(rec_in) <= set(rec_out)
+        assert h_out.global_encoding.gps_time_type == h_in.global_encoding.gps_time_type
+
+
+def test_write_like_changes_format_only_for_high_codes_and_says_so(
+    tmp_path, las12_format3, las_records
+):
+    rng = np.random.default_rng(1)
+    las12_format3(tmp_path / "in.las", rng.uniform(0, 50, (300, 3)))
+    src = read_las(tmp_path / "in.las", attributes="all")
+    attrs = {k: src.attributes[k] for k in carried_dimensions(src.header)}
+    labels = np.array(["car", "ground", "tree"])[rng.integers(0, 3, 300)]
+    writer = LasWriter(
+        tmp_path / "out.laz", labels=["car", "ground", "tree"], like=src.header
+    )
+    with pytest.warns(LasFormatWarning) as record, writer as w:
+        for a in range(0, 300, 100):
+            part = {k: v[a : a + 100] for k, v in attrs.items()}
+            w.write(src.points[a : a + 100], labels[a : a + 100], attributes=part)
+    assert len(record) == 1
+    assert "point format 7 (LAS 1.4) instead of the input's 3 (LAS 1.2)" in str(
+        record[0].message
+    )
+    out = read_las(tmp_path / "out.laz", attributes="all")
+    assert (out.header["version"], out.header["point_format"]) == ("1.4", 7)
+    kept = [k for k in attrs if k != "scan_angle_rank"]
+    _assert_kept(out, src, kept)
+    assert "scan_angle_rank" not in out.header["dimensions"]
+    # whole degrees in 0.006 degree steps: within half a step
+    np.testing.assert_allclose(
+        out.attributes["scan_angle"] * 0.006,
+        src.attributes["scan_angle_rank"],
+        atol=0.003,
+    )
+    h_in, rec_in = las_records(tmp_path / "in.las")
+    h_out, rec_out = las_records(tmp_path / "out.laz")
+    assert set(rec_in) <= set(rec_out) and h_out.global_encoding.wkt
+    assert out.class_names[64] == "car"
+
+
+def test_scan_angle_is_stored_once_without_like(tmp_path):
+    pts = np.random.default_rng(2).uniform(0, 10, (50, 3))
+    rank = np.arange(-25, 25, dtype=np.int8)
+    write_las(tmp_path / "a.las", pts, attributes={"scan_angle_rank": rank})
+    out = read_las(tmp_path / "a.las", attributes="all")
+    assert out.header["point_format"] == 6
+    assert "scan_angle_rank" not in out.header["dimensions"]
+    np.testing.assert_allclose(out.attributes["scan_angle"] * 0.006, rank, atol=0.003)
+    # a standard field the chosen format lacks is refused, not made an extra
+    with pytest.raises(ValueError, match="point format 6 has no 'red' field"):
+        write_las(tmp_path / "b.las", pts, point_format=6, attributes={"red": rank * 0})
+    with pytest.raises(ValueError, match="has no 'path'"):
+        write_las(tmp_path / "c.las", pts, like={"point_format": 3})
+    with pytest.raises(TypeError, match="like="):
+        write_las(tmp_path / "c.las", pts, like=3)
+
+
+@pytest.mark.data
+@pytest.mark.skipif(not AUTZEN.is_file(), reason=f"{AUTZEN} absent")
+def test_write_like_real_autzen(tmp_path, las_records):
+    src = read_las(AUTZEN, attributes="all")
+    keep = carried_dimensions(src.header)
+    attrs = {k: src.attributes[k] for k in keep}
+    cls = src.attributes["classification"]
+    write_las(tmp_path / "a.laz", src.points, cls, attributes=attrs, like=src.header)
+    out = read_las(tmp_path / "a.laz", attributes="all")
+    assert (out.header["version"], out.header["point_format"]) == ("1.2", 3)
+    _assert_kept(out, src, [*keep, "classification"])
+    assert set(las_records(AUTZEN)[1]) <= set(las_records(tmp_path / "a.laz")[1])
 
 
 # ---------------------------------------------------------- corrupt files

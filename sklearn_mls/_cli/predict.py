@@ -36,22 +36,6 @@ from ._common import (
     use_stream,
 )
 
-# attributes copied from the input scan to the output
-_KEEP = (
-    "intensity",
-    "return_number",
-    "number_of_returns",
-    "scan_direction_flag",
-    "edge_of_flight_line",
-    "scan_angle_rank",
-    "scan_angle",
-    "user_data",
-    "point_source_id",
-    "gps_time",
-    "red",
-    "green",
-    "blue",
-)
 CSV_COLUMNS = (
     "id",
     "class",
@@ -171,7 +155,7 @@ def write_objects_csv(path, labels, probs, segments, unit):
 
 def run(args):
     from .._segments import SegmentArray
-    from ..datasets import write_las
+    from ..datasets import carried_dimensions, write_las
 
     out = Path(args.output)
     if out.suffix.lower() not in (".las", ".laz"):
@@ -208,7 +192,8 @@ def run(args):
 
     prog.step(f"writing {out} and {csv_path}")
     per_point = point_classes(ground, index, labels)
-    attrs = {k: scan.attributes[k] for k in _KEEP if k in scan.attributes}
+    # every input dimension, in the input's point format (see write_las like=)
+    attrs = {k: scan.attributes[k] for k in carried_dimensions(scan.header)}
     try:
         write_las(
             out,
@@ -216,9 +201,7 @@ def run(args):
             classification=per_point,
             segment_id=index,
             attributes=attrs,
-            scale=scan.header.get("scales", 0.001),
-            offset=scan.header.get("offsets"),
-            crs=scan.header.get("crs"),
+            like=scan.header,
         )
         write_objects_csv(csv_path, labels, probs, segments, unit)
     except OSError as exc:
@@ -271,7 +254,7 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
 
     from .._scene_stream import segment_las
     from .._segments import SegmentArray
-    from ..datasets._io import LasWriter, iter_las_chunks
+    from ..datasets._io import LasWriter, carried_dimensions, iter_las_chunks
 
     header = scan_header(args.scan)
     unit = resolve_unit(args.unit, header)
@@ -312,14 +295,12 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
             present.add("ground")
         if counts["points"] - counts["ground_points"] - counts["segment_points"]:
             present.add("unclassified")
-        keep = [k for k in _KEEP if k in header["dimensions"]]
+        keep = carried_dimensions(header)
         try:
             with LasWriter(
                 out,
                 labels=sorted(present),
-                scale=header["scales"],
-                offset=header["offsets"],
-                crs=header.get("crs"),
+                like=header,
             ) as writer:
                 chunks = zip(
                     iter_las_chunks(args.scan, args.chunk_size, attributes=keep),

@@ -92,22 +92,21 @@ def _read(path):
     """Points (n, 3), attribute dict, header info (scales/offsets/crs)."""
     from ..datasets._io import read_las
 
-    scan = read_las(path, attributes="default")
+    scan = read_las(path, attributes="all")
     return scan.points, scan.attributes, scan.header
 
 
 def _write(path, points, ground, labels, attrs, header):
-    from ..datasets._io import write_las
+    from ..datasets._io import carried_dimensions, write_las
 
+    # every input dimension, in the input's point format and records
     write_las(
         path,
         points,
         classification=np.where(ground, 2, 1).astype(np.uint8),
         segment_id=labels,
-        attributes={k: v for k, v in attrs.items() if k in _ATTRS},
-        scale=header.get("scales", 0.001),
-        offset=header.get("offsets"),
-        crs=header.get("crs"),
+        attributes={k: attrs[k] for k in carried_dimensions(header) if k in attrs},
+        like=header,
     )
 
 
