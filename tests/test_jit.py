@@ -25,6 +25,15 @@ _COMPILE = (
     "print(SceneSegmenter(segmenter=seg).fit(X).n_segments_)"
 )
 
+# a tiny scan for ``sklearn-mls segment`` (written in the current folder)
+_TINY_SCAN = (
+    "import numpy as np; "
+    "from sklearn_mls.datasets import write_las; "
+    "rng = np.random.default_rng(0); "
+    "write_las('tiny.las', np.vstack([rng.uniform(0, 10, (400, 3)) * [1, 1, 0], "
+    "rng.normal(5, 0.1, (100, 3)) + [0, 0, 1]]))"
+)
+
 
 def _numba_files(folder):
     return sorted(
@@ -152,6 +161,9 @@ def test_reinstall_editable_after_compiling_an_installed_copy(tmp_path):
     script = python.parent / ("sklearn-mls.exe" if os.name == "nt" else "sklearn-mls")
     assert "usage: sklearn-mls" in run(str(script), "--help")
     run(python, "-c", _COMPILE)
+    run(python, "-c", _TINY_SCAN)
+    run(str(script), "segment", "tiny.las", "-o", "out", "-q", "--min-points", "5")
+    assert (outside / "out" / "tiny_segmented.las").is_file()
     where = run(python, "-c", "import sklearn_mls; print(sklearn_mls.__file__)")
     assert Path(where.strip()).parent == src / "sklearn_mls"
     assert not installed.exists(), sorted(map(str, installed.rglob("*")))
