@@ -27,13 +27,13 @@ whole scan in memory, while holding only a few tiles of points at a time:
    points are scattered into a disk-backed array saved as ``segments.npz``.
 
 Per-point state (ground flag, component ids) lives in memory-mapped files in
-a work folder, removed at the end.
+a work folder, removed at the end. The outputs are written to temporaries and
+moved into place together when complete; an output that is the input is
+refused before the scan is read.
 """
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,7 @@ from numba import njit
 from sklearn.base import clone
 
 from . import _ccl, _ground
+from .utils._atomic import OutputGroup, check_outputs
 from .utils._progress import progress
 
 __all__ = ["segment_las"]
@@ -238,8 +239,9 @@ def segment_las(
     bucket_size : float, default=50.0
         Edge of the spill buckets, in metres (the segmenter's tiles).
     work_dir : path-like, default=None
-        Folder for the spill files (a temporary folder next to
-        ``out_segments`` by default); removed at the end.
+        Folder in which the work folder of the spill files is made (the
+        folder of ``out_segments`` by default); the work folder is removed at
+        the end.
     verbose : int, default=0
         Progress bars.
 
@@ -248,58 +250,85 @@ def segment_las(
     summary : dict
         ``points``, ``ground_points``, ``segments``, ``segment_points``,
         ``columns``.
-    """
-    from .datasets._io import iter_las_chunks
 
+    Raises
+    ------
+    sklearn_mls.utils._atomic.SameFileError
+        (a ``ValueError``) before anything is read, when an output is the
+        input ``path`` or both outputs are one path.
+
+    Notes
+    -----
+    Both outputs are written to temporaries beside them and moved into place
+    together when complete (:class:`~sklearn_mls.utils._atomic.OutputGroup`):
+    an error or a killed run leaves earlier files at those paths as they
+    were. An ``out_segments`` without the ``.npz`` suffix gets it, as with
+    :func:`numpy.savez`.
+    """
     if not float(bucket_size) > 0:
         raise ValueError(f"bucket_size must be > 0 metres, got {bucket_size!r}.")
     seg = clone(segmenter)
     seg._validate_params()
-    unit = float(seg.unit)
-    parent = Path(out_segments).resolve().parent
-    work = Path(tempfile.mkdtemp(prefix=".sklearn_mls_", dir=work_dir or parent))
-    try:
-        # ------------------------------------------------------------ spill
-        buckets = _Buckets(work, float(bucket_size) / unit)
-        lo, hi, n, header = np.full(3, np.inf), np.full(3, -np.inf), 0, None
-        for chunk in progress(
-            iter_las_chunks(path, chunk_size, attributes=None),
-            verbose=verbose,
-            desc="spill",
-        ):
-            xyz = chunk.points
-            buckets.add(xyz, np.arange(chunk.start, chunk.stop, dtype=np.int64))
-            lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
-            n, header = chunk.stop, chunk.header
-        if n == 0:
-            raise ValueError(f"{path}: the scan has no points")
-        ground = _disk_array(work / "ground.npy", (n,), bool)
-        if not isinstance(ground_filter, str):
-            _ground_pass(clone(ground_filter), buckets, lo, hi, ground, verbose)
-        # ------------------------------------------------------- components
-        comps = [_Components(float(seg.max_distance) / unit, n, work, "comp")]
-        if seg.refine:
-            comps.append(
-                _Components(float(seg.refine_distance) / unit, n, work, "refined")
-            )
-        for key in progress(sorted(buckets.counts), verbose=verbose, desc="segment"):
-            xyz, idx = buckets.read(key)
-            rest = ~ground[idx]
-            if not rest.any():
-                continue
-            b_lo, b_hi = buckets.bounds(key)
-            for c in comps:
-                c.add(xyz[rest], idx[rest], b_lo, b_hi)
-        for c in comps:
-            c.finish()
-        rank, over, n_seg = _rules(seg, comps, unit)
-        # ------------------------------------------------------------ write
-        return _write(
-            path, out_scan, out_segments, header, attributes, chunk_size,
-            ground, comps, rank, over, n_seg, work, verbose,
+    out_segments = Path(out_segments)
+    if out_segments.suffix != ".npz":  # as numpy.savez names it
+        out_segments = out_segments.with_name(out_segments.name + ".npz")
+    # refused before anything is read: the input is never written over
+    check_outputs({"out_scan": out_scan, "out_segments": out_segments}, {"path": path})
+    with OutputGroup({"path": path}) as group:
+        tmp_scan = group.path(out_scan, kind="out_scan")
+        tmp_segments = group.path(out_segments, kind="out_segments")
+        work = group.scratch(work_dir or out_segments.resolve().parent)
+        return _segment(
+            path, tmp_scan, tmp_segments, ground_filter, seg, attributes,
+            chunk_size, bucket_size, work, verbose,
         )  # fmt: skip
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
+
+
+def _segment(
+    path, out_scan, out_segments, ground_filter, seg, attributes,
+    chunk_size, bucket_size, work, verbose,
+):  # fmt: skip
+    """:func:`segment_las` with its outputs' temporaries and work folder."""
+    from .datasets._io import iter_las_chunks
+
+    unit = float(seg.unit)
+    # ------------------------------------------------------------ spill
+    buckets = _Buckets(work, float(bucket_size) / unit)
+    lo, hi, n, header = np.full(3, np.inf), np.full(3, -np.inf), 0, None
+    for chunk in progress(
+        iter_las_chunks(path, chunk_size, attributes=None),
+        verbose=verbose,
+        desc="spill",
+    ):
+        xyz = chunk.points
+        buckets.add(xyz, np.arange(chunk.start, chunk.stop, dtype=np.int64))
+        lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+        n, header = chunk.stop, chunk.header
+    if n == 0:
+        raise ValueError(f"{path}: the scan has no points")
+    ground = _disk_array(work / "ground.npy", (n,), bool)
+    if not isinstance(ground_filter, str):
+        _ground_pass(clone(ground_filter), buckets, lo, hi, ground, verbose)
+    # ------------------------------------------------------- components
+    comps = [_Components(float(seg.max_distance) / unit, n, work, "comp")]
+    if seg.refine:
+        comps.append(_Components(float(seg.refine_distance) / unit, n, work, "refined"))
+    for key in progress(sorted(buckets.counts), verbose=verbose, desc="segment"):
+        xyz, idx = buckets.read(key)
+        rest = ~ground[idx]
+        if not rest.any():
+            continue
+        b_lo, b_hi = buckets.bounds(key)
+        for c in comps:
+            c.add(xyz[rest], idx[rest], b_lo, b_hi)
+    for c in comps:
+        c.finish()
+    rank, over, n_seg = _rules(seg, comps, unit)
+    # ------------------------------------------------------------ write
+    return _write(
+        path, out_scan, out_segments, header, attributes, chunk_size,
+        ground, comps, rank, over, n_seg, work, verbose,
+    )  # fmt: skip
 
 
 def _ground_pass(gf, buckets, lo, hi, ground, verbose):

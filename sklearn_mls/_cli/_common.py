@@ -1,9 +1,10 @@
 """Shared pieces of the ``train``, ``predict`` and ``evaluate`` subcommands.
 
 Argument groups (``--n-jobs``, ``--random-state``, segmentation, features),
-progress lines, scan reading with the coordinate unit, labelled training data
-from a folder of object files or from a classified LAS/LAZ scan, and the model
-pipelines the command line builds.
+progress lines, safe output files (checked against the inputs, written to
+temporaries, moved into place together), scan reading with the coordinate
+unit, labelled training data from a folder of object files or from a
+classified LAS/LAZ scan, and the model pipelines the command line builds.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import argparse
 import re
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +33,9 @@ __all__ = [
     "build_scene_segmenter",
     "linear_unit",
     "load_labelled",
+    "output_files",
     "read_scan",
+    "replaceable_folder",
 ]
 
 #: The ``--help`` epilog of every subcommand that reads or writes files.
@@ -43,6 +47,14 @@ EXIT_CODES = """exit codes:
        file, a model file saved with incompatible versions (the message says
        which file and what to do)
   130  interrupted (Ctrl-C)
+
+Outputs never replace inputs: an output path that is an input file (same
+file or same path), lies inside an input folder, or repeats another output
+is refused (exit 2) before any work. Each output is written to a hidden
+temporary beside it (.NAME.mls-partial-...) and moved into place only when
+all the command's outputs are complete, so a failed, full-disk or killed run
+leaves earlier outputs as they were; the next run removes the temporaries a
+killed run left. Missing output folders are created first.
 
 Model files are pickles: load only files from a source you trust."""
 
@@ -258,6 +270,78 @@ class Progress:
     @property
     def elapsed(self):
         return time.perf_counter() - self.t0
+
+
+# ----------------------------------------------------------------- outputs
+@contextmanager
+def output_files(outputs, inputs=None, *, folders=()):
+    """Temporary paths for a command's outputs, moved into place together.
+
+    Before any work, every output is checked against every input and the
+    other outputs (:func:`~sklearn_mls.utils._atomic.check_outputs`: same
+    file, same resolved path, or inside an input folder), a file output may
+    not be an existing folder nor a folder output an existing file, and
+    missing output folders are created. The block writes each output to the
+    temporary path yielded for it (a dict, same keys as ``outputs``); on a
+    clean exit all are moved to their final paths, on an error none is and
+    the temporaries are removed (:class:`~sklearn_mls.utils._atomic.OutputGroup`).
+
+    Parameters
+    ----------
+    outputs : dict of {str: path-like}
+        Argument name (used in messages, e.g. ``"-o"``) -> final path;
+        ``None`` paths are skipped.
+    inputs : dict of {str: path-like}, default=None
+        Argument name -> input file or folder; ``None`` paths are skipped.
+    folders : sequence of str
+        Keys of ``outputs`` that are folders.
+
+    Raises
+    ------
+    CLIError
+        For a refused output, or an ``OSError`` while creating, writing or
+        moving the outputs (e.g. a full disk).
+    """
+    from ..utils._atomic import OutputGroup, SameFileError, check_outputs
+
+    outputs = {k: Path(v) for k, v in outputs.items() if v is not None}
+    inputs = {k: Path(v) for k, v in (inputs or {}).items() if v is not None}
+    try:
+        check_outputs(outputs, inputs)
+    except SameFileError as exc:
+        raise CLIError(str(exc)) from None
+    for kind, path in outputs.items():
+        if kind in folders and path.exists() and not path.is_dir():
+            raise CLIError(f"{kind} {path} is a file; the output is a folder")
+        if kind not in folders and path.is_dir():
+            raise CLIError(f"{kind} {path} is a folder; name the output file")
+    try:
+        with OutputGroup(inputs) as group:
+            yield {
+                kind: group.path(path, kind=kind, folder=kind in folders)
+                for kind, path in outputs.items()
+            }
+    except OSError as exc:
+        raise CLIError(f"cannot write the outputs: {exc}") from None
+
+
+def replaceable_folder(folder, kind, owned):
+    """Refuse to replace an existing ``folder`` that holds foreign entries.
+
+    A folder output is replaced whole, so it may only hold what the command
+    itself writes there: ``owned(entry)`` says whether a
+    :class:`~pathlib.Path` inside the folder is one of those.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    foreign = sorted(e.name for e in folder.iterdir() if not owned(e))
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (", ..." if len(foreign) > 3 else "")
+        raise CLIError(
+            f"{kind} {folder} holds files this command does not write ({shown}) "
+            "and would be replaced whole; choose a new or empty folder"
+        )
 
 
 # ------------------------------------------------------------------- scans

@@ -99,6 +99,7 @@ def run_demo(
 
     from .. import BagOfFeaturesEncoder, PFHExtractor, TwoStepHierarchicalClassifier
     from ..metrics import confusion_matrix_report, cross_val_report
+    from ..utils._atomic import OutputGroup
 
     n = _DEFAULT_N if n_per_class is None else int(n_per_class)
     if n < 2:
@@ -180,7 +181,8 @@ def run_demo(
             )
         else:
             text = pooled.to_string("text") + "\n" + report.summary("text")
-        with open(path, "w", encoding="utf-8") as fh:
+        # written beside the final file, moved into place when complete
+        with OutputGroup() as out, open(out.path(path), "w", encoding="utf-8") as fh:
             fh.write(text)
         _say(f"report written to {path}", stream)
     done(t0, f" (total {time.perf_counter() - t_all:.1f} s)")

@@ -26,6 +26,7 @@ from ._common import (
     build_model,
     check_classes,
     load_labelled,
+    output_files,
 )
 
 
@@ -105,20 +106,21 @@ def _report_text(rep, y_true, labels, fmt, title):
 
 
 def run(args):
+    if args.n_splits < 2:
+        raise CLIError(f"--n-splits must be at least 2, got {args.n_splits}")
+    inputs = {"DATA": args.data, "--source": args.source, "--labels": args.labels}
+    with output_files({"-o": args.output}, inputs) as tmp:
+        return _evaluate(args, tmp.get("-o"))
+
+
+def _evaluate(args, tmp_output):
+    """Cross-validate, print the report and write it to ``tmp_output``."""
     import sklearn
     from sklearn.model_selection import StratifiedKFold
 
     from .._segments import SegmentArray
     from ..metrics import cross_val_report
 
-    if args.n_splits < 2:
-        raise CLIError(f"--n-splits must be at least 2, got {args.n_splits}")
-    if args.output is not None:
-        folder = Path(args.output).resolve().parent
-        if not folder.is_dir():
-            raise CLIError(
-                f"cannot write {args.output}: folder {folder} does not exist"
-            )
     transfer = args.source is not None
     prog = Progress(4 if transfer else 3, args.quiet)
     prog.step(f"reading labelled target data {args.data}")
@@ -203,10 +205,7 @@ def run(args):
             text = _report_text(rep, y, classes, "markdown", title)
         else:
             text = _report_text(rep, y, classes, "text", title)
-        try:
-            path.write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise CLIError(f"cannot write {path}: {exc}") from None
+        Path(tmp_output).write_text(text, encoding="utf-8")
         prog.say(f"      report written to {path}")
     prog.done(f" (total {prog.elapsed:.1f} s)")
     return 0

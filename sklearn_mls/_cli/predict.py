@@ -29,6 +29,7 @@ from ._common import (
     add_unit_arg,
     build_scene_segmenter,
     geometry,
+    output_files,
     read_scan,
     resolve_unit,
     scan_header,
@@ -170,28 +171,35 @@ def write_objects_csv(path, labels, probs, segments, unit):
 
 
 def run(args):
-    from .._segments import SegmentArray
-    from ..datasets import write_las
-
     out = Path(args.output)
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"-o {out}: the output must end in .las or .laz")
-    if not out.parent.exists():
-        raise CLIError(f"cannot write {out}: folder {out.parent} does not exist")
     csv_path = Path(args.csv) if args.csv else out.with_name(out.stem + "_objects.csv")
     prog = Progress(4, args.quiet)
+    outputs = {"-o": out, "--csv": csv_path}
+    with output_files(outputs, {"SCAN": args.scan, "--model": args.model}) as tmp:
+        prog.step(f"loading model {args.model}")
+        model, header = _load(args.model)
+        _set_n_jobs(model, args.n_jobs)
+        trained_unit = (header.get("metadata") or {}).get("unit")
+        prog.done(
+            f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
+            f"classes {', '.join(header.get('classes') or [])}"
+        )
+        paths = (out, csv_path, tmp["-o"], tmp["--csv"])
+        if use_stream(args):
+            result = _run_streamed(args, model, paths, prog)
+        else:
+            result = _run_memory(args, model, paths, prog)
+    return _report(args, out, csv_path, prog, *result, trained_unit)
 
-    prog.step(f"loading model {args.model}")
-    model, header = _load(args.model)
-    _set_n_jobs(model, args.n_jobs)
-    trained_unit = (header.get("metadata") or {}).get("unit")
-    prog.done(
-        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
-        f"classes {', '.join(header.get('classes') or [])}"
-    )
 
-    if use_stream(args):
-        return _run_streamed(args, model, trained_unit, out, csv_path, prog)
+def _run_memory(args, model, paths, prog):
+    """``predict`` in memory; writes the temporaries ``paths[2:]``."""
+    from .._segments import SegmentArray
+    from ..datasets import write_las
+
+    out, csv_path, tmp_out, tmp_csv = paths
     prog.step(f"reading and segmenting {args.scan}")
     scan = read_scan(args.scan)
     unit = resolve_unit(args.unit, scan.header)
@@ -209,25 +217,19 @@ def run(args):
     prog.step(f"writing {out} and {csv_path}")
     per_point = point_classes(ground, index, labels)
     attrs = {k: scan.attributes[k] for k in _KEEP if k in scan.attributes}
-    try:
-        write_las(
-            out,
-            scan.points,
-            classification=per_point,
-            segment_id=index,
-            attributes=attrs,
-            scale=scan.header.get("scales", 0.001),
-            offset=scan.header.get("offsets"),
-            crs=scan.header.get("crs"),
-        )
-        write_objects_csv(csv_path, labels, probs, segments, unit)
-    except OSError as exc:
-        raise CLIError(f"cannot write the outputs: {exc}") from None
+    write_las(
+        tmp_out,
+        scan.points,
+        classification=per_point,
+        segment_id=index,
+        attributes=attrs,
+        scale=scan.header.get("scales", 0.001),
+        offset=scan.header.get("offsets"),
+        crs=scan.header.get("crs"),
+    )
+    write_objects_csv(tmp_csv, labels, probs, segments, unit)
     prog.done()
-    return _report(
-        args, out, csv_path, prog, labels, len(scan.points), int(ground.sum()),
-        preset, unit, trained_unit,
-    )  # fmt: skip
+    return labels, len(scan.points), int(ground.sum()), preset, unit
 
 
 def _report(
@@ -263,16 +265,17 @@ def _report(
     return 0
 
 
-def _run_streamed(args, model, trained_unit, out, csv_path, prog):
-    """``predict`` out of core: :func:`segment_las` (ground, segments), the
-    segments classified in memory, then the scan rewritten chunk by chunk.
-    The same outputs as the in-memory run."""
-    import tempfile
-
+def _run_streamed(args, model, paths, prog):
+    """``predict`` out of core: :func:`segment_las` (ground, segments) into a
+    work folder, the segments classified in memory, then the scan rewritten
+    chunk by chunk into the temporaries ``paths[2:]``. The same outputs as
+    the in-memory run; nothing is written where the scan is read."""
     from .._scene_stream import segment_las
     from .._segments import SegmentArray
     from ..datasets._io import LasWriter, iter_las_chunks
+    from ..utils._atomic import OutputGroup
 
+    out, csv_path, tmp_out, tmp_csv = paths
     header = scan_header(args.scan)
     unit = resolve_unit(args.unit, header)
     span = (header["maxs"][:2] - header["mins"][:2]) * unit
@@ -286,8 +289,8 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
     if not isinstance(ground_filter, str):
         ground_filter.set_params(unit=unit)
     prog.step(f"segmenting {args.scan} out of core (preset {preset!r})")
-    with tempfile.TemporaryDirectory(prefix=".sklearn_mls_", dir=out.parent) as tmp:
-        tmp = Path(tmp)
+    with OutputGroup() as work_group:
+        tmp = work_group.scratch(Path(tmp_out).parent)
         try:
             counts = segment_las(
                 args.scan, tmp / "segmented.las", tmp / "segments.npz",
@@ -313,35 +316,29 @@ def _run_streamed(args, model, trained_unit, out, csv_path, prog):
         if counts["points"] - counts["ground_points"] - counts["segment_points"]:
             present.add("unclassified")
         keep = [k for k in _KEEP if k in header["dimensions"]]
-        try:
-            with LasWriter(
-                out,
-                labels=sorted(present),
-                scale=header["scales"],
-                offset=header["offsets"],
-                crs=header.get("crs"),
-            ) as writer:
-                chunks = zip(
-                    iter_las_chunks(args.scan, args.chunk_size, attributes=keep),
-                    iter_las_chunks(
-                        tmp / "segmented.las",
-                        args.chunk_size,
-                        attributes=["classification", "segment_id"],
-                    ),
-                )
-                for chunk, seg in chunks:
-                    index = seg.attributes["segment_id"].astype(np.int64)
-                    ground = seg.attributes["classification"] == 2
-                    per_point = point_classes(ground, index, labels)
-                    writer.write(
-                        chunk.points, per_point, segment_id=index,
-                        attributes=chunk.attributes,
-                    )  # fmt: skip
-            write_objects_csv(csv_path, labels, probs, segments, unit)
-        except OSError as exc:
-            raise CLIError(f"cannot write the outputs: {exc}") from None
+        with LasWriter(
+            tmp_out,
+            labels=sorted(present),
+            scale=header["scales"],
+            offset=header["offsets"],
+            crs=header.get("crs"),
+        ) as writer:
+            chunks = zip(
+                iter_las_chunks(args.scan, args.chunk_size, attributes=keep),
+                iter_las_chunks(
+                    tmp / "segmented.las",
+                    args.chunk_size,
+                    attributes=["classification", "segment_id"],
+                ),
+            )
+            for chunk, seg in chunks:
+                index = seg.attributes["segment_id"].astype(np.int64)
+                ground = seg.attributes["classification"] == 2
+                per_point = point_classes(ground, index, labels)
+                writer.write(
+                    chunk.points, per_point, segment_id=index,
+                    attributes=chunk.attributes,
+                )  # fmt: skip
+        write_objects_csv(tmp_csv, labels, probs, segments, unit)
     prog.done()
-    return _report(
-        args, out, csv_path, prog, labels, counts["points"], counts["ground_points"],
-        preset, unit, trained_unit,
-    )  # fmt: skip
+    return labels, counts["points"], counts["ground_points"], preset, unit

@@ -19,11 +19,17 @@ Writes into ``OUT/``:
 of core with ``sklearn_mls._scene_stream.segment_las``: the same outputs
 as the in-memory run, a few tiles of points in memory at a time
 (``--per-segment`` is not available there).
+
+``OUT/`` appears only when complete: everything is written into a temporary
+folder beside it, which then takes its place. An earlier ``OUT/`` is replaced
+whole, so it may hold only what ``segment`` writes there; the scan may not be
+``OUT`` or lie inside it.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -31,7 +37,14 @@ from pathlib import Path
 import numpy as np
 
 from . import CLIError
-from ._common import add_stream_args, use_stream
+from ._common import (
+    EXIT_CODES,
+    HelpFormatter,
+    add_stream_args,
+    output_files,
+    replaceable_folder,
+    use_stream,
+)
 
 _ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
 
@@ -45,9 +58,16 @@ def add_parser(sub):
             "the rest into connected components (objects) and write the segments "
             "(one .npz) and a copy of the scan with ground class and segment ids."
         ),
+        epilog=EXIT_CODES,
+        formatter_class=HelpFormatter,
     )
     p.add_argument("scan", help="input LAS or LAZ file")
-    p.add_argument("-o", "--output", required=True, help="output folder (created)")
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="output folder: created, or replaced whole once complete",
+    )
     p.add_argument(
         "--unit",
         type=float,
@@ -150,7 +170,7 @@ def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):
         **counts,
         "mode": mode,
         **seconds,
-        "outputs": [str(out / "segments.npz"), str(copy)],
+        "outputs": [str(out / "segments.npz"), str(out / copy)],
         "ground_filter": None
         if isinstance(ground_filter, str)
         else ground_filter.get_params(),
@@ -160,27 +180,28 @@ def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):
     }
 
 
-def _finish(scan, out, summary):
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    print(
-        f"{scan.name}: {summary['points']} points, {summary['ground_points']} ground, "
-        f"{summary['segments']} segments ({summary['segment_points']} points) in "
-        f"{summary['seconds_total']:.1f} s -> {out}"
-    )
-    return 0
+def _owned(copy):
+    """Whether an entry of an earlier output folder is one ``segment`` writes
+    (the folder is replaced whole)."""
+    per_segment = re.compile(r"^segment_\d{6}\.(las|xyz)$")
+
+    def owned(entry):
+        if entry.name == "segments" and entry.is_dir():
+            return all(per_segment.match(e.name) for e in entry.iterdir())
+        return entry.name in ("segments.npz", "summary.json", copy)
+
+    return owned
 
 
-def _run_streamed(args, scan, out, copy, ground_filter, segmenter):
+def _run_streamed(args, scan, work, copy, ground_filter, segmenter):
     from .._scene_stream import segment_las
 
-    if args.per_segment != "none":
-        raise CLIError("--per-segment is not available with --stream")
     t0 = time.perf_counter()
     try:
         counts = segment_las(
             scan,
-            copy,
-            out / "segments.npz",
+            work / copy,
+            work / "segments.npz",
             ground_filter,
             segmenter,
             attributes=_ATTRS,
@@ -192,30 +213,46 @@ def _run_streamed(args, scan, out, copy, ground_filter, segmenter):
         raise CLIError(str(exc)) from None
     counts.pop("columns")
     seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
-    return _finish(
-        scan,
-        out,
-        _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, "stream"),
-    )
+    return counts, seconds, "stream"
 
 
 def run(args):
-    from tqdm.auto import tqdm
-
-    from .._scene import SceneSegmenter
-
     scan = Path(args.scan)
     if not scan.exists():
         raise CLIError(f"no such scan: {scan}")
     if scan.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"{scan}: expected a .las or .laz file")
     out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    copy = out / f"{scan.stem}_segmented{scan.suffix.lower()}"
+    copy = f"{scan.stem}_segmented{scan.suffix.lower()}"
+    stream = use_stream(args)
+    if stream and args.per_segment != "none":
+        raise CLIError("--per-segment is not available with --stream")
+    ground_filter, segmenter = _estimators(args, args.quiet)
+    with output_files({"-o": out}, {"SCAN": scan}, folders=("-o",)) as tmp:
+        replaceable_folder(out, "-o", _owned(copy))
+        work = _run_streamed if stream else _run_memory
+        counts, seconds, mode = work(
+            args, scan, tmp["-o"], copy, ground_filter, segmenter
+        )
+        summary = _summary(
+            scan, out, copy, counts, seconds, ground_filter, segmenter, mode
+        )
+        (tmp["-o"] / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"{scan.name}: {summary['points']} points, {summary['ground_points']} ground, "
+        f"{summary['segments']} segments ({summary['segment_points']} points) in "
+        f"{summary['seconds_total']:.1f} s -> {out}"
+    )
+    return 0
+
+
+def _run_memory(args, scan, work, copy, ground_filter, segmenter):
+    """Segment in memory; write everything into the folder ``work``."""
+    from tqdm.auto import tqdm
+
+    from .._scene import SceneSegmenter
+
     quiet = args.quiet
-    ground_filter, segmenter = _estimators(args, quiet)
-    if use_stream(args):
-        return _run_streamed(args, scan, out, copy, ground_filter, segmenter)
     steps = ["read", "ground + segments", "write segments", "write scan"]
     bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
     t0 = time.perf_counter()
@@ -242,15 +279,15 @@ def run(args):
     point_index = kept[np.argsort(labels[kept], kind="stable")]
     columns = np.array(["x", "y", "z", *extra])
     np.savez_compressed(
-        out / "segments.npz",
+        work / "segments.npz",
         points=segments.points,
         offsets=segments.offsets,
         columns=columns,
         point_index=point_index,
     )
     if args.per_segment != "none":
-        folder = out / "segments"
-        folder.mkdir(exist_ok=True)
+        folder = work / "segments"
+        folder.mkdir()
         for i in tqdm(
             range(len(segments)),
             disable=quiet,
@@ -274,7 +311,7 @@ def run(args):
                 )
     bar.update()
     bar.set_description("write scan")
-    _write(copy, points, scene.ground_, labels, attrs, header)
+    _write(work / copy, points, scene.ground_, labels, attrs, header)
     bar.update()
     bar.close()
     counts = {
@@ -287,8 +324,4 @@ def run(args):
         "seconds_segmentation": round(t_seg - t0, 3),
         "seconds_total": round(time.perf_counter() - t0, 3),
     }
-    return _finish(
-        scan,
-        out,
-        _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, "memory"),
-    )
+    return counts, seconds, "memory"

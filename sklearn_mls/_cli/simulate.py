@@ -9,12 +9,20 @@ without data of one's own.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
 
 from . import CLIError
-from ._common import EXIT_CODES, HelpFormatter, Progress, add_common_args
+from ._common import (
+    EXIT_CODES,
+    HelpFormatter,
+    Progress,
+    add_common_args,
+    output_files,
+    replaceable_folder,
+)
 
 
 def add_parser(sub):
@@ -36,7 +44,7 @@ def add_parser(sub):
         "-o",
         "--output",
         required=True,
-        help="scene: a .las/.laz file; objects: a folder",
+        help="scene: a .las/.laz file; objects: a folder (replaced whole)",
     )
     p.add_argument(
         "--sensor",
@@ -81,8 +89,9 @@ def _scene(args, progress):
         raise CLIError(str(exc)) from None
     progress.done(f": {len(scene.points):,} points, {len(scene.objects)} objects")
     progress.step(f"writing {out}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write_las(out, scene.points, np.asarray(scene.labels, dtype=str), scene.instance)
+    with output_files({"-o": out}) as tmp:
+        labels = np.asarray(scene.labels, dtype=str)
+        write_las(tmp["-o"], scene.points, labels, scene.instance)
     progress.done()
     print(f"{out}: {len(scene.points):,} points, {len(scene.objects)} objects")
 
@@ -108,20 +117,29 @@ def _objects(args, progress):
     progress.done(f": {len(X)} objects, {X.n_points:,} points")
     progress.step(f"writing {args.file_format} files under {out}/")
     counts = {}
-    for points, label in zip(X, y):
-        k = counts.get(label, 0)
-        counts[label] = k + 1
-        folder = out / str(label)
-        folder.mkdir(parents=True, exist_ok=True)
-        path = folder / f"{label}_{k:04d}.{args.file_format}"
-        if args.file_format == "npy":
-            np.save(path, points)
-        elif args.file_format == "las":
-            write_las(path, points)
-        else:
-            write_xyz(path, points, delimiter="," if args.file_format == "csv" else " ")
+    with output_files({"-o": out}, folders=("-o",)) as tmp:
+        replaceable_folder(out, "-o", _is_object_folder)
+        for points, label in zip(X, y):
+            k = counts.get(label, 0)
+            counts[label] = k + 1
+            folder = tmp["-o"] / str(label)
+            folder.mkdir(exist_ok=True)
+            path = folder / f"{label}_{k:04d}.{args.file_format}"
+            if args.file_format == "npy":
+                np.save(path, points)
+            elif args.file_format == "las":
+                write_las(path, points)
+            else:
+                sep = "," if args.file_format == "csv" else " "
+                write_xyz(path, points, delimiter=sep)
     progress.done()
     print(f"{out}/: {len(X)} objects in {len(counts)} class folders")
+
+
+def _is_object_folder(entry):
+    """Whether ``entry`` is a class folder of an earlier ``simulate objects``."""
+    name = re.compile(rf"^{re.escape(entry.name)}_\d{{4}}\.(xyz|csv|npy|las)$")
+    return entry.is_dir() and all(name.match(e.name) for e in entry.iterdir())
 
 
 def run(args):

@@ -24,6 +24,7 @@ from ._common import (
     build_model,
     check_classes,
     load_labelled,
+    output_files,
 )
 
 
@@ -43,7 +44,9 @@ def add_parser(sub):
         formatter_class=HelpFormatter,
     )
     p.add_argument("data", help="folder of object files, or a classified LAS/LAZ")
-    p.add_argument("-o", "--output", required=True, help="model file to write")
+    p.add_argument(
+        "-o", "--output", required=True, help="model file to write (not an input)"
+    )
     p.add_argument(
         "--labels",
         default=None,
@@ -65,10 +68,23 @@ def add_parser(sub):
 
 
 def run(args):
-    from .._persist import save_model
-
     if not 0 <= args.min_purity <= 1:
         raise CLIError(f"--min-purity must be in [0, 1], got {args.min_purity}")
+    inputs = {"DATA": args.data, "--labels": args.labels}
+    with output_files({"-o": args.output}, inputs) as tmp:
+        X, classes, elapsed = _train(args, tmp["-o"])
+    print(
+        f"trained {args.features} + {args.classifier} on {len(X)} segments of "
+        f"{len(classes)} classes ({', '.join(classes)}) in {elapsed:.1f} s "
+        f"-> {args.output}"
+    )
+    return 0
+
+
+def _train(args, tmp_output):
+    """Fit the model and save it to ``tmp_output``; returns the data and classes."""
+    from .._persist import save_model
+
     prog = Progress(3, args.quiet)
     prog.step(f"reading labelled segments from {args.data}")
     X, y, info = load_labelled(args.data, args, prog, n_jobs=args.n_jobs)
@@ -100,17 +116,9 @@ def run(args):
         if sys.argv and sys.argv[0].endswith(("sklearn-mls", "__main__.py"))
         else "sklearn-mls train " + shlex.join(_argv_of(args)),
     )
-    try:
-        save_model(model, args.output, metadata=metadata)
-    except OSError as exc:
-        raise CLIError(f"cannot write {args.output}: {exc}") from None
+    save_model(model, tmp_output, metadata=metadata)
     prog.done()
-    print(
-        f"trained {args.features} + {args.classifier} on {len(X)} segments of "
-        f"{len(classes)} classes ({', '.join(classes)}) in {prog.elapsed:.1f} s "
-        f"-> {args.output}"
-    )
-    return 0
+    return X, classes, prog.elapsed
 
 
 def _argv_of(args):

@@ -9,7 +9,8 @@ group is complete they are moved into place with :func:`os.replace`, one after
 the other; when anything fails, the temporaries are removed and earlier files
 at the final paths are untouched. A run killed with ``kill -9`` leaves only
 temporaries behind, which :func:`remove_stale_partials` (called by every new
-group for its folders) deletes when the process that made them is gone.
+group for its folders) deletes when the process that made them is gone; the
+same holds for the work folders of :meth:`OutputGroup.scratch`.
 
 :func:`check_outputs` refuses an output that is one of the inputs (same file by
 :func:`os.path.samefile` or by resolved path) or that names one output twice.
@@ -17,6 +18,7 @@ group for its folders) deletes when the process that made them is gone.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import secrets
@@ -185,6 +187,17 @@ class OutputGroup:
     def __init__(self, inputs=None):
         self.inputs = dict(inputs or {})
         self._pending = []  # (temporary, final)
+        self._scratch = []  # work folders removed at the end either way
+        self._made = []  # folders this group created, removed on abort if empty
+
+    def _folder(self, folder):
+        """Create ``folder`` (and missing parents), then clean its stale
+        temporaries."""
+        folder = Path(folder)
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]
+        folder.mkdir(parents=True, exist_ok=True)
+        self._made.extend(reversed(missing))
+        remove_stale_partials(folder)
 
     def path(self, final, *, kind="output", folder=False):
         """A temporary path for ``final`` (created as a folder if ``folder``).
@@ -197,13 +210,29 @@ class OutputGroup:
             {kind: final, **{f"output {f}": f for _, f in self._pending}},
             self.inputs,
         )
-        final.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_partials(final.parent)
+        self._folder(final.parent)
         tmp = partial_name(final)
         if folder:
             tmp.mkdir()
         self._pending.append((tmp, final))
         return tmp
+
+    def scratch(self, folder):
+        """A new work folder inside ``folder``, removed when the group ends.
+
+        It is named as a temporary, so the one of a killed run is cleaned by
+        the next group that writes into ``folder``.
+        """
+        self._folder(folder)
+        tmp = partial_name(Path(folder) / "work")
+        tmp.mkdir()
+        self._scratch.append(tmp)
+        return tmp
+
+    def _clear_scratch(self):
+        for tmp in self._scratch:
+            _remove(tmp)
+        self._scratch = []
 
     def commit(self):
         """Move every temporary to its final path."""
@@ -218,12 +247,23 @@ class OutputGroup:
             else:
                 os.replace(tmp, final)
         self._pending = []
+        self._made = []
+        self._clear_scratch()
 
     def abort(self):
-        """Remove every temporary; final paths are untouched."""
+        """Remove every temporary; final paths are untouched.
+
+        Folders the group created for its outputs are removed again when they
+        are empty.
+        """
         for tmp, _ in self._pending:
             _remove(tmp)
         self._pending = []
+        self._clear_scratch()
+        for folder in reversed(self._made):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        self._made = []
 
     def __enter__(self):
         return self
