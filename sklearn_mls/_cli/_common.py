@@ -44,8 +44,9 @@ EXIT_CODES = """exit codes:
   1    the command ran but found nothing to do or report (e.g. no segment
        in the scan, a model file that cannot be loaded here)
   2    a user error: bad arguments, a missing, unreadable or damaged input
-       file, a model file saved with incompatible versions (the message says
-       which file and what to do)
+       file, a model file saved with incompatible versions, an output that
+       is an input, an output that cannot be written (full disk, no
+       permission); the message says which file and what to do
   130  interrupted (Ctrl-C)
 
 Outputs never replace inputs: an output path that is an input file (same

@@ -51,7 +51,7 @@ def _same(a, b):
     return a.resolve() == b.resolve()
 
 
-def check_outputs(outputs, inputs=()):
+def check_outputs(outputs, inputs=None):
     """Refuse outputs that are inputs, or that repeat one another.
 
     Parameters
@@ -59,7 +59,7 @@ def check_outputs(outputs, inputs=()):
     outputs : dict of {str: path-like}
         Output kind (used in the message, e.g. ``"--output"``) -> path.
         ``None`` paths are skipped.
-    inputs : dict of {str: path-like}
+    inputs : dict of {str: path-like}, default=None
         Input kind -> path. A folder input also protects every file in it.
 
     Raises
@@ -76,12 +76,17 @@ def check_outputs(outputs, inputs=()):
     sklearn_mls.utils._atomic.SameFileError: -o in.las is the input SCAN; ...
     """
     outs = [(k, Path(v)) for k, v in outputs.items() if v is not None]
-    ins = [(k, Path(v)) for k, v in inputs.items() if v is not None]
+    ins = [(k, Path(v)) for k, v in (inputs or {}).items() if v is not None]
     for i, (ko, po) in enumerate(outs):
         for ki, pi in ins:
             inside = pi.is_dir() and _is_within(po, pi)
-            if _same(po, pi) or inside or (po.is_dir() and _is_within(pi, po)):
-                where = "inside the input" if inside else "the input"
+            holds = po.is_dir() and _is_within(pi, po)
+            if _same(po, pi) or inside or holds:
+                where = "the input"
+                if not _same(po, pi):
+                    where = (
+                        "inside the input" if inside else "a folder holding the input"
+                    )
                 raise SameFileError(
                     f"{ko} {po} is {where} {ki}; refusing to overwrite an input "
                     "(choose another output path)"
