@@ -139,3 +139,21 @@ def test_group_refuses_an_input_before_writing(tmp_path):
         out.path(tmp_path / "a")
         out.path(tmp_path / "a")
     assert os.listdir(tmp_path) == ["scan.las"]
+
+
+def test_a_folder_moved_aside_by_a_killed_run_comes_back(tmp_path):
+    dead = _dead_pid()
+    # killed between moving the earlier folder aside and moving the new in
+    aside = tmp_path / f".seg.mls-aside-{dead}-0a1b2c3d"
+    aside.mkdir()
+    (aside / "summary.json").write_text("earlier")
+    new = tmp_path / f".seg.mls-partial-{dead}-0a1b2c3d"
+    new.mkdir()
+    assert remove_stale_partials(tmp_path) == [new]
+    assert os.listdir(tmp_path) == ["seg"]
+    assert (tmp_path / "seg" / "summary.json").read_text() == "earlier"
+    # killed after the new folder was in: the earlier one is removed
+    aside.mkdir()
+    (aside / "summary.json").write_text("earlier")
+    assert remove_stale_partials(tmp_path) == [aside]
+    assert os.listdir(tmp_path) == ["seg"]

@@ -189,3 +189,40 @@ def test_streamed_equals_in_memory_at_utm_coordinates_on_bucket_borders(tmp_path
     )
     np.testing.assert_array_equal(np.asarray(las.segment_id), labels)
     assert summary["segments"] == labels.max() + 1 > 5
+
+
+def test_streamed_never_writes_over_its_input_and_writes_whole_files(
+    scan, tmp_path, monkeypatch
+):
+    import errno
+    import os
+
+    from sklearn_mls.datasets import _io
+    from sklearn_mls.utils._atomic import SameFileError
+
+    path, _ = scan
+    data = path.read_bytes()
+    gf, seg = "passthrough", ConnectedComponentSegmenter(min_points=80)
+    with pytest.raises(SameFileError, match="out_scan .* is the input path"):
+        segment_las(path, path, tmp_path / "s.npz", gf, seg)
+    same = tmp_path / "o.npz"
+    with pytest.raises(SameFileError, match="out_scan and out_segments are the same"):
+        segment_las(path, same, same, gf, seg)
+    assert path.read_bytes() == data and not list(tmp_path.iterdir())
+    # a write that fails half way leaves the earlier outputs as they were
+    _run(path, tmp_path, gf, seg, chunk_size=30_000)
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
+    assert sorted(before) == ["out.las", "segments.npz"]
+    real = _io.LasWriter.write
+    calls = []
+
+    def write(self, *args, **kwargs):
+        real(self, *args, **kwargs)
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(_io.LasWriter, "write", write)
+    with pytest.raises(OSError, match="No space left"):
+        _run(path, tmp_path, gf, ConnectedComponentSegmenter(), chunk_size=30_000)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before

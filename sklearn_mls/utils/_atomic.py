@@ -35,6 +35,9 @@ __all__ = [
 
 _MARK = ".mls-partial-"
 _PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.mls-partial-(?P<pid>\d+)-[0-9a-f]+")
+# an earlier folder moved aside while a new one takes its place
+_ASIDE = ".mls-aside-"
+_ASIDE_RE = re.compile(r"^\.(?P<name>.+)\.mls-aside-(?P<pid>\d+)-[0-9a-f]+$")
 
 
 class SameFileError(ValueError):
@@ -136,14 +139,24 @@ def remove_stale_partials(folder):
     """Delete temporaries left in ``folder`` by runs that were killed.
 
     Only names made by :func:`partial_name` whose process no longer runs are
-    removed. Returns the removed paths.
+    removed. An earlier output folder that a killed run had moved aside to
+    put its new one in place is moved back when its place is empty (and
+    removed when the new one is in). Returns the removed paths.
     """
     folder = Path(folder)
     removed = []
     if not folder.is_dir():
         return removed
-    for entry in folder.iterdir():
-        m = _PARTIAL_RE.match(entry.name)
+    for entry in sorted(folder.iterdir()):
+        aside = _ASIDE_RE.match(entry.name)
+        if aside is not None and not _alive(int(aside.group("pid"))):
+            # killed between moving an earlier folder aside and moving the
+            # new one in: the earlier folder goes back unless a new one is in
+            final = folder / aside.group("name")
+            if not final.exists():
+                os.replace(entry, final)
+                continue
+        m = aside or _PARTIAL_RE.match(entry.name)
         if m is None or _alive(int(m.group("pid"))):
             continue
         _remove(entry)
@@ -245,7 +258,9 @@ class OutputGroup:
             if tmp.is_dir() and final.is_dir():
                 # a folder replaces an earlier folder: move the old one aside
                 # first, so a failure in between leaves one of the two whole
-                old = partial_name(final)
+                old = final.with_name(
+                    f".{final.name}{_ASIDE}{os.getpid()}-{secrets.token_hex(4)}"
+                )
                 os.replace(final, old)
                 os.replace(tmp, final)
                 _remove(old)
