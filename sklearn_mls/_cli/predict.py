@@ -8,6 +8,9 @@ package's user codes otherwise; the code -> name mapping is stored in the
 file), 2 for ground and 1 (unclassified) for points in no segment, plus the
 extra dimension ``segment_id``. A per-object CSV lists id, class,
 probability, centroid and size of every segment.
+
+Neither output may be the scan or the model (refused before any work); both
+are written to temporaries beside them and moved into place together.
 """
 
 from __future__ import annotations
