@@ -9,7 +9,8 @@ group is complete they are moved into place with :func:`os.replace`, one after
 the other; when anything fails, the temporaries are removed and earlier files
 at the final paths are untouched. A run killed with ``kill -9`` leaves only
 temporaries behind, which :func:`remove_stale_partials` (called by every new
-group for its folders) deletes when the process that made them is gone.
+group for its folders) deletes when the process that made them is gone; the
+same holds for the work folders of :meth:`OutputGroup.scratch`.
 
 :func:`check_outputs` refuses an output that is one of the inputs (same file by
 :func:`os.path.samefile` or by resolved path) or that names one output twice.
@@ -17,6 +18,7 @@ group for its folders) deletes when the process that made them is gone.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import secrets
@@ -33,6 +35,9 @@ __all__ = [
 
 _MARK = ".mls-partial-"
 _PARTIAL_RE = re.compile(r"^\.(?P<name>.+)\.mls-partial-(?P<pid>\d+)-[0-9a-f]+")
+# an earlier folder moved aside while a new one takes its place
+_ASIDE = ".mls-aside-"
+_ASIDE_RE = re.compile(r"^\.(?P<name>.+)\.mls-aside-(?P<pid>\d+)-[0-9a-f]+$")
 
 
 class SameFileError(ValueError):
@@ -49,7 +54,7 @@ def _same(a, b):
     return a.resolve() == b.resolve()
 
 
-def check_outputs(outputs, inputs=()):
+def check_outputs(outputs, inputs=None):
     """Refuse outputs that are inputs, or that repeat one another.
 
     Parameters
@@ -57,7 +62,7 @@ def check_outputs(outputs, inputs=()):
     outputs : dict of {str: path-like}
         Output kind (used in the message, e.g. ``"--output"``) -> path.
         ``None`` paths are skipped.
-    inputs : dict of {str: path-like}
+    inputs : dict of {str: path-like}, default=None
         Input kind -> path. A folder input also protects every file in it.
 
     Raises
@@ -74,12 +79,17 @@ def check_outputs(outputs, inputs=()):
     sklearn_mls.utils._atomic.SameFileError: -o in.las is the input SCAN; ...
     """
     outs = [(k, Path(v)) for k, v in outputs.items() if v is not None]
-    ins = [(k, Path(v)) for k, v in inputs.items() if v is not None]
+    ins = [(k, Path(v)) for k, v in (inputs or {}).items() if v is not None]
     for i, (ko, po) in enumerate(outs):
         for ki, pi in ins:
             inside = pi.is_dir() and _is_within(po, pi)
-            if _same(po, pi) or inside or (po.is_dir() and _is_within(pi, po)):
-                where = "inside the input" if inside else "the input"
+            holds = po.is_dir() and _is_within(pi, po)
+            if _same(po, pi) or inside or holds:
+                where = "the input"
+                if not _same(po, pi):
+                    where = (
+                        "inside the input" if inside else "a folder holding the input"
+                    )
                 raise SameFileError(
                     f"{ko} {po} is {where} {ki}; refusing to overwrite an input "
                     "(choose another output path)"
@@ -129,14 +139,24 @@ def remove_stale_partials(folder):
     """Delete temporaries left in ``folder`` by runs that were killed.
 
     Only names made by :func:`partial_name` whose process no longer runs are
-    removed. Returns the removed paths.
+    removed. An earlier output folder that a killed run had moved aside to
+    put its new one in place is moved back when its place is empty (and
+    removed when the new one is in). Returns the removed paths.
     """
     folder = Path(folder)
     removed = []
     if not folder.is_dir():
         return removed
-    for entry in folder.iterdir():
-        m = _PARTIAL_RE.match(entry.name)
+    for entry in sorted(folder.iterdir()):
+        aside = _ASIDE_RE.match(entry.name)
+        if aside is not None and not _alive(int(aside.group("pid"))):
+            # killed between moving an earlier folder aside and moving the
+            # new one in: the earlier folder goes back unless a new one is in
+            final = folder / aside.group("name")
+            if not final.exists():
+                os.replace(entry, final)
+                continue
+        m = aside or _PARTIAL_RE.match(entry.name)
         if m is None or _alive(int(m.group("pid"))):
             continue
         _remove(entry)
@@ -185,6 +205,17 @@ class OutputGroup:
     def __init__(self, inputs=None):
         self.inputs = dict(inputs or {})
         self._pending = []  # (temporary, final)
+        self._scratch = []  # work folders removed at the end either way
+        self._made = []  # folders this group created, removed on abort if empty
+
+    def _folder(self, folder):
+        """Create ``folder`` (and missing parents), then clean its stale
+        temporaries."""
+        folder = Path(folder)
+        missing = [p for p in (folder, *folder.parents) if not p.exists()]
+        folder.mkdir(parents=True, exist_ok=True)
+        self._made.extend(reversed(missing))
+        remove_stale_partials(folder)
 
     def path(self, final, *, kind="output", folder=False):
         """A temporary path for ``final`` (created as a folder if ``folder``).
@@ -197,13 +228,29 @@ class OutputGroup:
             {kind: final, **{f"output {f}": f for _, f in self._pending}},
             self.inputs,
         )
-        final.parent.mkdir(parents=True, exist_ok=True)
-        remove_stale_partials(final.parent)
+        self._folder(final.parent)
         tmp = partial_name(final)
         if folder:
             tmp.mkdir()
         self._pending.append((tmp, final))
         return tmp
+
+    def scratch(self, folder):
+        """A new work folder inside ``folder``, removed when the group ends.
+
+        It is named as a temporary, so the one of a killed run is cleaned by
+        the next group that writes into ``folder``.
+        """
+        self._folder(folder)
+        tmp = partial_name(Path(folder) / "work")
+        tmp.mkdir()
+        self._scratch.append(tmp)
+        return tmp
+
+    def _clear_scratch(self):
+        for tmp in self._scratch:
+            _remove(tmp)
+        self._scratch = []
 
     def commit(self):
         """Move every temporary to its final path."""
@@ -211,19 +258,32 @@ class OutputGroup:
             if tmp.is_dir() and final.is_dir():
                 # a folder replaces an earlier folder: move the old one aside
                 # first, so a failure in between leaves one of the two whole
-                old = partial_name(final)
+                old = final.with_name(
+                    f".{final.name}{_ASIDE}{os.getpid()}-{secrets.token_hex(4)}"
+                )
                 os.replace(final, old)
                 os.replace(tmp, final)
                 _remove(old)
             else:
                 os.replace(tmp, final)
         self._pending = []
+        self._made = []
+        self._clear_scratch()
 
     def abort(self):
-        """Remove every temporary; final paths are untouched."""
+        """Remove every temporary; final paths are untouched.
+
+        Folders the group created for its outputs are removed again when they
+        are empty.
+        """
         for tmp, _ in self._pending:
             _remove(tmp)
         self._pending = []
+        self._clear_scratch()
+        for folder in reversed(self._made):
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+        self._made = []
 
     def __enter__(self):
         return self
