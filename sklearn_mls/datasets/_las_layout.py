@@ -26,6 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..exceptions import LasFormatWarning
+from ..utils._atomic import final_name
 
 __all__ = ["carried_dimensions", "LasLayout"]
 
@@ -109,7 +110,7 @@ class LasLayout:
             if max_code > 31 and pf in LAS14_FORMAT:
                 new = LAS14_FORMAT[pf]
                 warnings.warn(
-                    f"{path}: class codes up to {max_code} need LAS point format "
+                    f"{final_name(path)}: class codes up to {max_code} need LAS point format "
                     f">= 6 (formats 0-5 store 0..31); writing point format {new} "
                     f"(LAS 1.4) instead of the input's {pf} (LAS {version}), with "
                     "the same fields (scan_angle_rank becomes scan_angle).",

@@ -29,6 +29,7 @@ __all__ = [
     "OutputGroup",
     "SameFileError",
     "check_outputs",
+    "final_name",
     "partial_name",
     "remove_stale_partials",
 ]
@@ -121,6 +122,22 @@ def partial_name(path):
     path = Path(path)
     token = secrets.token_hex(4)
     return path.with_name(f".{path.name}{_MARK}{os.getpid()}-{token}{path.suffix}")
+
+
+def final_name(path):
+    """The final path a temporary from :func:`partial_name` stands for
+    (other paths unchanged), for messages that name the user's file.
+
+    Examples
+    --------
+    >>> str(final_name(partial_name("out/scan.laz")))
+    'out/scan.laz'
+    >>> str(final_name("out/scan.laz"))
+    'out/scan.laz'
+    """
+    path = Path(path)
+    m = _PARTIAL_RE.match(path.name)
+    return path if m is None else path.with_name(m.group("name"))
 
 
 def _alive(pid):
