@@ -110,8 +110,8 @@ class LasLayout:
             if max_code > 31 and pf in LAS14_FORMAT:
                 new = LAS14_FORMAT[pf]
                 warnings.warn(
-                    f"{final_name(path)}: class codes up to {max_code} need LAS point format "
-                    f">= 6 (formats 0-5 store 0..31); writing point format {new} "
+                    f"{final_name(path)}: class codes up to {max_code} need LAS "
+                    f"point format >= 6 (formats 0-5 store 0..31); writing point format {new} "
                     f"(LAS 1.4) instead of the input's {pf} (LAS {version}), with "
                     "the same fields (scan_angle_rank becomes scan_angle).",
                     LasFormatWarning,
