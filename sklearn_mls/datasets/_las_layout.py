@@ -112,8 +112,9 @@ class LasLayout:
                 warnings.warn(
                     f"{final_name(path)}: class codes up to {max_code} need LAS "
                     "point format >= 6 (formats 0-5 store 0..31); writing point "
-                    f"format {new} (LAS 1.4) instead of the input's {pf} (LAS {version}), with "
-                    "the same fields (scan_angle_rank becomes scan_angle).",
+                    f"format {new} (LAS 1.4) instead of the input's {pf} "
+                    f"(LAS {version}), with the same fields (scan_angle_rank "
+                    "becomes scan_angle).",
                     LasFormatWarning,
                     stacklevel=4,
                 )
