@@ -31,9 +31,11 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
 
-__all__ = ["OpenSetClassifier", "classify_segments"]
+__all__ = ["UNKNOWN", "OpenSetClassifier", "classify_segments"]
 
 RULES = ("classifier", "min_probability", "novelty")
+#: Label of rejected segments when the classes are strings.
+UNKNOWN = "unknown"
 
 
 class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
@@ -155,7 +157,7 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         label = self.unknown_label
         numeric = classes.dtype.kind in "iub"
         if isinstance(label, str) and label == "auto":
-            label = "unknown"
+            label = UNKNOWN
             if numeric:
                 label = -1 if -1 not in classes else int(classes.min()) - 1
         if numeric != isinstance(label, numbers.Integral):

@@ -1,4 +1,8 @@
-"""``sklearn-mls predict SCAN --model MODEL -o OUT``: classify the objects of a scan.
+"""``sklearn-mls predict INPUT --model MODEL -o OUT``: classify objects.
+
+INPUT is a LAS/LAZ scan or a folder of object files. A folder gives a CSV
+(``file,class,probability,rule``, one row per file, ``file`` relative to the
+folder). A scan is handled as follows.
 
 The scan is segmented (ground filter + connected components), every segment
 is classified by the model, and the classes are written back point by point:
@@ -7,7 +11,13 @@ predicted class of each object point (ASPRS codes where one exists, the
 package's user codes otherwise; the code -> name mapping is stored in the
 file), 2 for ground and 1 (unclassified) for points in no segment, plus the
 extra dimension ``segment_id``. A per-object CSV lists id, class,
-probability, centroid and size of every segment.
+probability, the rule that decided the class, centroid and size of every
+segment.
+
+Segments unlike every trained class get ``unknown`` when the model rejects
+them (an :class:`~sklearn_mls.OpenSetClassifier` as its last step: rule
+``novelty`` or ``min_probability``) or when ``--min-probability`` is given and
+the highest class probability is below it (rule ``min_probability``).
 
 Neither output may be the scan or the model (refused before any work); both
 are written to temporaries beside them and moved into place together.
@@ -44,6 +54,7 @@ CSV_COLUMNS = (
     "id",
     "class",
     "probability",
+    "rule",
     "centroid_x",
     "centroid_y",
     "centroid_z",
@@ -68,15 +79,32 @@ def add_parser(sub):
         epilog=EXIT_CODES,
         formatter_class=HelpFormatter,
     )
-    p.add_argument("scan", help="input LAS or LAZ file")
+    p.add_argument(
+        "scan",
+        metavar="INPUT",
+        help="input LAS/LAZ scan, or a folder of object files (one per file)",
+    )
     p.add_argument("--model", required=True, help="model file (trusted source only)")
     p.add_argument(
-        "-o", "--output", required=True, help="output .las or .laz (format by suffix)"
+        "-o",
+        "--output",
+        required=True,
+        help="output .las or .laz (format by suffix); a .csv for a folder INPUT",
     )
     p.add_argument(
         "--csv",
         default=None,
         help="per-object CSV (default: OUT with suffix _objects.csv)",
+    )
+    p.add_argument(
+        "--min-probability",
+        type=float,
+        default=None,
+        metavar="P",
+        help=(
+            "objects whose highest class probability is below P get 'unknown' "
+            "(default: the model's own rule)"
+        ),
     )
     add_unit_arg(p)
     add_segmentation_args(p)
@@ -116,31 +144,20 @@ def point_classes(ground, index, labels):
     return per_point
 
 
-def classify(model, segments, batch=2048):
-    """Class and probability of each segment (probability NaN without
-    ``predict_proba``)."""
-    classes = np.asarray(getattr(model, "classes_", []))
-    labels, probs = [], []
-    for start in range(0, len(segments), batch):
-        part = segments[start : start + batch]
-        if hasattr(model, "predict_proba") and len(classes):
-            try:
-                proba = np.asarray(model.predict_proba(part))
-            except AttributeError:  # e.g. SVC without probability=True
-                proba = None
-            if proba is not None:
-                k = proba.argmax(axis=1)
-                labels.append(classes[k])
-                probs.append(proba[np.arange(len(k)), k])
-                continue
-        labels.append(np.asarray(model.predict(part)))
-        probs.append(np.full(len(part), np.nan))
-    if not labels:
-        return np.zeros(0, dtype=str), np.zeros(0)
-    return np.concatenate(labels).astype(str), np.concatenate(probs)
+def classify(model, segments, min_probability=None):
+    """Class, probability and deciding rule of each segment
+    (:func:`~sklearn_mls.classify_segments`), with ``--min-probability``."""
+    from .._open_set import UNKNOWN, classify_segments
+
+    labels, probs, rules = classify_segments(model, segments)
+    if min_probability is not None:
+        low = (probs < min_probability) & (rules == "classifier")
+        labels = np.where(low, UNKNOWN, labels)
+        rules = np.where(low, "min_probability", rules)
+    return labels, probs, rules
 
 
-def write_objects_csv(path, labels, probs, segments, unit):
+def write_objects_csv(path, labels, probs, rules, segments, unit):
     """One row per segment (metres in ``segments``; the CSV in scan units)."""
     centroid, size = geometry(segments)
     centroid, size, n_points = centroid / unit, size / unit, segments.lengths
@@ -150,7 +167,7 @@ def write_objects_csv(path, labels, probs, segments, unit):
         for i in range(len(labels)):
             p = "" if not np.isfinite(probs[i]) else f"{probs[i]:.4f}"
             w.writerow(
-                [i, labels[i], p]
+                [i, labels[i], p, rules[i]]
                 + [f"{v:.3f}" for v in centroid[i]]
                 + [f"{v:.3f}" for v in size[i]]
                 + [int(n_points[i])]
@@ -158,6 +175,11 @@ def write_objects_csv(path, labels, probs, segments, unit):
 
 
 def run(args):
+    p = args.min_probability
+    if p is not None and not 0 <= p <= 1:
+        raise CLIError(f"--min-probability must be in [0, 1], got {p}")
+    if Path(args.scan).is_dir():
+        return _run_folder(args)
     out = Path(args.output)
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"-o {out}: the output must end in .las or .laz")
@@ -165,20 +187,72 @@ def run(args):
     prog = Progress(4, args.quiet)
     outputs = {"-o": out, "--csv": csv_path}
     with output_files(outputs, {"SCAN": args.scan, "--model": args.model}) as tmp:
-        prog.step(f"loading model {args.model}")
-        model, header = _load(args.model)
-        _set_n_jobs(model, args.n_jobs)
-        trained_unit = (header.get("metadata") or {}).get("unit")
-        prog.done(
-            f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
-            f"classes {', '.join(header.get('classes') or [])}"
-        )
+        model, trained_unit = _load_step(args, prog)
         paths = (out, csv_path, tmp["-o"], tmp["--csv"])
         if use_stream(args):
             result = _run_streamed(args, model, paths, prog)
         else:
             result = _run_memory(args, model, paths, prog)
     return _report(args, out, csv_path, prog, *result, trained_unit)
+
+
+def _load_step(args, prog):
+    """Load ``--model`` (a progress step); returns it and its training unit."""
+    prog.step(f"loading model {args.model}")
+    model, header = _load(args.model)
+    _set_n_jobs(model, args.n_jobs)
+    prog.done(
+        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
+        f"classes {', '.join(header.get('classes') or [])}"
+    )
+    return model, (header.get("metadata") or {}).get("unit")
+
+
+def _run_folder(args):
+    """``predict OBJECTS/ -o predictions.csv``: one row per object file."""
+    from ..datasets import load_object_folder
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".csv":
+        raise CLIError(
+            f"-o {out}: a folder INPUT gives a .csv (file,class,probability,rule)"
+        )
+    if args.csv:
+        raise CLIError("--csv is for scan input; a folder INPUT writes -o only")
+    prog = Progress(3, args.quiet)
+    root = Path(args.scan)
+    with output_files({"-o": out}, {"INPUT": root, "--model": args.model}) as tmp:
+        model, _ = _load_step(args, prog)
+        prog.step(f"reading the object files in {root}")
+        try:
+            data = load_object_folder(
+                root, label_from=lambda path: "", verbose=prog.verbose
+            )
+        except (ValueError, OSError) as exc:
+            raise CLIError(f"{root}: {exc}") from None
+        if len(data.data) == 0:
+            raise CLIError(f"{root}: no object files found")
+        X = data.data
+        unit = resolve_unit(args.unit)
+        if unit != 1.0:
+            X = X.with_data(X.points * unit)
+        prog.done(f": {len(X)} objects, {X.n_points:,} points")
+        prog.step(f"classifying {len(X)} objects")
+        labels, probs, rules = classify(model, X, args.min_probability)
+        files = [Path(f).resolve().relative_to(root.resolve()) for f in data.filenames]
+        with open(tmp["-o"], "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(("file", "class", "probability", "rule"))
+            for f, c, pr, r in zip(files, labels, probs, rules):
+                w.writerow([f.as_posix(), c, "" if np.isnan(pr) else f"{pr:.4f}", r])
+        prog.done()
+    classes, counts = np.unique(labels, return_counts=True)
+    print(
+        f"{root}: {len(X)} objects ("
+        + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
+        + f") in {prog.elapsed:.1f} s -> {out}"
+    )
+    return 0
 
 
 def _run_memory(args, model, paths, prog):
@@ -198,7 +272,9 @@ def _run_memory(args, model, paths, prog):
     )
 
     prog.step(f"classifying {len(segments)} segments")
-    labels, probs = classify(model, SegmentArray(segments.points, segments.offsets))
+    labels, probs, rules = classify(
+        model, SegmentArray(segments.points, segments.offsets), args.min_probability
+    )
     prog.done()
 
     prog.step(f"writing {out} and {csv_path}")
@@ -213,7 +289,7 @@ def _run_memory(args, model, paths, prog):
         attributes=attrs,
         like=scan.header,
     )
-    write_objects_csv(tmp_csv, labels, probs, segments, unit)
+    write_objects_csv(tmp_csv, labels, probs, rules, segments, unit)
     prog.done()
     return labels, len(scan.points), int(ground.sum()), preset, unit
 
@@ -293,7 +369,7 @@ def _run_streamed(args, model, paths, prog):
             f"{counts['ground_points']:,} ground, {len(segments)} segments"
         )
         prog.step(f"classifying {len(segments)} segments")
-        labels, probs = classify(model, segments)
+        labels, probs, rules = classify(model, segments, args.min_probability)
         prog.done()
         prog.step(f"writing {out} and {csv_path}")
         present = set(labels.tolist())
@@ -319,6 +395,6 @@ def _run_streamed(args, model, paths, prog):
                     chunk.points, per_point, segment_id=index,
                     attributes=chunk.attributes,
                 )  # fmt: skip
-        write_objects_csv(tmp_csv, labels, probs, segments, unit)
+        write_objects_csv(tmp_csv, labels, probs, rules, segments, unit)
     prog.done()
     return labels, counts["points"], counts["ground_points"], preset, unit

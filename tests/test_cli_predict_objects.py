@@ -1,0 +1,96 @@
+"""``sklearn-mls predict`` on a folder of object files, and its open-set rules.
+
+Objects from the simulator are written one per file in class sub-folders; a
+model trained on them predicts the folder into ``file,class,probability,rule``
+rows, with ``--min-probability`` sending unsure objects to ``unknown``.
+"""
+
+import csv
+
+import numpy as np
+import pytest
+
+from sklearn_mls._cli import main
+from sklearn_mls.datasets import make_street_objects
+
+CLASSES = ["car", "tree", "pole"]
+
+
+@pytest.fixture(scope="module")
+def objects(tmp_path_factory):
+    root = tmp_path_factory.mktemp("objects")
+    X, y = make_street_objects(6, classes=CLASSES, sensor="lynx", random_state=0)
+    folder = root / "objects"
+    for i, (seg, label) in enumerate(zip(X, y)):
+        (folder / label).mkdir(parents=True, exist_ok=True)
+        np.savetxt(folder / label / f"{label}{i}.xyz", seg[:, :3], fmt="%.4f")
+    model = root / "model.mls"
+    args = ["train", str(folder), "-o", str(model), "--features", "shape", "-q"]
+    assert main(args) == 0
+    return folder, model
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_predict_folder_writes_one_row_per_file(objects, tmp_path):
+    folder, model = objects
+    out = tmp_path / "predictions.csv"
+    assert main(["predict", str(folder), "--model", str(model), "-o", str(out)]) == 0
+    rows = _rows(out)
+    files = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*.xyz"))
+    assert sorted(r["file"] for r in rows) == files
+    assert list(rows[0]) == ["file", "class", "probability", "rule"]
+    # training objects are recognised; the folder name is their class
+    right = [r["class"] == r["file"].split("/")[0] for r in rows]
+    assert np.mean(right) >= 0.9
+    assert all(0 <= float(r["probability"]) <= 1 for r in rows)
+    assert {r["rule"] for r in rows} == {"classifier"}
+
+
+def test_min_probability_sends_unsure_objects_to_unknown(objects, tmp_path):
+    folder, model = objects
+    out = tmp_path / "p.csv"
+    args = ["predict", str(folder), "--model", str(model), "-o", str(out), "-q"]
+    assert main(args) == 0
+    plain = {r["file"]: r for r in _rows(out)}
+    assert main([*args, "--min-probability", "0.95"]) == 0
+    strict = _rows(out)
+    assert any(r["class"] == "unknown" for r in strict)
+    for r in strict:
+        before = plain[r["file"]]
+        assert r["probability"] == before["probability"]
+        if float(r["probability"]) < 0.95:
+            assert (r["class"], r["rule"]) == ("unknown", "min_probability")
+        else:
+            assert (r["class"], r["rule"]) == (before["class"], "classifier")
+
+
+@pytest.mark.parametrize(
+    "extra, match",
+    [
+        (["-o", "{tmp}/p.las"], "gives a .csv"),
+        (["-o", "{folder}/car/p.csv"], "inside the input"),
+        (["-o", "{tmp}/p.csv", "--min-probability", "1.5"], "--min-probability"),
+        (["-o", "{tmp}/p.csv", "--csv", "{tmp}/x.csv"], "--csv is for scan input"),
+    ],
+)
+def test_predict_folder_refusals(objects, tmp_path, capsys, extra, match):
+    folder, model = objects
+    extra = [e.format(tmp=tmp_path, folder=folder) for e in extra]
+    before = sorted(p.name for p in folder.rglob("*"))
+    assert main(["predict", str(folder), "--model", str(model), *extra]) == 2
+    assert match in capsys.readouterr().err
+    assert sorted(p.name for p in folder.rglob("*")) == before
+
+
+def test_predict_empty_folder_is_an_error(objects, tmp_path, capsys):
+    _, model = objects
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    out = tmp_path / "p.csv"
+    assert main(["predict", str(empty), "--model", str(model), "-o", str(out)]) == 2
+    assert "no object files" in capsys.readouterr().err
+    assert not out.exists()
