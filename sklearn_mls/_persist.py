@@ -1,39 +1,66 @@
-"""Model files: a versioned header, then the pickled model.
+"""Model files: a checked header, the estimator as skops, network weights as tensors.
 
-A model file is ``MAGIC``, an 8-byte header length, a JSON header (package
-and dependency versions, classes, free metadata) and a joblib pickle of the
-model. :func:`load_model` reads and checks the header *before* unpickling and
-refuses, with a message naming the versions, to load a model made with an
-incompatible scikit-learn, NumPy or sklearn_mls.
+A model file is ``MAGIC``, an 8-byte little-endian header length (at most
+:data:`MAX_HEADER_BYTES`), a JSON header (format version, package and
+dependency versions, pipeline steps, classes, free metadata and the sizes of
+the two payload parts), then
 
-.. warning::
-   Model files are pickles: loading one runs code stored in it. Load only
-   files from a source you trust. Network weights saved on their own (skorch
-   ``save_params``) load with ``torch.load(weights_only=True)``.
+* the estimator, written with :mod:`skops.io` (a zip of JSON and ``.npy``
+  arrays, no pickle), and
+* the weights of the torch networks inside it (skorch nets such as
+  :class:`~sklearn_mls.deep.VoxNetFeaturizer` and
+  :class:`~sklearn_mls.deep.CDANClassifier`), written with :func:`torch.save`
+  and read with ``torch.load(weights_only=True)``, which restores tensors only.
+
+Loading a model file runs no code stored in it. :func:`load_model` checks the
+header's structure and versions before it reads the payload, then lists the
+types the skops part names and builds the estimator only when every one is
+allowed: classes of sklearn_mls, scikit-learn, NumPy and SciPy (and, as
+parameters of networks, torch and skorch classes), never a function or an
+arbitrary constructor call. Anything else is refused with a
+:class:`ModelFileError` naming the type. A network is rebuilt from its
+parameters and its tensors are loaded into it.
+
+Files of the first format (a joblib pickle after the header) are refused:
+unpickling runs code stored in the file. ``sklearn-mls convert OLD -o NEW
+--trust-pickle`` rewrites one in this format when its source is trusted; it
+is the only place that unpickles.
 """
 
 from __future__ import annotations
 
+import copy
+import importlib
+import io
 import json
+import os
 import platform
 import struct
+import sys
 import time
+import types
+import zipfile
 from importlib import metadata
 from pathlib import Path
 
-import joblib
-
 from ._version import __version__
+from .utils._atomic import OutputGroup
 
 __all__ = [
     "ModelFileError",
     "load_model",
+    "model_file_problem",
     "read_model_header",
     "save_model",
 ]
 
 MAGIC = b"SKLEARN-MLS-MODEL\n"
-FORMAT_VERSION = 1
+#: the format :func:`save_model` writes; 1 was a joblib pickle (refused)
+FORMAT_VERSION = 2
+PICKLE_FORMAT_VERSION = 1
+#: the largest JSON header a model file may declare
+MAX_HEADER_BYTES = 1 << 20
+_FORMAT_NAME = "sklearn_mls-model"
 # name in the header -> distribution name (read without importing anything)
 _TRACKED = {
     "sklearn": "scikit-learn",
@@ -41,14 +68,33 @@ _TRACKED = {
     "scipy": "scipy",
     "torch": "torch",
     "skorch": "skorch",
+    "skops": "skops",
     "joblib": "joblib",
 }
 
+# Types a model file may build, beyond those skops trusts by default. A class
+# under these packages may be instantiated from its stored attributes
+# (``cls.__new__`` then the attributes): skops' "ObjectNode" and "TypeNode".
+_TRUSTED_PREFIXES = ("sklearn_mls.", "sklearn.", "numpy.", "scipy.")
+# Classes that may only be *named* (a class given as a parameter, e.g. a
+# skorch net's optimizer), never built by the skops part.
+_CLASS_REFERENCE_PREFIXES = (
+    "torch.nn.",
+    "torch.optim.",
+    "torch.utils.data.",
+    "skorch.dataset.",
+)
+# (skops loader, type) pairs that call a constructor with stored arguments;
+# only these exact ones are allowed.
+_TRUSTED_CALLS = frozenset({("TreeNode", "sklearn.tree._tree.Tree")})
+_CLASS_LOADERS = frozenset({"ObjectNode", "TypeNode"})
+
 
 class ModelFileError(ValueError):
-    """A model file is not one, is damaged, or was made with incompatible versions."""
+    """Not a model file, damaged, unsafe, or made with incompatible versions."""
 
 
+# ----------------------------------------------------------------- header
 def _versions():
     out = {"python": platform.python_version(), "sklearn_mls": __version__}
     for name, dist in _TRACKED.items():
@@ -73,45 +119,90 @@ def _classes_of(model):
     return None if classes is None else [str(c) for c in classes]
 
 
-def save_model(model, path, *, metadata=None, compress=3):
-    """Save a fitted model with a versioned header.
+def _is_str_list(value):
+    return isinstance(value, list) and all(isinstance(v, str) for v in value)
 
-    Parameters
-    ----------
-    model : estimator
-        Any fitted (picklable) estimator or pipeline.
-    path : str or Path
-    metadata : dict, default=None
-        JSON-serialisable extra information (training data, parameters, ...).
-    compress : int, default=3
-        joblib compression level.
 
-    Returns
-    -------
-    Path
+def _is_size(value):
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+# field -> (check, description); the fields every known format has
+_FIELDS = {
+    "format": (lambda v: v == _FORMAT_NAME, f"the string {_FORMAT_NAME!r}"),
+    "created": (lambda v: isinstance(v, str), "a string"),
+    "versions": (
+        lambda v: (
+            isinstance(v, dict)
+            and all(isinstance(x, str) or x is None for x in v.values())
+        ),
+        "an object of version strings (or null)",
+    ),
+    "estimator": (lambda v: isinstance(v, str), "a string"),
+    "steps": (_is_str_list, "a list of strings"),
+    "classes": (lambda v: v is None or _is_str_list(v), "a list of strings or null"),
+    "metadata": (lambda v: isinstance(v, dict), "an object"),
+}
+_PAYLOAD_PARTS = ("skops", "torch")
+_FIELDS_V2 = {
+    **_FIELDS,
+    "payload": (
+        lambda v: (
+            isinstance(v, dict)
+            and set(v) == set(_PAYLOAD_PARTS)
+            and all(_is_size(x) for x in v.values())
+        ),
+        "an object of byte counts " + " and ".join(map(repr, _PAYLOAD_PARTS)),
+    ),
+}
+
+
+def _check_header(header, path, start, size):
+    """Raise :class:`ModelFileError` unless ``header`` is a well-formed header.
+
+    ``start`` is where the payload begins and ``size`` the file's size.
+    Headers of a newer format are only checked for their format version.
     """
-    path = Path(path)
-    header = {
-        "format": "sklearn_mls-model",
-        "format_version": FORMAT_VERSION,
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-        "versions": _versions(),
-        "estimator": type(model).__name__,
-        "steps": [name for name, _ in getattr(model, "steps", [])],
-        "classes": _classes_of(model),
-        "metadata": metadata or {},
-    }
-    blob = json.dumps(header, default=str).encode("utf-8")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "wb") as fh:
-        fh.write(MAGIC)
-        fh.write(struct.pack("<Q", len(blob)))
-        fh.write(blob)
-        joblib.dump(model, fh, compress=compress)
-    return path
+    if not isinstance(header, dict):
+        raise ModelFileError(
+            f"{path} has a damaged header: a JSON {type(header).__name__} where "
+            "an object was expected."
+        )
+    version = header.get("format_version")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        raise ModelFileError(
+            f"{path} has a damaged header: format_version must be a positive "
+            f"integer, got {version!r}."
+        )
+    if version > FORMAT_VERSION:
+        return
+    fields = _FIELDS_V2 if version == FORMAT_VERSION else _FIELDS
+    for name, (check, what) in fields.items():
+        if name not in header:
+            raise ModelFileError(f"{path} has a damaged header: no {name!r} field.")
+        if not check(header[name]):
+            raise ModelFileError(
+                f"{path} has a damaged header: {name!r} must be {what}, got "
+                f"{_short(header[name])}."
+            )
+    if version == FORMAT_VERSION:
+        declared = sum(header["payload"].values())
+        if start + declared != size:
+            state = "is truncated" if start + declared > size else "is damaged"
+            raise ModelFileError(
+                f"{path} {state}: its header declares {declared} payload bytes, "
+                f"the file holds {size - start}."
+            )
+
+
+def _short(value, n=60):
+    text = json.dumps(value, default=str)
+    return text if len(text) <= n else text[: n - 3] + "..."
 
 
 def _read_header(fh, path):
+    """The checked header of an open model file, which is left at the payload."""
+    size = os.fstat(fh.fileno()).st_size
     magic = fh.read(len(MAGIC))
     if magic != MAGIC:
         raise ModelFileError(f"{path} is not an sklearn_mls model file (bad magic).")
@@ -119,17 +210,38 @@ def _read_header(fh, path):
     if len(raw) != 8:
         raise ModelFileError(f"{path} is truncated (no header length).")
     (n,) = struct.unpack("<Q", raw)
+    if n > MAX_HEADER_BYTES:
+        raise ModelFileError(
+            f"{path} is damaged: it declares a header of {n} bytes (at most "
+            f"{MAX_HEADER_BYTES} are allowed)."
+        )
     blob = fh.read(n)
     if len(blob) != n:
         raise ModelFileError(f"{path} is truncated (header of {n} bytes cut short).")
     try:
-        return json.loads(blob)
-    except json.JSONDecodeError as exc:
+        header = json.loads(blob.decode("utf-8"))
+    except (ValueError, RecursionError) as exc:  # JSON or UTF-8 errors
         raise ModelFileError(f"{path} has a damaged header ({exc}).") from None
+    _check_header(header, path, len(MAGIC) + 8 + n, size)
+    return header
 
 
 def read_model_header(path):
-    """The JSON header of a model file, read without unpickling anything."""
+    """The JSON header of a model file, checked; the payload is not read.
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ModelFileError
+        Not a model file, or its header is damaged or cut short.
+    """
     path = Path(path)
     with open(path, "rb") as fh:
         return _read_header(fh, path)
@@ -146,17 +258,432 @@ def _incompatibilities(saved):
     return problems
 
 
-def load_model(path, *, check_versions=True):
-    """Load a model saved by :func:`save_model`.
+def model_file_problem(header, *, path="MODEL", check_versions=True):
+    """Why a model file with this (checked) header cannot be loaded, or None.
 
-    Only load files from a trusted source: the model is a pickle.
+    :func:`load_model` refuses a file for exactly these reasons before it
+    reads the payload, and ``sklearn-mls info`` reports them.
+
+    Parameters
+    ----------
+    header : dict
+        From :func:`read_model_header`.
+    path : str or Path, default="MODEL"
+        The file's name, used in the advice.
+    check_versions : bool, default=True
+        Whether versions of sklearn_mls, scikit-learn and NumPy other than
+        the installed minor versions are a problem.
+
+    Returns
+    -------
+    str or None
+    """
+    version = header["format_version"]
+    if version == PICKLE_FORMAT_VERSION:
+        return (
+            "this model file uses the old pickle format, which runs code stored "
+            "in it when loaded; re-train it, or convert it with `sklearn-mls "
+            f"convert {path} -o NEW --trust-pickle` if you trust its source"
+        )
+    if version > FORMAT_VERSION:
+        return (
+            f"this model file uses model format {version}; this sklearn_mls "
+            f"{__version__} reads format {FORMAT_VERSION}: upgrade sklearn_mls "
+            "to load it"
+        )
+    if check_versions:
+        problems = _incompatibilities(header["versions"])
+        if problems:
+            return (
+                "saved with " + ", ".join(problems) + ": install those versions "
+                "to load it, or retrain the model"
+            )
+    return None
+
+
+# ------------------------------------------------------------ trust policy
+def _schema_nodes(zf):
+    """``{type name: set of skops loaders}`` of every node of a skops file."""
+    found = {}
+    stack = [json.loads(zf.read("schema.json"))]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            loader = node.get("__loader__")
+            if isinstance(loader, str):
+                name = f"{node.get('__module__')}.{node.get('__class__')}"
+                found.setdefault(name, set()).add(loader)
+            stack.extend(node.values())
+        elif isinstance(node, list):
+            stack.extend(node)
+    return found
+
+
+def _is_class(name, prefixes):
+    """Whether ``name`` (``module.Class``) under ``prefixes`` names a class."""
+    if not name.startswith(prefixes):
+        return False
+    module, _, attr = name.rpartition(".")
+    parts = module.split(".")
+    # an ``__main__`` module runs a program when imported
+    if not all(p.isidentifier() and p != "__main__" for p in parts):
+        return False
+    try:
+        obj = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError):
+        return False
+    return isinstance(obj, type)
+
+
+def _allowed(name, loaders):
+    for loader in loaders:
+        if (loader, name) in _TRUSTED_CALLS:
+            continue
+        if loader not in _CLASS_LOADERS:
+            return False
+        prefixes = _TRUSTED_PREFIXES
+        if loader == "TypeNode":
+            prefixes += _CLASS_REFERENCE_PREFIXES
+        if not _is_class(name, prefixes):
+            return False
+    return bool(loaders)
+
+
+def _audit(blob):
+    """The types of a skops blob beyond skops' defaults: (allowed, refused)."""
+    import skops.io as sio
+
+    untrusted = sio.get_untrusted_types(data=blob)
+    with zipfile.ZipFile(io.BytesIO(blob)) as zf:
+        nodes = _schema_nodes(zf)
+    allowed, refused = [], []
+    for name in untrusted:
+        (allowed if _allowed(name, nodes.get(name, ())) else refused).append(name)
+    return allowed, refused
+
+
+# ---------------------------------------------------------- torch networks
+class _Net:
+    """A skorch net's stand-in in the skops part of a model file.
+
+    It holds the net's class, parameters, fitted attributes and history; the
+    tensors of its modules, criteria and optimizers are entry ``index`` of
+    the torch part.
+    """
+
+    def __init__(self, net_class, params, attributes, history, index):
+        self.net_class = net_class
+        self.params = params
+        self.attributes = attributes
+        self.history = history
+        self.index = index
+
+
+# skorch's own bookkeeping, rebuilt by ``initialize``
+_SKORCH_OWN = frozenset(
+    {
+        "_criteria",
+        "_modules",
+        "_optimizers",
+        "_params_to_validate",
+        "callbacks_",
+        "cuda_dependent_attributes_",
+        "history_",
+        "init_context_",
+        "initialized_",
+        "prefixes_",
+        "virtual_params_",
+    }
+)
+
+
+def _skorch_net_class():
+    skorch = sys.modules.get("skorch")  # no net can exist before skorch loads
+    return None if skorch is None else skorch.NeuralNet
+
+
+def _components(net):
+    return [*net._modules, *net._criteria, *net._optimizers]
+
+
+def _check_net_params(params, where, what="parameter"):
+    """Refuse callables among a net's parameters other than torch classes."""
+    import torch
+
+    bases = (
+        torch.nn.Module,
+        torch.optim.Optimizer,
+        torch.utils.data.DataLoader,
+        torch.utils.data.Dataset,
+    )
+    stack = list(params.items())
+    while stack:
+        key, value = stack.pop()
+        if isinstance(value, dict):
+            stack.extend((f"{key}[{k!r}]", v) for k, v in value.items())
+        elif isinstance(value, (list, tuple)):
+            stack.extend((f"{key}[{i}]", v) for i, v in enumerate(value))
+        elif callable(value) and not (
+            isinstance(value, type) and issubclass(value, bases)
+        ):
+            raise ModelFileError(
+                f"{where}: network {what} {key}={value!r} is not a torch "
+                "module, optimizer, data loader or dataset class; model files "
+                "store no other callables."
+            )
+
+
+def _net_record(net, weights):
+    net_class = type(net)
+    params = net.get_params(deep=False)
+    _check_net_params(params, f"cannot save {net_class.__name__}")
+    initialized = getattr(net, "initialized_", False)
+    names = _components(net) if initialized else []
+    skip = _SKORCH_OWN | set(params) | {n + "_" for n in names}
+    attributes = {k: v for k, v in vars(net).items() if k not in skip}
+    history = list(net.history_) if initialized else None
+    weights.append({n: getattr(net, n + "_").state_dict() for n in names})
+    return _Net(net_class, params, attributes, history, len(weights) - 1)
+
+
+def _rebuild_net(record, weights, path):
+    import torch
+    from skorch import NeuralNet
+    from skorch.history import History
+
+    cls = record.net_class
+    if not (isinstance(cls, type) and issubclass(cls, NeuralNet)):
+        raise ModelFileError(f"{path}: {cls!r} is not a skorch network class.")
+    if not isinstance(record.params, dict) or not isinstance(record.attributes, dict):
+        raise ModelFileError(f"{path}: the record of a {cls.__name__} is damaged.")
+    _check_net_params(record.params, str(path))
+    if not isinstance(record.index, int) or not 0 <= record.index < len(weights):
+        raise ModelFileError(f"{path}: the weights of a {cls.__name__} are missing.")
+    _check_net_params(record.attributes, str(path), "attribute")
+    tensors = weights[record.index]
+    try:
+        net = cls(**record.params)
+        vars(net).update(record.attributes)
+        if record.history is None:
+            return net
+        with torch.random.fork_rng(devices=[]):  # initialising draws weights
+            net.initialize()
+    except Exception as exc:  # noqa: BLE001 - damaged parameters can raise anything
+        raise ModelFileError(
+            f"{path}: the {cls.__name__} cannot be rebuilt from its parameters ({exc})."
+        ) from None
+    vars(net).update(record.attributes)
+    names = _components(net)
+    if not isinstance(tensors, dict) or sorted(tensors) != sorted(names):
+        raise ModelFileError(
+            f"{path}: the weights of a {cls.__name__} do not match its parts "
+            f"({', '.join(names)})."
+        )
+    try:
+        for name in names:
+            getattr(net, name + "_").load_state_dict(tensors[name])
+    except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+        raise ModelFileError(
+            f"{path}: the weights of a {cls.__name__} are damaged ({exc})."
+        ) from None
+    net.history_ = History(record.history)
+    return net
+
+
+def _replace(obj, fn, memo):
+    """``obj`` with every part ``p`` for which ``fn(p)`` is not None replaced.
+
+    Lists, tuples, dicts and objects on the way to a replaced part are
+    copied (shallowly); nothing the caller holds is changed.
+    """
+    key = id(obj)
+    if key in memo:
+        return memo[key]
+    new = fn(obj)
+    if new is not None:
+        memo[key] = new
+        return new
+    memo[key] = obj  # a cycle leads back to the original
+    kind = type(obj)
+    if kind in (list, tuple):
+        items = [_replace(v, fn, memo) for v in obj]
+        if any(a is not b for a, b in zip(items, obj)):
+            new = kind(items)
+    elif kind is dict:
+        items = {k: _replace(v, fn, memo) for k, v in obj.items()}
+        if any(items[k] is not v for k, v in obj.items()):
+            new = items
+    elif hasattr(obj, "__dict__") and not isinstance(
+        obj, (type, types.ModuleType, types.FunctionType, types.MethodType)
+    ):
+        attrs = {k: _replace(v, fn, memo) for k, v in vars(obj).items()}
+        changed = {k: v for k, v in attrs.items() if v is not vars(obj)[k]}
+        if changed:
+            new = copy.copy(obj)
+            vars(new).update(changed)
+    if new is None:
+        return obj
+    memo[key] = new
+    return new
+
+
+# ------------------------------------------------------------------ saving
+def save_model(model, path, *, metadata=None, compress=3):
+    """Save a fitted model with a versioned header; the file holds no code.
+
+    The estimator is written with :mod:`skops.io`; the torch networks inside
+    it as tensors. The file is written beside ``path`` and moved there when
+    complete.
+
+    Parameters
+    ----------
+    model : estimator
+        A fitted estimator or pipeline of sklearn_mls, scikit-learn, NumPy
+        and SciPy types (skorch nets of sklearn_mls included).
+    path : str or Path
+    metadata : dict, default=None
+        JSON-serialisable extra information (training data, parameters, ...).
+    compress : int, default=3
+        zip (deflate) compression level of the estimator, 0 to 9.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ModelFileError
+        The model holds a type a model file does not load (named).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from sklearn.tree import DecisionTreeClassifier
+    >>> tree = DecisionTreeClassifier().fit([[0], [1]], ["a", "b"])
+    >>> path = save_model(tree, os.path.join(tempfile.mkdtemp(), "m.mls"))
+    >>> model, header = load_model(path)
+    >>> model.predict([[1]]), header["classes"]
+    (array(['b'], dtype=object), ['a', 'b'])
+    """
+    import skops.io as sio
+
+    if isinstance(compress, bool) or compress not in range(10):
+        raise ValueError(f"compress must be an integer in [0, 9], got {compress!r}.")
+    path = Path(path)
+    weights = []
+    net_class = _skorch_net_class()
+    stripped = model
+    if net_class is not None:
+        stripped = _replace(
+            model,
+            lambda o: _net_record(o, weights) if isinstance(o, net_class) else None,
+            {},
+        )
+    try:
+        blob = sio.dumps(
+            stripped,
+            compression=zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED,
+            compresslevel=compress or None,
+        )
+    except (TypeError, ValueError, NotImplementedError) as exc:
+        raise ModelFileError(f"cannot save {type(model).__name__}: {exc}") from exc
+    _, refused = _audit(blob)
+    if refused:
+        raise ModelFileError(
+            f"cannot save {type(model).__name__}: it holds "
+            f"{', '.join(refused)}, which model files do not load (only classes "
+            "of sklearn_mls, scikit-learn, NumPy and SciPy)."
+        )
+    tensors = b""
+    if weights:
+        import torch
+
+        buf = io.BytesIO()
+        torch.save(weights, buf)
+        tensors = buf.getvalue()
+    header = {
+        "format": _FORMAT_NAME,
+        "format_version": FORMAT_VERSION,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "versions": _versions(),
+        "estimator": type(model).__name__,
+        "steps": [str(name) for name, *_ in getattr(model, "steps", [])],
+        "classes": _classes_of(model),
+        "metadata": metadata or {},
+        "payload": {"skops": len(blob), "torch": len(tensors)},
+    }
+    text = json.dumps(header, default=str).encode("utf-8")
+    if len(text) > MAX_HEADER_BYTES:
+        raise ModelFileError(
+            f"cannot save: the header ({len(text)} bytes, mostly metadata) is "
+            f"larger than {MAX_HEADER_BYTES} bytes."
+        )
+    with OutputGroup() as out, open(out.path(path, kind="model file"), "wb") as fh:
+        fh.write(MAGIC)
+        fh.write(struct.pack("<Q", len(text)))
+        fh.write(text)
+        fh.write(blob)
+        fh.write(tensors)
+    return path
+
+
+# ----------------------------------------------------------------- loading
+def _read_exact(fh, n, path, what):
+    data = fh.read(n)
+    if len(data) != n:
+        raise ModelFileError(f"{path} is truncated ({what} cut short).")
+    return data
+
+
+def _load_estimator(blob, path):
+    import skops.io as sio
+
+    try:
+        allowed, refused = _audit(blob)
+    except (zipfile.BadZipFile, KeyError, ValueError, RecursionError) as exc:
+        raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
+    if refused:
+        raise ModelFileError(
+            f"{path} holds types that a model file may not load: "
+            f"{', '.join(refused)}. Only classes of sklearn_mls, scikit-learn, "
+            "NumPy and SciPy are built; the file was not made by save_model or "
+            "was tampered with."
+        )
+    try:
+        return sio.loads(blob, trusted=allowed)
+    except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
+        raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
+
+
+def _load_weights(raw, path):
+    import torch
+
+    try:
+        weights = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - refused or damaged tensors
+        raise ModelFileError(
+            f"{path}: the network weights are damaged or not plain tensors ({exc})."
+        ) from None
+    if not isinstance(weights, list):
+        raise ModelFileError(f"{path}: the network weights are damaged.")
+    return weights
+
+
+def load_model(path, *, check_versions=True):
+    """Load a model saved by :func:`save_model`; no code stored in it runs.
+
+    The header is checked first (structure, format, versions); the estimator
+    is built only when every type it names is allowed (classes of
+    sklearn_mls, scikit-learn, NumPy, SciPy); network weights are read as
+    tensors only.
 
     Parameters
     ----------
     path : str or Path
     check_versions : bool, default=True
         Refuse files made with another minor version of sklearn_mls,
-        scikit-learn or NumPy (pickles do not survive those reliably).
+        scikit-learn or NumPy (fitted estimators do not survive those
+        reliably).
 
     Returns
     -------
@@ -165,24 +692,51 @@ def load_model(path, *, check_versions=True):
     Raises
     ------
     ModelFileError
-        Not a model file, damaged, or incompatible versions (the message
-        names them and the versions that would load it).
+        Not a model file, damaged, of the old pickle format or a newer one,
+        saved with incompatible versions, or naming a type that is not
+        allowed (the message says which and what to do).
     """
     path = Path(path)
     with open(path, "rb") as fh:
         header = _read_header(fh, path)
-        if header.get("format_version", 0) > FORMAT_VERSION:
+        problem = model_file_problem(header, path=path, check_versions=check_versions)
+        if problem:
+            raise ModelFileError(f"{path}: {problem}.")
+        sizes = header["payload"]
+        blob = _read_exact(fh, sizes["skops"], path, "estimator")
+        raw = _read_exact(fh, sizes["torch"], path, "network weights")
+    model = _load_estimator(blob, path)
+    weights = _load_weights(raw, path) if raw else []
+    model = _replace(
+        model,
+        lambda o: _rebuild_net(o, weights, path) if isinstance(o, _Net) else None,
+        {},
+    )
+    return model, header
+
+
+def _load_pickle_model(path):
+    """Unpickle a model file of the old format (runs code stored in it).
+
+    Only ``sklearn-mls convert --trust-pickle`` calls this, for a file whose
+    source the user trusts.
+    """
+    import joblib
+
+    path = Path(path)
+    with open(path, "rb") as fh:
+        header = _read_header(fh, path)
+        if header["format_version"] != PICKLE_FORMAT_VERSION:
             raise ModelFileError(
-                f"{path} uses model format {header.get('format_version')}; this "
-                f"sklearn_mls reads format {FORMAT_VERSION} or older: upgrade it."
+                f"{path} uses model format {header['format_version']}, not the "
+                f"old pickle format {PICKLE_FORMAT_VERSION}."
             )
-        if check_versions:
-            problems = _incompatibilities(header.get("versions", {}))
-            if problems:
-                raise ModelFileError(
-                    f"{path} was saved with " + ", ".join(problems) + ": install "
-                    "those versions to load it, or retrain the model."
-                )
+        problems = _incompatibilities(header["versions"])
+        if problems:
+            raise ModelFileError(
+                f"{path} was saved with {', '.join(problems)}: install those "
+                "versions to convert it, or retrain the model."
+            )
         try:
             model = joblib.load(fh)
         except Exception as exc:  # noqa: BLE001 - a damaged pickle can raise anything

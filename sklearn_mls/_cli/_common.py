@@ -40,11 +40,15 @@ EXIT_CODES = """exit codes:
   1    the command ran but found nothing to do or report (e.g. no segment
        in the scan, a model file that cannot be loaded here)
   2    a user error: bad arguments, a missing, unreadable or damaged input
-       file, a model file saved with incompatible versions (the message says
+       file, a model file saved with incompatible versions, of the old
+       pickle format or naming a type that is not allowed (the message says
        which file and what to do)
   130  interrupted (Ctrl-C)
 
-Model files are pickles: load only files from a source you trust."""
+Model files hold no code: loading one builds only sklearn_mls, scikit-learn,
+NumPy and SciPy classes and reads network weights as plain tensors. Old
+pickle model files are refused; 'sklearn-mls convert OLD -o NEW
+--trust-pickle' rewrites one whose source you trust."""
 
 
 class HelpFormatter(argparse.HelpFormatter):

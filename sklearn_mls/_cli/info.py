@@ -1,10 +1,15 @@
-"""``sklearn-mls info MODEL``: what a model file holds (read without unpickling)."""
+"""``sklearn-mls info MODEL``: what a model file holds (its header only)."""
 
 from __future__ import annotations
 
 import json
 
-from .._persist import ModelFileError, _incompatibilities, read_model_header
+from .._persist import (
+    FORMAT_VERSION,
+    ModelFileError,
+    model_file_problem,
+    read_model_header,
+)
 from . import CLIError
 
 
@@ -15,7 +20,10 @@ def add_parser(sub):
         description=(
             "Print a model file's header: the package and dependency versions it "
             "was saved with, its pipeline steps and classes, and whether this "
-            "installation can load it. Nothing is unpickled."
+            "installation can load it (by the checks 'predict' makes before it "
+            "reads the model; the types the model names are checked when it is "
+            "loaded). Only the header is read. Exit 1 when the file cannot be "
+            "loaded here."
         ),
     )
     p.add_argument("model", help="a model file written by 'sklearn-mls train'")
@@ -24,30 +32,47 @@ def add_parser(sub):
     return p
 
 
+def _text(value):
+    if isinstance(value, list):
+        return ", ".join(str(v) for v in value)
+    return str(value)
+
+
 def run(args):
     try:
         header = read_model_header(args.model)
     except FileNotFoundError:
         raise CLIError(f"no such model file: {args.model}") from None
-    except ModelFileError as exc:
+    except (ModelFileError, OSError) as exc:
         raise CLIError(str(exc)) from None
+    problem = model_file_problem(header, path=args.model)
     if args.json:
         print(json.dumps(header, indent=2))
-        return 0
+        return 1 if problem else 0
     print(f"model file: {args.model}")
-    print(f"created:    {header.get('created')}")
-    print(f"estimator:  {header.get('estimator')}")
-    if header.get("steps"):
-        print(f"steps:      {' -> '.join(header['steps'])}")
-    if header.get("classes"):
-        print(f"classes:    {', '.join(header['classes'])}")
-    versions = header.get("versions", {})
-    print("versions:   " + ", ".join(f"{k} {v}" for k, v in versions.items() if v))
-    for key, value in (header.get("metadata") or {}).items():
-        print(f"{key + ':':<11} {value}")
-    problems = _incompatibilities(versions)
-    if problems:
-        print("loadable:   no - saved with " + ", ".join(problems))
+    print(f"format:     {header['format_version']}")
+    # a newer format's header is only checked for its version: print what fits
+    for key, label in (("created", "created"), ("estimator", "estimator")):
+        if isinstance(header.get(key), str):
+            print(f"{label + ':':<11} {header[key]}")
+    if header.get("steps") and isinstance(header["steps"], list):
+        print(f"steps:      {' -> '.join(map(str, header['steps']))}")
+    if header.get("classes") and isinstance(header["classes"], list):
+        print(f"classes:    {_text(header['classes'])}")
+    versions = header.get("versions")
+    if isinstance(versions, dict):
+        print("versions:   " + ", ".join(f"{k} {v}" for k, v in versions.items() if v))
+    payload = header.get("payload")
+    if isinstance(payload, dict) and header["format_version"] == FORMAT_VERSION:
+        print(
+            f"payload:    estimator {payload['skops']:,} bytes (skops), network "
+            f"weights {payload['torch']:,} bytes (torch tensors)"
+        )
+    metadata = header.get("metadata")
+    for key, value in (metadata if isinstance(metadata, dict) else {}).items():
+        print(f"{key + ':':<11} {_text(value)}")
+    if problem:
+        print(f"loadable:   no - {problem}")
         return 1
     print("loadable:   yes")
     return 0
