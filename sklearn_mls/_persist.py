@@ -255,7 +255,16 @@ def _incompatibilities(saved):
             problems.append(f"{name} {saved[name]} (installed: {now.get(name)})")
     if saved.get("torch") and now.get("torch") is None:
         problems.append(f"torch {saved['torch']} (installed: none)")
+    # skops reads what its own and older versions wrote
+    if saved.get("skops") and _release(saved["skops"]) > _release(now.get("skops")):
+        problems.append(f"skops {saved['skops']} (installed: {now.get('skops')})")
     return problems
+
+
+def _release(v):
+    """``(major, minor)`` of a version string; (0, 0) when unknown."""
+    parts = (_minor(v) or "0.0").split(".") + ["0"]
+    return tuple(int(p) if p.isdigit() else 0 for p in parts[:2])
 
 
 def model_file_problem(header, *, path="MODEL", check_versions=True):
@@ -563,7 +572,7 @@ def save_model(model, path, *, metadata=None, compress=3):
     >>> path = save_model(tree, os.path.join(tempfile.mkdtemp(), "m.mls"))
     >>> model, header = load_model(path)
     >>> model.predict([[1]]), header["classes"]
-    (array(['b'], dtype=object), ['a', 'b'])
+    (array(['b'], dtype='<U1'), ['a', 'b'])
     """
     import skops.io as sio
 
@@ -640,7 +649,13 @@ def _load_estimator(blob, path):
 
     try:
         allowed, refused = _audit(blob)
-    except (zipfile.BadZipFile, KeyError, ValueError, RecursionError) as exc:
+    except (
+        zipfile.BadZipFile,
+        KeyError,
+        ValueError,
+        RecursionError,
+        MemoryError,
+    ) as exc:
         raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
     if refused:
         raise ModelFileError(

@@ -542,3 +542,11 @@ def test_convert_trusted_pickle(tmp_path, capsys):
     assert code == 1 and "nothing to convert" in out
     code, _, err = _cli(capsys, "convert", old, "-o", old, "--trust-pickle")
     assert code == 2 and "refusing to overwrite an input" in err
+
+
+def test_refuses_a_newer_skops(tmp_path, monkeypatch):
+    path = save_model(_model()[0], tmp_path / "m.mls")
+    real = _persist._versions
+    monkeypatch.setattr(_persist, "_versions", lambda: {**real(), "skops": "0.9.1"})
+    with pytest.raises(ModelFileError, match=r"skops \S+ \(installed: 0\.9\.1\)"):
+        load_model(path)
