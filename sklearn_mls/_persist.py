@@ -15,11 +15,14 @@ the two payload parts), then
 Loading a model file runs no code stored in it. :func:`load_model` checks the
 header's structure and versions before it reads the payload, then lists the
 types the skops part names and builds the estimator only when every one is
-allowed: classes of sklearn_mls, scikit-learn, NumPy and SciPy (and, as
-parameters of networks, torch and skorch classes), never a function or an
-arbitrary constructor call. Anything else is refused with a
-:class:`ModelFileError` naming the type. A network is rebuilt from its
-parameters and its tensors are loaded into it.
+allowed: the types skops builds itself (builtin containers, NumPy arrays,
+dtypes and random generators, SciPy sparse matrices, scikit-learn
+estimators), classes defined in sklearn_mls and scikit-learn, and classes of
+NumPy, SciPy, torch and skorch named as parameters (a net's optimizer) but
+never built from stored attributes; never a function or a stored constructor
+call. Anything else is refused with a :class:`ModelFileError` naming the
+type. A network is rebuilt from its parameters and its tensors are loaded
+into it.
 
 Files of the first format (a joblib pickle after the header) are refused:
 unpickling runs code stored in the file. ``sklearn-mls convert OLD -o NEW
@@ -72,16 +75,23 @@ _TRACKED = {
     "joblib": "joblib",
 }
 
-# Types a model file may build, beyond those skops trusts by default. A class
-# under these packages may be instantiated from its stored attributes
-# (``cls.__new__`` then the attributes): skops' "ObjectNode" and "TypeNode".
-_TRUSTED_PREFIXES = ("sklearn_mls.", "sklearn.", "numpy.", "scipy.")
-# Classes that may only be *named* (a class given as a parameter, e.g. a
-# skorch net's optimizer), never built by the skops part.
+# Types a model file may hold beyond those skops trusts by default (NumPy
+# arrays, dtypes and random generators, SciPy sparse matrices, builtin
+# containers, scikit-learn estimators). A class defined under these packages
+# may be built from its stored attributes (``cls.__new__``, then the
+# attributes; skops' "ObjectNode"). NumPy and SciPy are not among them: a
+# class such as numpy's DataSource deletes a folder named by its attributes
+# when it is garbage-collected.
+_TRUSTED_PREFIXES = ("sklearn_mls.", "sklearn.")
+# Classes that may only be *named* (a class given as a parameter, such as a
+# skorch net's optimizer: skops' "TypeNode"), never built by the skops part.
 _CLASS_REFERENCE_PREFIXES = (
-    "torch.nn.",
+    "numpy.",
+    "scipy.",
+    "torch.nn.modules.",
     "torch.optim.",
-    "torch.utils.data.",
+    "torch.utils.data.dataloader.",
+    "torch.utils.data.dataset.",
     "skorch.dataset.",
 )
 # (skops loader, type) pairs that call a constructor with stored arguments;
@@ -329,7 +339,11 @@ def _schema_nodes(zf):
 
 
 def _is_class(name, prefixes):
-    """Whether ``name`` (``module.Class``) under ``prefixes`` names a class."""
+    """Whether ``name`` (``module.Class``) names a class defined under ``prefixes``.
+
+    The class must be *defined* there, not merely imported into a module
+    there (a module of an allowed package may import anything).
+    """
     if not name.startswith(prefixes):
         return False
     module, _, attr = name.rpartition(".")
@@ -341,7 +355,8 @@ def _is_class(name, prefixes):
         obj = getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError):
         return False
-    return isinstance(obj, type)
+    home = f"{getattr(obj, '__module__', '')}."
+    return isinstance(obj, type) and home.startswith(prefixes)
 
 
 def _allowed(name, loaders):
@@ -547,8 +562,9 @@ def save_model(model, path, *, metadata=None, compress=3):
     Parameters
     ----------
     model : estimator
-        A fitted estimator or pipeline of sklearn_mls, scikit-learn, NumPy
-        and SciPy types (skorch nets of sklearn_mls included).
+        A fitted estimator or pipeline of sklearn_mls and scikit-learn
+        classes holding NumPy and SciPy data (skorch nets of sklearn_mls
+        included).
     path : str or Path
     metadata : dict, default=None
         JSON-serialisable extra information (training data, parameters, ...).
@@ -601,7 +617,8 @@ def save_model(model, path, *, metadata=None, compress=3):
         raise ModelFileError(
             f"cannot save {type(model).__name__}: it holds "
             f"{', '.join(refused)}, which model files do not load (only classes "
-            "of sklearn_mls, scikit-learn, NumPy and SciPy)."
+            "defined in sklearn_mls and scikit-learn, and the NumPy and SciPy "
+            "types skops stores)."
         )
     tensors = b""
     if weights:
@@ -660,9 +677,9 @@ def _load_estimator(blob, path):
     if refused:
         raise ModelFileError(
             f"{path} holds types that a model file may not load: "
-            f"{', '.join(refused)}. Only classes of sklearn_mls, scikit-learn, "
-            "NumPy and SciPy are built; the file was not made by save_model or "
-            "was tampered with."
+            f"{', '.join(refused)}. Only classes defined in sklearn_mls and "
+            "scikit-learn and the NumPy and SciPy types skops stores are built; "
+            "the file was not made by save_model or was tampered with."
         )
     try:
         return sio.loads(blob, trusted=allowed)
@@ -688,9 +705,9 @@ def load_model(path, *, check_versions=True):
     """Load a model saved by :func:`save_model`; no code stored in it runs.
 
     The header is checked first (structure, format, versions); the estimator
-    is built only when every type it names is allowed (classes of
-    sklearn_mls, scikit-learn, NumPy, SciPy); network weights are read as
-    tensors only.
+    is built only when every type it names is allowed (classes defined in
+    sklearn_mls and scikit-learn, the NumPy and SciPy types skops stores);
+    network weights are read as tensors only.
 
     Parameters
     ----------

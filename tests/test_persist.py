@@ -9,6 +9,7 @@ write does not exist.
 """
 
 import argparse
+import gc
 import io
 import json
 import pickle
@@ -459,7 +460,9 @@ def test_skops_part_calling_eval_is_refused(tmp_path, capsys):
 
 
 def test_allowed_package_function_or_main_module_is_refused(tmp_path):
-    victim = tmp_path / "victim.txt"
+    folder = tmp_path / "folder"
+    victim = folder / "victim.txt"
+    folder.mkdir()
     victim.write_text("keep me")
     path = save_model(_model()[0], tmp_path / "m.mls")
     nodes = {
@@ -481,11 +484,33 @@ def test_allowed_package_function_or_main_module_is_refused(tmp_path):
             "__loader__": "ObjectNode",
             "__id__": 1,
         },
+        # a class that deletes a folder named by its attributes when collected
+        "numpy.lib._datasource.DataSource": {
+            "__class__": "DataSource",
+            "__module__": "numpy.lib._datasource",
+            "__loader__": "ObjectNode",
+            "content": json.loads(
+                zipfile.ZipFile(
+                    io.BytesIO(
+                        sio.dumps({"_istmpdest": True, "_destpath": str(folder)})
+                    )
+                ).read("schema.json")
+            ),
+            "__id__": 1,
+        },
+        # a class imported into a module of an allowed package
+        "sklearn.utils.parallel.ThreadpoolController": {
+            "__class__": "ThreadpoolController",
+            "__module__": "sklearn.utils.parallel",
+            "__loader__": "ObjectNode",
+            "__id__": 1,
+        },
     }
     for name, node in nodes.items():
         bad = _with_parts(path, tmp_path / "evil.mls", skops=_skops_blob(node))
         with pytest.raises(ModelFileError, match=f"may not load: {name}"):
             load_model(bad)
+        gc.collect()
     assert victim.read_text() == "keep me"
     assert "numpy.f2py.__main__" not in sys.modules
 

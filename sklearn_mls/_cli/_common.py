@@ -45,10 +45,10 @@ EXIT_CODES = """exit codes:
        which file and what to do)
   130  interrupted (Ctrl-C)
 
-Model files hold no code: loading one builds only sklearn_mls, scikit-learn,
-NumPy and SciPy classes and reads network weights as plain tensors. Old
-pickle model files are refused; 'sklearn-mls convert OLD -o NEW
---trust-pickle' rewrites one whose source you trust."""
+Model files hold no code: loading one builds only sklearn_mls and
+scikit-learn classes and NumPy/SciPy arrays, and reads network weights as
+plain tensors. Old pickle model files are refused; 'sklearn-mls convert OLD
+-o NEW --trust-pickle' rewrites one whose source you trust."""
 
 
 class HelpFormatter(argparse.HelpFormatter):
