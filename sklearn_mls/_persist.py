@@ -478,7 +478,11 @@ def _rebuild_net(record, weights, path):
     cls = record.net_class
     if not (isinstance(cls, type) and issubclass(cls, NeuralNet)):
         raise ModelFileError(f"{path}: {cls!r} is not a skorch network class.")
-    if not isinstance(record.params, dict) or not isinstance(record.attributes, dict):
+    if not (
+        isinstance(record.params, dict)
+        and isinstance(record.attributes, dict)
+        and isinstance(record.history, (list, type(None)))
+    ):
         raise ModelFileError(f"{path}: the record of a {cls.__name__} is damaged.")
     _check_net_params(record.params, str(path))
     if not isinstance(record.index, int) or not 0 <= record.index < len(weights):
@@ -498,7 +502,7 @@ def _rebuild_net(record, weights, path):
         ) from None
     vars(net).update(record.attributes)
     names = _components(net)
-    if not isinstance(tensors, dict) or sorted(tensors) != sorted(names):
+    if not isinstance(tensors, dict) or set(tensors) != set(names):
         raise ModelFileError(
             f"{path}: the weights of a {cls.__name__} do not match its parts "
             f"({', '.join(names)})."
@@ -666,13 +670,7 @@ def _load_estimator(blob, path):
 
     try:
         allowed, refused = _audit(blob)
-    except (
-        zipfile.BadZipFile,
-        KeyError,
-        ValueError,
-        RecursionError,
-        MemoryError,
-    ) as exc:
+    except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
         raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
     if refused:
         raise ModelFileError(

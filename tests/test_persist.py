@@ -575,3 +575,49 @@ def test_refuses_a_newer_skops(tmp_path, monkeypatch):
     monkeypatch.setattr(_persist, "_versions", lambda: {**real(), "skops": "0.9.1"})
     with pytest.raises(ModelFileError, match=r"skops \S+ \(installed: 0\.9\.1\)"):
         load_model(path)
+
+
+@pytest.mark.parametrize(
+    "schema",
+    [{"__class__": 5}, [], {"__loader__": "NoSuchNode"}, {"__loader__": "DictNode"}],
+)
+def test_garbage_skops_schema(tmp_path, schema):
+    path = save_model(_model()[0], tmp_path / "m.mls")
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as zf:
+        zf.writestr("schema.json", json.dumps(schema))
+    bad = _with_parts(path, tmp_path / "bad.mls", skops=buf.getvalue())
+    with pytest.raises(ModelFileError, match="payload is damaged"):
+        load_model(bad)
+
+
+def test_network_records_call_only_torch_classes(tmp_path):
+    """A tampered net record cannot make the rebuild call another class."""
+    import torch
+    from sklearn.preprocessing import StandardScaler
+
+    from sklearn_mls.deep import VoxNetFeaturizer
+
+    victim = tmp_path / "victim.bin"
+    victim.write_bytes(b"keep me")
+    path = save_model(_model()[0], tmp_path / "m.mls")
+    buf = io.BytesIO()
+    torch.save([{}], buf)
+    # numpy.memmap(filename, mode="w+") would overwrite the victim
+    memmap = {"filename": str(victim), "mode": "w+", "shape": (1,)}
+    records = {
+        "is not a torch module": _persist._Net(
+            VoxNetFeaturizer,
+            {"module": np.memmap, **{f"module__{k}": v for k, v in memmap.items()}},
+            {},
+            [],
+            0,
+        ),
+        "is not a skorch network class": _persist._Net(StandardScaler, {}, {}, None, 0),
+    }
+    for message, record in records.items():
+        blob = sio.dumps(record)
+        bad = _with_parts(path, tmp_path / "bad.mls", skops=blob, torch=buf.getvalue())
+        with pytest.raises(ModelFileError, match=message):
+            load_model(bad)
+    assert victim.read_bytes() == b"keep me"

@@ -74,5 +74,5 @@ def run(args):
     if problem:
         print(f"loadable:   no - {problem}")
         return 1
-    print("loadable:   yes")
+    print("loadable:   yes (by its header; the types it holds are checked on load)")
     return 0
