@@ -19,10 +19,10 @@ allowed: the types skops builds itself (builtin containers, NumPy arrays,
 dtypes and random generators, SciPy sparse matrices, scikit-learn
 estimators), classes defined in sklearn_mls and scikit-learn, and classes of
 NumPy, SciPy, torch and skorch named as parameters (a net's optimizer) but
-never built from stored attributes; never a function or a stored constructor
-call. Anything else is refused with a :class:`ModelFileError` naming the
-type. A network is rebuilt from its parameters and its tensors are loaded
-into it.
+never built from stored attributes; never a function, nor a stored
+constructor call other than scikit-learn's tree structure. Anything else is
+refused with a :class:`ModelFileError` naming the type. A network is rebuilt
+from its parameters and its tensors are loaded into it.
 
 Files of the first format (a joblib pickle after the header) are refused:
 unpickling runs code stored in the file. ``sklearn-mls convert OLD -o NEW
