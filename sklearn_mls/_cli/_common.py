@@ -44,7 +44,8 @@ EXIT_CODES = """exit codes:
   1    the command ran but found nothing to do or report (e.g. no segment
        in the scan, a model file that cannot be loaded here)
   2    a user error: bad arguments, a missing, unreadable or damaged input
-       file, a model file saved with incompatible versions, an output that
+       file, a model file saved with incompatible versions, of the old
+       pickle format or naming a type that is not allowed, an output that
        is an input, an output that cannot be written (full disk, no
        permission); the message says which file and what to do
   130  interrupted (Ctrl-C)
@@ -57,7 +58,10 @@ all the command's outputs are complete, so a failed, full-disk or killed run
 leaves earlier outputs as they were; the next run removes the temporaries a
 killed run left. Missing output folders are created first.
 
-Model files are pickles: load only files from a source you trust."""
+Model files hold no code: loading one builds only sklearn_mls and
+scikit-learn classes and NumPy/SciPy arrays, and reads network weights as
+plain tensors. Old pickle model files are refused; 'sklearn-mls convert OLD
+-o NEW --trust-pickle' rewrites one whose source you trust."""
 
 
 class HelpFormatter(argparse.HelpFormatter):

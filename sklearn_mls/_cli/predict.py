@@ -84,7 +84,7 @@ def add_parser(sub):
         metavar="INPUT",
         help="input LAS/LAZ scan, or a folder of object files (one per file)",
     )
-    p.add_argument("--model", required=True, help="model file (trusted source only)")
+    p.add_argument("--model", required=True, help="model file from sklearn-mls train")
     p.add_argument(
         "-o",
         "--output",
