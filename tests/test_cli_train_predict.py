@@ -108,6 +108,7 @@ def test_predict_scene_end_to_end(files, tmp_path, capsys):
         "id",
         "class",
         "probability",
+        "rule",
         "centroid_x",
         "centroid_y",
         "centroid_z",

@@ -68,13 +68,16 @@ CSV_COLUMNS = (
 def add_parser(sub):
     p = sub.add_parser(
         "predict",
-        help="classify the objects of a LAS/LAZ scan with a trained model",
+        help="classify the objects of a LAS/LAZ scan or a folder of object files",
         description=(
             "Segment a LAS/LAZ scan, classify every segment with a model from "
             "'sklearn-mls train' and write a LAS/LAZ copy with a class per "
             "point (ground 2, unclassified 1 outside segments, extra dimension "
-            "segment_id) and a per-object CSV (id, class, probability, centroid "
-            "x/y/z, size dx/dy/dz, n_points; in the scan's coordinate units)."
+            "segment_id) and a per-object CSV (id, class, probability, rule, "
+            "centroid x/y/z, size dx/dy/dz, n_points; in the scan's coordinate "
+            "units). A folder of object files instead gives one CSV row per "
+            "file: file,class,probability,rule. Objects the model rejects, or "
+            "below --min-probability, get class 'unknown'."
         ),
         epilog=EXIT_CODES,
         formatter_class=HelpFormatter,
