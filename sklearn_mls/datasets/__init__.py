@@ -7,13 +7,13 @@ from importlib import import_module
 
 # public name -> private module that defines it
 _LAZY = {
-    # simulated mobile-lidar scanner (issue 3)
+    # simulated mobile-lidar scanner
     "make_street_objects": "._simulate",
     "make_street_scene": "._simulate",
     "CLASSES": "._simulate",
     "SensorProfile": "._simulate",
     "get_sensor": "._simulate",
-    # scene IO (issue 4)
+    # scene IO
     "read_las": "._io",
     "write_las": "._io",
     "LasWriter": "._io",
@@ -23,7 +23,7 @@ _LAZY = {
     "PointCloudFileError": "._io",
     "ASPRS_CLASSES": "._io",
     "USER_CLASS_CODES": "._io",
-    # object collections (issue 4)
+    # object collections
     "load_object_folder": "._loaders",
     "load_lidarnet": "._loaders",
     "load_dales_objects": "._loaders",
@@ -33,6 +33,18 @@ _LAZY = {
     "fetch_sydney_urban_objects": "._sydney",
     "read_sydney_bin": "._sydney",
     "read_sydney_csv": "._sydney",
+    # real street scans with per-point labels
+    "read_kitti_bin": "._street",
+    "read_kitti_calib": "._street",
+    "read_kitti_labels": "._street",
+    "load_semantickitti_frame": "._street",
+    "load_kitti_object_scan": "._street",
+    "load_av2_sweep": "._street",
+    "SEMANTICKITTI_CLASSES": "._street",
+    "SEMANTICKITTI_VEHICLES": "._street",
+    "KITTI_VEHICLES": "._street",
+    "AV2_CATEGORIES": "._street",
+    "AV2_VEHICLES": "._street",
 }
 
 __all__ = sorted(_LAZY)
