@@ -51,7 +51,7 @@ def test_classes_constant():
 @pytest.mark.parametrize("sensor", ["hdl64e", "lynx"])
 def test_shapes_labels_and_counts(sensor):
     X, y, meta = make_street_objects(
-        1, sensor=sensor, random_state=0, return_metadata=True
+        1, sensor=sensor, random_state=0, return_metadata=True, clutter=False
     )
     assert isinstance(X, SegmentArray)
     assert len(X) == len(y) == len(meta) == 16

@@ -11,6 +11,7 @@ _LAZY = {
     "make_street_objects": "._simulate",
     "make_street_scene": "._simulate",
     "CLASSES": "._simulate",
+    "OTHER": "._simulate",
     "SensorProfile": "._simulate",
     "get_sensor": "._simulate",
     # scene IO

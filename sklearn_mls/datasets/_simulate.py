@@ -38,6 +38,8 @@ import numpy as np
 
 from .._segments import SegmentArray
 from ..utils._progress import progress
+from ._sim_clutter import OTHER, build_clutter
+from ._sim_effects import ground_contact, mixed_pixels, truncation_mask
 from ._sim_models import CLASSES, build_model, occluder, place
 from ._sim_raycast import cast, chunk_order, transform_rows, zplane_row
 from ._sim_scene import make_street_scene
@@ -51,6 +53,7 @@ from ._sim_sensors import (
 
 __all__ = [
     "CLASSES",
+    "OTHER",
     "SensorProfile",
     "get_sensor",
     "make_street_objects",
@@ -62,29 +65,36 @@ _ROLE_OBJECT, _ROLE_OCCLUDER, _ROLE_GROUND = 0.0, 1.0, 2.0
 _BATCH = 96  # objects per ray-casting call
 
 
-def _resolve_counts(n_samples_per_class, classes):
+def _resolve_counts(n_samples_per_class, classes, clutter=False):
+    valid = (*CLASSES, OTHER) if clutter else CLASSES
     if classes is None:
         classes = (
-            list(CLASSES)
+            list(valid)
             if not isinstance(n_samples_per_class, dict)
             else list(n_samples_per_class)
         )
     elif isinstance(classes, str):
         classes = [classes]
     classes = list(classes)
-    unknown = [c for c in classes if c not in CLASSES]
+    unknown = [c for c in classes if c not in valid]
+    if OTHER in unknown:
+        raise ValueError(
+            f"class {OTHER!r} (background clutter) is drawn only with clutter=True."
+        )
     if unknown:
         raise ValueError(
-            f"unknown class(es) {unknown}; valid classes are {list(CLASSES)}."
+            f"unknown class(es) {unknown}; valid classes are {list(valid)}."
         )
     if len(set(classes)) != len(classes):
         raise ValueError(f"classes contains duplicates: {classes}.")
     if isinstance(n_samples_per_class, dict):
-        unknown = [c for c in n_samples_per_class if c not in CLASSES]
+        unknown = [c for c in n_samples_per_class if c not in valid]
         if unknown:
             raise ValueError(
                 f"unknown class(es) {unknown} in n_samples_per_class; valid "
-                f"classes are {list(CLASSES)}."
+                f"classes are {list(valid)}"
+                + ("" if clutter else f" ({OTHER!r} needs clutter=True)")
+                + "."
             )
         extra = [c for c in n_samples_per_class if c not in classes]
         if extra:
@@ -173,12 +183,33 @@ def _place_occluders(rng, s_xy, lo, hi, occlusion):
     return rows
 
 
-def _draw_one(label, sensor, rng, occlusion, distance):
-    """One object, its sensor pose and the beams that can hit it."""
-    model = build_model(label, rng)
+def _truncate(sensor, rng, o, dirs, ring, t, s_xy):
+    """Cut one object's beams at the scan's edge (see :mod:`._sim_effects`)."""
+    if sensor.kind == "spinning":
+        a_c = np.arctan2(-s_xy[1], -s_xy[0])  # bearing of the object's centre
+        key = (np.arctan2(dirs[:, 1], dirs[:, 0]) - a_c + np.pi) % (2 * np.pi)
+    else:
+        key = t
+    keep = truncation_mask(key, rng)
+    if sensor.kind != "spinning":
+        o = o[keep]
+    return o, dirs[keep], ring[keep], t[keep]
+
+
+def _draw_one(label, sensor, rng, occlusion, distance, erng=None, truncation=0.0):
+    """One object, its sensor pose and the beams that can hit it.
+
+    ``erng`` draws the scan effects (a stream of its own, so that the
+    objects themselves do not change with the effects' settings).
+    """
+    if label == OTHER:
+        kind, model = build_clutter(rng)
+    else:
+        kind, model = label, build_model(label, rng)
     yaw = rng.uniform(0, 2 * np.pi)
     dlo, dhi = distance
     meta = {
+        "kind": kind,
         "yaw": yaw,
         "length": model.length,
         "width": model.width,
@@ -221,6 +252,9 @@ def _draw_one(label, sensor, rng, occlusion, distance):
         meta.update(
             sensor_x=s_xy[0], sensor_y=s_xy[1], sensor_z=sensor.height, heading=heading
         )
+    meta["truncated"] = bool(truncation > 0 and erng.random() < truncation)
+    if meta["truncated"] and len(dirs):
+        o, dirs, ring, t = _truncate(sensor, erng, o, dirs, ring, t, s_xy)
     rows = rows.copy()
     rows[:, 3] = _ROLE_OBJECT
     ground = zplane_row(0.0, refl=0.2)[None]
@@ -235,6 +269,69 @@ def _draw_one(label, sensor, rng, occlusion, distance):
     return prims, chunks, o, dirs, ring, t, meta
 
 
+def _neighbours(batch, sensor, obj, ring, tt):
+    """Index of the previous and next beam of each beam along its scan line."""
+    n = obj.size
+    if sensor.kind == "spinning":
+        # beams are azimuth-major: the same laser one firing away
+        stride = np.concatenate(
+            [
+                np.full(b[3].shape[0], max(len(np.unique(b[4])), 1), dtype=np.int64)
+                for b in batch
+            ]
+        )
+        same = lambda i, j: (obj[j] == obj[i]) & (ring[j] == ring[i])  # noqa: E731
+    else:
+        stride = np.ones(n, dtype=np.int64)
+        dt = 0.5 / sensor.line_rate
+
+        def same(i, j):
+            return (obj[j] == obj[i]) & (ring[j] == ring[i]) & (abs(tt[j] - tt[i]) < dt)
+
+    i = np.arange(n)
+    out = []
+    for sgn in (-1, 1):
+        j = i + sgn * stride
+        ok = (j >= 0) & (j < n)
+        jj = np.where(ok, j, 0)
+        out.append(np.where(ok & same(i, jj), jj, -1))
+    return out
+
+
+def _apply_effects(
+    sel, r, t_hit, p_hit, role, o, d, obj, batch, sensor, effects, erng, ring, tt
+):
+    """Mixed edge pixels and ground contact on one batch's returns."""
+    is_obj = role == _ROLE_OBJECT
+    if effects["mixed_pixels"] > 0:
+        nbs = _neighbours(batch, sensor, obj, ring, tt)
+        shift, drop = mixed_pixels(t_hit, is_obj, nbs, erng, effects["mixed_pixels"])
+        r = r + shift[sel]
+        keep = ~drop[sel]
+        sel, r = sel[keep], r[keep]
+    if effects["ground_contact"] <= 0:
+        return sel, r
+    gsel = np.flatnonzero(role == _ROLE_GROUND)
+    gr = t_hit[gsel] + erng.normal(0.0, sensor.range_noise, size=gsel.size)
+    origin = (lambda k: o[obj[k]]) if sensor.kind == "spinning" else (lambda k: o[k])
+    p_obj = origin(sel) + r[:, None] * d[sel]
+    p_gnd = origin(gsel) + gr[:, None] * d[gsel]
+    keep_o = np.ones(sel.size, dtype=bool)
+    keep_g = np.zeros(gsel.size, dtype=bool)
+    for k in range(len(batch)):
+        if erng.random() >= effects["ground_contact"]:
+            continue
+        mo = np.flatnonzero(obj[sel] == k)
+        mg = np.flatnonzero(obj[gsel] == k)
+        ko, kg = ground_contact(p_obj[mo], p_gnd[mg], erng)
+        keep_o[mo] = ko
+        keep_g[mg] = kg
+    sel = np.concatenate([sel[keep_o], gsel[keep_g]])
+    r = np.concatenate([r[keep_o], gr[keep_g]])
+    order = np.argsort(sel, kind="stable")
+    return sel[order], r[order]
+
+
 def _simulate_batch(
     labels,
     pending,
@@ -247,6 +344,7 @@ def _simulate_batch(
     attributes,
     results,
     metas,
+    effects,
 ):
     """Draw and scan the ``pending`` objects in one ray-casting call.
 
@@ -256,7 +354,18 @@ def _simulate_batch(
     batch = []
     for i in pending:
         rng = np.random.default_rng([seed, i, attempt])
-        batch.append(_draw_one(labels[i], sensor, rng, occlusion, distance))
+        erng = np.random.default_rng([seed, i, attempt, 7])
+        batch.append(
+            _draw_one(
+                labels[i],
+                sensor,
+                rng,
+                occlusion,
+                distance,
+                erng,
+                effects["truncation"],
+            )
+        )
     n_obj = len(batch)
     n_prim = np.array([b[0].shape[0] for b in batch])
     n_ray = np.array([b[3].shape[0] for b in batch])
@@ -278,6 +387,7 @@ def _simulate_batch(
     else:
         o = np.concatenate([b[2] for b in batch], axis=0)
         oidx = None
+    # every first hit; the object's are filtered below (same hits, same hashes)
     t_hit, p_hit, cos = cast(
         o,
         d,
@@ -291,12 +401,19 @@ def _simulate_batch(
         seed=(seed * 1000003 + attempt * 7919 + pending[0]) % (2**62),
         detection_range=sensor.detection_range,
         dropout=sensor.dropout,
-        role=_ROLE_OBJECT,
     )
+    role = np.where(p_hit >= 0, prims[np.maximum(p_hit, 0), 3], -1.0)
     rng = np.random.default_rng([seed, 2**31 + attempt, pending[0]])
-    idx = np.flatnonzero(p_hit >= 0)
-    refl = prims[p_hit[idx], 1]
+    idx = np.flatnonzero(role == _ROLE_OBJECT)
     r = t_hit[idx] + rng.normal(0.0, sensor.range_noise, size=idx.size)
+    ring = np.concatenate([b[4] for b in batch])
+    tt = np.concatenate([b[5] for b in batch])
+    if effects["mixed_pixels"] > 0 or effects["ground_contact"] > 0:
+        erng = np.random.default_rng([seed, 3**20 + attempt, pending[0]])
+        idx, r = _apply_effects(
+            idx, r, t_hit, p_hit, role, o, d, obj, batch, sensor, effects, erng, ring, tt
+        )
+    refl = prims[p_hit[idx], 1]
     oo = o[obj[idx]] if sensor.kind == "spinning" else o[idx]
     cols = [oo + r[:, None] * d[idx]]
     for a in attributes:
@@ -305,10 +422,8 @@ def _simulate_batch(
         elif a == "range":
             cols.append(r[:, None])
         elif a == "ring":
-            ring = np.concatenate([b[4] for b in batch])
             cols.append(ring[idx][:, None].astype(np.float64))
         else:
-            tt = np.concatenate([b[5] for b in batch])
             cols.append(tt[idx][:, None])
     pts = np.concatenate(cols, axis=1) if len(cols) > 1 else cols[0]
     counts = np.bincount(obj[idx], minlength=n_obj)
@@ -339,6 +454,10 @@ def make_street_objects(
     distance=None,
     max_attempts=100,
     verbose=0,
+    clutter=True,
+    truncation=0.1,
+    mixed_pixels=0.3,
+    ground_contact=0.5,
 ):
     """Simulate labelled street objects as a lidar sees them.
 
@@ -347,13 +466,21 @@ def make_street_objects(
     behind random occluders, and scanned by ray casting. Objects that get
     fewer than ``min_points`` returns are re-drawn, so the counts are exact.
 
+    Besides the named classes (:data:`CLASSES`), the simulator draws
+    background clutter as the class ``"other"`` (:data:`OTHER`): long walls
+    and facades seen in part, fences, hedges and bushes, bins, benches,
+    parked bicycles, bus shelters, cabinets, bollards, barriers and pieces of
+    non-vehicle objects cut by the scan's edge, the things that fill a real
+    scan and that a classifier must be able to reject.
+
     Parameters
     ----------
     n_samples_per_class : int or dict of {str: int}, default=10
         Objects per class, or a count per class (then ``classes=None`` means
         the dict's classes).
     classes : sequence of str, default=None
-        Classes to draw, in output order; ``None`` is all of :data:`CLASSES`.
+        Classes to draw, in output order; ``None`` is all of :data:`CLASSES`
+        followed by ``"other"`` (the latter only with ``clutter=True``).
     sensor : str or SensorProfile, default="hdl64e"
         ``"hdl64e"`` (static spinning 64-beam sensor, objects 3-40 m away),
         ``"lynx"`` (two profile scanners at +-45 degrees on a vehicle driving
@@ -368,7 +495,8 @@ def make_street_objects(
         a profile sensor the trajectory point closest to the object),
         ``heading`` (trajectory direction, profile sensors), ``yaw``,
         ``length``, ``width``, ``height`` (true size, m), ``n_points``,
-        ``n_rays``, ``n_occluders``, ``attempts``.
+        ``n_rays``, ``n_occluders``, ``attempts``, ``kind`` (the clutter kind
+        of an ``"other"`` object, else the label) and ``truncated``.
     min_points : int, default=20
         Minimum returns per object; objects with fewer are re-drawn.
     occlusion : float in [0, 1], default=0.25
@@ -384,6 +512,25 @@ def make_street_objects(
         Re-draws allowed per object before giving up with an error.
     verbose : int, default=0
         Show a progress bar over the re-draw rounds.
+    clutter : bool, default=True
+        Allow the background-clutter class ``"other"`` and include it when
+        ``classes`` is None (with ``n_samples_per_class`` objects, or the
+        dict's count). ``False`` draws the named classes only.
+    truncation : float in [0, 1], default=0.1
+        Probability that an object is cut by the edge of the scan (the
+        azimuth seam of a spinning sensor, the start or end of a drive): only
+        25-80 % of its angular (or time) extent is scanned. The label is kept.
+    mixed_pixels : float in [0, 1], default=0.3
+        Probability that a return on a silhouette edge is a mixed pixel: its
+        range lies between the object and the surface behind it (returns
+        that land more than 1 m behind leave the segment).
+    ground_contact : float in [0, 1], default=0.5
+        Probability that an object keeps what a ground filter leaves: its
+        lowest 0-15 cm are removed and some ground returns within 0.1-0.6 m
+        of its footprint join it.
+
+        With ``clutter=False`` and the three effects at 0, the output is the
+        same as the simulator's before these options existed.
 
     Returns
     -------
@@ -408,8 +555,23 @@ def make_street_objects(
     >>> bool((meta["n_points"] == X.lengths).all())
     True
     """
-    counts = _resolve_counts(n_samples_per_class, classes)
+    if not isinstance(clutter, (bool, np.bool_)):
+        raise ValueError(f"clutter must be True or False, got {clutter!r}.")
+    counts = _resolve_counts(n_samples_per_class, classes, bool(clutter))
     sensor = get_sensor(sensor)
+    effects = {}
+    for name, val in (
+        ("truncation", truncation),
+        ("mixed_pixels", mixed_pixels),
+        ("ground_contact", ground_contact),
+    ):
+        if (
+            isinstance(val, bool)
+            or not isinstance(val, numbers.Real)
+            or not 0 <= val <= 1
+        ):
+            raise ValueError(f"{name} must be a float in [0, 1], got {val!r}.")
+        effects[name] = float(val)
     if (
         isinstance(min_points, bool)
         or not isinstance(min_points, numbers.Integral)
@@ -466,6 +628,7 @@ def make_street_objects(
                 attributes,
                 results,
                 metas,
+                effects,
             )
         pending = still
     if pending:
@@ -497,10 +660,13 @@ def make_street_objects(
         "n_rays",
         "n_occluders",
         "attempts",
+        "kind",
+        "truncated",
     ]
     table = {"label": y.copy(), "sensor": np.full(n, sensor.name, dtype=object)}
     for key in keys:
         table[key] = np.array([m[key] for m in metas]) if n else np.zeros(0)
+    table["kind"] = table["kind"].astype(object)
     try:
         import pandas as pd
     except ImportError:  # pragma: no cover - pandas is optional
