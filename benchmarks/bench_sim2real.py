@@ -146,7 +146,7 @@ def oracle_vehicle(index, is_veh, n_seg):
 def simulate(n_per_class, clutter, realism, seed):
     from sklearn_mls.datasets import CLASSES, make_street_objects
 
-    kw = {} if realism else dict(truncation=0.0, mixed_pixels=0.0, ground_points=0.0)
+    kw = {} if realism else dict(truncation=0.0, mixed_pixels=0.0, ground_contact=0.0, neighbours=0.0, distance_law="log-uniform")
     counts = dict.fromkeys(CLASSES, n_per_class)
     if clutter:
         counts["other"] = int(n_per_class * clutter)

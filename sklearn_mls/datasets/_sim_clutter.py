@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._sim_furniture import _building
-from ._sim_models import _B, Model, build_model
+from ._sim_models import _B, Model, build_model, place
+from ._sim_raycast import rows_extent, transform_rows
 
 __all__ = ["CLUTTER_KINDS", "OTHER", "build_clutter"]
 
@@ -45,6 +46,8 @@ CLUTTER_KINDS = {
     "bollards": 0.04,
     "barrier": 0.05,
     "fragment": 0.06,
+    "vegetation": 0.1,
+    "group": 0.1,
 }
 
 # classes whose cut-off pieces are clutter (vehicles stay vehicles when cut)
@@ -300,6 +303,59 @@ def _fragment(rng):
     return Model(rows[keep], m.length, m.width, m.height, front_only=m.front_only)
 
 
+def _vegetation(rng):
+    """An irregular mass of foliage: shrubs and low crowns grown together."""
+    b = _B()
+    L = float(np.exp(rng.uniform(np.log(2.0), np.log(12.0))))
+    D = rng.uniform(1.0, min(L, 5.0))
+    n_blob = int(rng.integers(2, 7))
+    leaf = rng.uniform(0.25, 0.55)
+    for _ in range(n_blob):
+        c = rng.uniform(-0.5, 0.5, 2) * np.array([L, D])
+        h = rng.uniform(0.8, 5.0)
+        w = rng.uniform(0.8, 3.0)
+        z0 = rng.uniform(0.0, 0.4) * h if rng.random() < 0.4 else 0.0
+        n = int(np.clip(w * w * (h - z0) * rng.uniform(3, 7), 6, 120))
+        pos = rng.uniform(-0.5, 0.5, size=(n, 3)) * np.array([w, w, h - z0])
+        pos[:, :2] += c
+        pos[:, 2] += z0 + (h - z0) / 2
+        r = rng.uniform(0.2, 0.55)
+        radii = r * rng.uniform(0.6, 1.4, size=(n, 3))
+        radii[:, 2] = np.minimum(radii[:, 2], np.maximum(pos[:, 2], 0.1))
+        b.ell(pos, radii, refl=leaf, passp=rng.uniform(0.25, 0.65))
+        if z0 > 0.3:  # stems under a raised crown
+            for _ in range(int(rng.integers(1, 4))):
+                x, y = c + rng.normal(0, 0.3, 2)
+                b.cyl((x, y, 0), (x, y, z0 + 0.3), rng.uniform(0.03, 0.12), refl=0.3)
+    rows = b.rows()
+    lo, hi = rows_extent(rows)
+    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+
+
+_GROUP_OF = ("pole", "traffic_sign", "trunk", "tree", "street_light", "lamp_post")
+_GROUP_CLUTTER = ("bush", "bin", "bench", "cabinet", "bollards", "bikes", "hedge")
+
+
+def _group(rng):
+    """Small street things standing close together: one segment in a real scan."""
+    parts = []
+    x = 0.0
+    for k in range(int(rng.integers(2, 5))):
+        if rng.random() < 0.5:
+            m = build_model(_GROUP_OF[rng.integers(len(_GROUP_OF))], rng)
+        else:
+            m = _BUILDERS[_GROUP_CLUTTER[rng.integers(len(_GROUP_CLUTTER))]](rng)
+        rows, lo, hi = place(m, rng.uniform(0, 2 * np.pi))
+        w = hi[0] - lo[0]
+        if k:
+            x += w / 2
+        parts.append(transform_rows(rows, np.eye(3), (x, rng.normal(0, 0.4), 0.0)))
+        x += w / 2 + rng.uniform(0.1, 1.2)
+    rows = np.concatenate(parts, axis=0)
+    lo, hi = rows_extent(rows)
+    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+
+
 _BUILDERS = {
     "wall": _wall,
     "facade": _long_facade,
@@ -314,6 +370,8 @@ _BUILDERS = {
     "bollards": _bollards,
     "barrier": _barrier,
     "fragment": _fragment,
+    "vegetation": _vegetation,
+    "group": _group,
 }
 
 

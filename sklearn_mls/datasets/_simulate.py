@@ -41,7 +41,7 @@ from ..utils._progress import progress
 from ._sim_clutter import OTHER, build_clutter
 from ._sim_effects import ground_contact, mixed_pixels, truncation_mask
 from ._sim_models import CLASSES, build_model, occluder, place
-from ._sim_raycast import cast, chunk_order, transform_rows, zplane_row
+from ._sim_raycast import cast, chunk_order, rows_extent, transform_rows, zplane_row
 from ._sim_scene import make_street_scene
 from ._sim_sensors import (
     SensorProfile,
@@ -140,6 +140,18 @@ def _log_uniform(rng, lo, hi):
     return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
 
 
+_DISTANCE_LAWS = ("auto", "log-uniform", "uniform", "area")
+
+
+def _draw_distance(rng, lo, hi, law):
+    """One object distance in [lo, hi] (one uniform draw for every law)."""
+    if law == "area":  # objects spread evenly over the ground: p(d) ~ d
+        return float(np.sqrt(rng.uniform(lo * lo, hi * hi)))
+    if law == "uniform":
+        return float(rng.uniform(lo, hi))
+    return _log_uniform(rng, lo, hi)
+
+
 def _push_out(s_xy, lo, hi, margin):
     """Move a sensor position radially outward until it is ``margin`` from a box."""
     d = np.hypot(
@@ -183,6 +195,52 @@ def _place_occluders(rng, s_xy, lo, hi, occlusion):
     return rows
 
 
+_VEHICLES = ("car", "van", "ute", "4wd", "truck", "bus")
+_ROW_P = np.array([0.5, 0.1, 0.1, 0.2, 0.05, 0.05])  # neighbours in a parked row
+_SMALL = ("bush", "bin", "bollards", "cabinet", "bench", "pole", "traffic_sign")
+
+
+def _neighbour(rng, label, model, yaw, s_xy):
+    """Something standing within a segmentation's link distance of the object.
+
+    A real segmentation joins such neighbours to the object (a parked row of
+    cars, a bin beside a pole); they keep the object's label. Returns placed
+    primitive rows, or None when the neighbour would stand on the sensor.
+    """
+    if label in _VEHICLES:
+        nb = build_model(_VEHICLES[rng.choice(len(_VEHICLES), p=_ROW_P)], rng)
+        nyaw = yaw + rng.normal(0, 0.05) + (np.pi if rng.random() < 0.2 else 0.0)
+        gap = model.length / 2 + rng.uniform(0.3, 1.4) + nb.length / 2
+        a = yaw + (0.0 if rng.random() < 0.5 else np.pi)
+    else:
+        kind = _SMALL[rng.integers(len(_SMALL))]
+        nb = build_model(kind, rng) if kind in CLASSES else build_clutter(rng, kind)[1]
+        nyaw = rng.uniform(0, 2 * np.pi)
+        reach = 0.5 * np.hypot(model.length, model.width)
+        gap = reach + rng.uniform(0.2, 1.0) + 0.5 * max(nb.length, nb.width)
+        a = rng.uniform(0, 2 * np.pi)
+    nrows, nlo, nhi = place(nb, nyaw)
+    c = gap * np.array([np.cos(a), np.sin(a)])
+    half = 0.5 * np.hypot(nhi[0] - nlo[0], nhi[1] - nlo[1])
+    if np.linalg.norm(s_xy - c) < half + 1.5:
+        return None
+    return transform_rows(nrows, np.eye(3), np.array([c[0], c[1], 0.0]))
+
+
+def _with_neighbour(erng, effects, label, model, yaw, s_xy, rows):
+    """``rows`` plus, with probability ``effects["neighbours"]``, a neighbour's.
+
+    Returns the rows and their new extent (``None, None`` when unchanged).
+    """
+    lo = hi = None
+    if effects and effects["neighbours"] > 0 and erng.random() < effects["neighbours"]:
+        extra = _neighbour(erng, label, model, yaw, s_xy)
+        if extra is not None:
+            rows = np.concatenate([rows, extra], axis=0)
+            lo, hi = rows_extent(rows)
+    return rows, lo, hi
+
+
 def _truncate(sensor, rng, o, dirs, ring, t, s_xy):
     """Cut one object's beams at the scan's edge (see :mod:`._sim_effects`)."""
     if sensor.kind == "spinning":
@@ -196,7 +254,7 @@ def _truncate(sensor, rng, o, dirs, ring, t, s_xy):
     return o, dirs[keep], ring[keep], t[keep]
 
 
-def _draw_one(label, sensor, rng, occlusion, distance, erng=None, truncation=0.0):
+def _draw_one(label, sensor, rng, occlusion, distance, erng=None, effects=None):
     """One object, its sensor pose and the beams that can hit it.
 
     ``erng`` draws the scan effects (a stream of its own, so that the
@@ -217,13 +275,16 @@ def _draw_one(label, sensor, rng, occlusion, distance, erng=None, truncation=0.0
     }
     if sensor.kind == "spinning":
         rows, lo, hi = place(model, yaw)
-        d = _log_uniform(rng, dlo, dhi)
+        d = _draw_distance(rng, dlo, dhi, effects["distance_law"] if effects else "")
         if model.front_only:  # facades are seen from the street in front of them
             a = yaw + np.pi / 2 + rng.uniform(-1.0, 1.0)
         else:
             a = rng.uniform(-np.pi, np.pi)
         s_xy = _push_out(np.array([np.cos(a), np.sin(a)]) * d, lo, hi, 1.0)
         occ = _place_occluders(rng, s_xy, lo, hi, occlusion)
+        rows, nlo, nhi = _with_neighbour(erng, effects, label, model, yaw, s_xy, rows)
+        if nlo is not None:
+            lo, hi = nlo, nhi
         origin = np.array([s_xy[0], s_xy[1], sensor.height])
         dirs, ring = spinning_rays_for_box(sensor, origin, lo, hi, rng)
         o = origin
@@ -245,13 +306,18 @@ def _draw_one(label, sensor, rng, occlusion, distance, erng=None, truncation=0.0
         cx = np.array([lo[0], hi[0], hi[0], lo[0]])
         cy = np.array([lo[1], lo[1], hi[1], hi[1]])
         reach = float(np.max(cx * u[0] + cy * u[1]))
-        D = max(_log_uniform(rng, dlo, dhi), reach + 1.5 + rng.uniform(0, 0.5))
+        law = effects["distance_law"] if effects else ""
+        D = max(_draw_distance(rng, dlo, dhi, law), reach + 1.5 + rng.uniform(0, 0.5))
         s_xy = u * D
         occ = _place_occluders(rng, s_xy, lo, hi, occlusion)
+        rows, nlo, nhi = _with_neighbour(erng, effects, label, model, yaw, s_xy, rows)
+        if nlo is not None:
+            lo, hi = nlo, nhi
         o, dirs, ring, t = profile_rays_for_box(sensor, s_xy, heading, lo, hi, rng)
         meta.update(
             sensor_x=s_xy[0], sensor_y=s_xy[1], sensor_z=sensor.height, heading=heading
         )
+    truncation = effects["truncation"] if effects else 0.0
     meta["truncated"] = bool(truncation > 0 and erng.random() < truncation)
     if meta["truncated"] and len(dirs):
         o, dirs, ring, t = _truncate(sensor, erng, o, dirs, ring, t, s_xy)
@@ -363,7 +429,7 @@ def _simulate_batch(
                 occlusion,
                 distance,
                 erng,
-                effects["truncation"],
+                effects,
             )
         )
     n_obj = len(batch)
@@ -411,7 +477,20 @@ def _simulate_batch(
     if effects["mixed_pixels"] > 0 or effects["ground_contact"] > 0:
         erng = np.random.default_rng([seed, 3**20 + attempt, pending[0]])
         idx, r = _apply_effects(
-            idx, r, t_hit, p_hit, role, o, d, obj, batch, sensor, effects, erng, ring, tt
+            idx,
+            r,
+            t_hit,
+            p_hit,
+            role,
+            o,
+            d,
+            obj,
+            batch,
+            sensor,
+            effects,
+            erng,
+            ring,
+            tt,
         )
     refl = prims[p_hit[idx], 1]
     oo = o[obj[idx]] if sensor.kind == "spinning" else o[idx]
@@ -458,6 +537,8 @@ def make_street_objects(
     truncation=0.1,
     mixed_pixels=0.3,
     ground_contact=0.5,
+    neighbours=0.2,
+    distance_law="auto",
 ):
     """Simulate labelled street objects as a lidar sees them.
 
@@ -508,6 +589,14 @@ def make_street_objects(
         profile sensors; 0 for a static spinning sensor).
     distance : (float, float), default=None
         Overrides the sensor profile's ``object_distance``.
+    distance_law : {"auto", "area", "uniform", "log-uniform"}, default="auto"
+        How distances are drawn in that range. ``"area"``: objects spread
+        evenly over the ground around the sensor (density ~ distance, as in a
+        real scan: most objects are far); ``"uniform"``: evenly in distance
+        (objects spread across a street passed by a profile sensor);
+        ``"log-uniform"``: near objects as often as far ones (the
+        simulator's former law). ``"auto"`` is ``"area"`` for a spinning
+        sensor and ``"uniform"`` for a profile sensor.
     max_attempts : int, default=100
         Re-draws allowed per object before giving up with an error.
     verbose : int, default=0
@@ -528,8 +617,14 @@ def make_street_objects(
         Probability that an object keeps what a ground filter leaves: its
         lowest 0-15 cm are removed and some ground returns within 0.1-0.6 m
         of its footprint join it.
+    neighbours : float in [0, 1], default=0.2
+        Probability that something stands within a segmentation's link
+        distance of the object and joins its segment: the next vehicle of a
+        parked row beside a vehicle, a small thing (bush, bin, bollards,
+        cabinet, bench, pole, sign) beside anything else. The label is kept.
 
-        With ``clutter=False`` and the three effects at 0, the output is the
+        With ``clutter=False``, the four effects at 0 and
+        ``distance_law="log-uniform"``, the output is the
         same as the simulator's before these options existed.
 
     Returns
@@ -564,6 +659,7 @@ def make_street_objects(
         ("truncation", truncation),
         ("mixed_pixels", mixed_pixels),
         ("ground_contact", ground_contact),
+        ("neighbours", neighbours),
     ):
         if (
             isinstance(val, bool)
@@ -572,6 +668,13 @@ def make_street_objects(
         ):
             raise ValueError(f"{name} must be a float in [0, 1], got {val!r}.")
         effects[name] = float(val)
+    if distance_law not in _DISTANCE_LAWS:
+        raise ValueError(
+            f"distance_law must be one of {list(_DISTANCE_LAWS)}, got {distance_law!r}."
+        )
+    if distance_law == "auto":
+        distance_law = "area" if sensor.kind == "spinning" else "uniform"
+    effects["distance_law"] = distance_law
     if (
         isinstance(min_points, bool)
         or not isinstance(min_points, numbers.Integral)
