@@ -146,7 +146,17 @@ def oracle_vehicle(index, is_veh, n_seg):
 def simulate(n_per_class, clutter, realism, seed):
     from sklearn_mls.datasets import CLASSES, make_street_objects
 
-    kw = {} if realism else dict(truncation=0.0, mixed_pixels=0.0, ground_contact=0.0, neighbours=0.0, distance_law="log-uniform")
+    kw = (
+        {}
+        if realism
+        else dict(
+            truncation=0.0,
+            mixed_pixels=0.0,
+            ground_contact=0.0,
+            neighbours=0.0,
+            distance_law="log-uniform",
+        )
+    )
     counts = dict.fromkeys(CLASSES, n_per_class)
     if clutter:
         counts["other"] = int(n_per_class * clutter)
@@ -247,9 +257,7 @@ def main(argv=None):
     for var, r in rows.items():
         cells = [f"{r[nm][0]:.2f} / {r[nm][1]:.2f}" for nm in names]
         f1s = [r[nm][0] for nm in names if np.isfinite(r[nm][0])]
-        lines.append(
-            f"| {var} | " + " | ".join(cells) + f" | {np.mean(f1s):.3f} |"
-        )
+        lines.append(f"| {var} | " + " | ".join(cells) + f" | {np.mean(f1s):.3f} |")
     lines += [
         "",
         "Vehicle points TP / FP / FN per frame:",
@@ -286,12 +294,18 @@ def main(argv=None):
         "n_per_class": n,
         "frames": names,
         "vehicle": {
-            v: {nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), s)) for nm, s in r.items()}
+            v: {
+                nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), s)) for nm, s in r.items()
+            }
             for v, r in rows.items()
         },
-        "lidarnet": {k: {"accuracy": a, "macro_f1": f} for k, (a, f) in ln_rows.items()},
+        "lidarnet": {
+            k: {"accuracy": a, "macro_f1": f} for k, (a, f) in ln_rows.items()
+        },
     }
-    save_results("sim2real" + ("_quick" if args.quick else ""), results, "\n".join(lines))
+    save_results(
+        "sim2real" + ("_quick" if args.quick else ""), results, "\n".join(lines)
+    )
 
 
 if __name__ == "__main__":

@@ -2,7 +2,8 @@
 
 ``simulate scene -o street.laz`` writes a classified street scan (per-point
 class and ``segment_id`` = object instance), ``simulate objects -o objects/``
-a folder of labelled object files (one sub-folder per class), so the whole
+a folder of labelled object files (one sub-folder per class, including the
+background-clutter class ``other`` unless ``--no-clutter``), so the whole
 command-line workflow (train, segment, predict, evaluate) can be tried
 without data of one's own.
 """
@@ -53,6 +54,22 @@ def add_parser(sub):
         ".CLASSES)",
     )
     p.add_argument(
+        "--no-clutter",
+        dest="clutter",
+        action="store_false",
+        help="no background clutter: without it 'objects' writes no 'other' class "
+        "folder (fences, walls, hedges, bins, benches, bikes, shelters, cut-off "
+        "pieces) and 'scene' has no points labelled 'other'",
+    )
+    p.add_argument(
+        "--n-other",
+        type=int,
+        default=None,
+        metavar="N",
+        help="objects of the clutter class 'other' (default: --n-per-class); "
+        "only when --classes is not given or names 'other'",
+    )
+    p.add_argument(
         "--format",
         dest="file_format",
         choices=("xyz", "csv", "npy", "las"),
@@ -76,6 +93,7 @@ def _scene(args, progress):
             length=args.length,
             sensor=args.sensor or "lynx",
             random_state=args.random_state,
+            clutter=args.clutter,
         )
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
@@ -88,20 +106,25 @@ def _scene(args, progress):
 
 
 def _objects(args, progress):
-    from ..datasets import make_street_objects, write_las, write_xyz
+    from ..datasets import CLASSES, OTHER, make_street_objects, write_las, write_xyz
 
     out = Path(args.output)
     classes = (
         None if args.classes is None else [c.strip() for c in args.classes.split(",")]
     )
     sensor = args.sensor or "hdl64e"
+    if classes is None:
+        classes = list(CLASSES) + ([OTHER] if args.clutter else [])
+    counts = {c: args.n_per_class for c in classes}
+    if OTHER in counts and args.n_other is not None:
+        counts[OTHER] = args.n_other
     progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
     try:
         X, y = make_street_objects(
-            args.n_per_class,
-            classes=classes,
+            counts,
             sensor=sensor,
             random_state=args.random_state,
+            clutter=args.clutter,
         )
     except (ValueError, TypeError) as exc:
         raise CLIError(str(exc)) from None
@@ -128,6 +151,8 @@ def run(args):
     progress = Progress(2, quiet=args.quiet)
     if args.n_per_class < 1:
         raise CLIError("--n-per-class must be at least 1")
+    if args.n_other is not None and args.n_other < 0:
+        raise CLIError("--n-other must be at least 0")
     if args.what == "scene":
         _scene(args, progress)
     else:

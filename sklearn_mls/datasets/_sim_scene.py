@@ -26,6 +26,7 @@ from numba import njit
 from sklearn.utils import Bunch
 
 from ..utils._progress import progress
+from ._sim_clutter import OTHER, build_clutter
 from ._sim_models import CLASSES, build_model, place
 from ._sim_raycast import (
     SceneIndex,
@@ -39,7 +40,7 @@ from ._sim_sensors import get_sensor, intensity
 __all__ = ["GROUND_CLASSES", "make_street_scene"]
 
 GROUND_CLASSES = ("road", "curb", "sidewalk", "terrain")
-SCENE_CLASSES = GROUND_CLASSES + CLASSES
+SCENE_CLASSES = GROUND_CLASSES + CLASSES + (OTHER,)
 _VEHICLES = ("car", "van", "ute", "4wd", "truck", "bus")
 _VEHICLE_P = np.array([0.42, 0.12, 0.1, 0.2, 0.08, 0.08])
 _FURNITURE = (
@@ -232,6 +233,58 @@ def _line_objects(rng, st, labels, probs, y_line, gap_range, zfun, yaw_fn, densi
     return out
 
 
+_WALK_CLUTTER = ("bin", "bench", "bikes", "cabinet", "bollards", "shelter", "bush")
+_WALK_CLUTTER_P = np.array([0.25, 0.15, 0.2, 0.15, 0.1, 0.05, 0.1])
+_BACK_CLUTTER = ("fence", "hedge", "wall", "vegetation")
+
+
+def _clutter_objects(st, rng, gaps, objects, density):
+    """Background clutter (class ``other``) placed where nothing else stands.
+
+    Small street things on the sidewalks and fences, hedges, walls or
+    vegetation across the gaps between facades; each is kept only if its
+    footprint (plus 0.3 m) is clear of every object already placed.
+    """
+    boxes = [rows_extent(o[1]) for o in objects]
+    out = []
+
+    def free(lo, hi):
+        for blo, bhi in boxes:
+            if (lo[:2] - 0.3 < bhi[:2]).all() and (hi[:2] + 0.3 > blo[:2]).all():
+                return False
+        return True
+
+    def add(kind, m, yaw, x, y, z):
+        rows, lo, hi = place(m, yaw)
+        lo, hi = lo + (x, y, z), hi + (x, y, z)
+        if hi[0] > st.length or lo[0] < 0 or not free(lo, hi):
+            return
+        boxes.append((lo, hi))
+        out.append((OTHER, transform_rows(rows, np.eye(3), (x, y, z)), m, yaw))
+
+    edge = st.rw / 2 + st.curb_w
+    for side in (-1.0, 1.0):
+        n = rng.poisson(st.length / 10.0 * density)
+        for _ in range(n):
+            kind = _WALK_CLUTTER[rng.choice(len(_WALK_CLUTTER), p=_WALK_CLUTTER_P)]
+            _, m = build_clutter(rng, kind)
+            x = rng.uniform(0.0, st.length)
+            y = side * rng.uniform(edge + 0.4, max(st.back - 0.6, edge + 0.5))
+            yaw = rng.uniform(0, 2 * np.pi) if kind != "shelter" else 0.0
+            add(kind, m, yaw, x, y, st.walk_z(x, y))
+    for side, g0, g1 in gaps:
+        if g1 - g0 < 1.5 or rng.random() > 0.7 * min(density, 1.0):
+            continue
+        kind = _BACK_CLUTTER[rng.integers(len(_BACK_CLUTTER))]
+        _, m = build_clutter(rng, kind)
+        if m.length > g1 - g0 - 0.4:
+            continue
+        x = 0.5 * (g0 + g1)
+        y = side * (st.back + 0.3 + 0.5 * m.width)
+        add(kind, m, 0.0 if side < 0 else np.pi, x, y, st.walk_z(x, st.back))
+    return out
+
+
 @njit(cache=True)
 def _morton(q):
     n = q.shape[0]
@@ -337,6 +390,7 @@ def make_street_scene(
     speed=None,
     margin=10.0,
     verbose=0,
+    clutter=True,
 ):
     """Simulate a street scanned along a trajectory, with full ground truth.
 
@@ -362,14 +416,22 @@ def make_street_scene(
         The drive starts ``margin`` m before the street and ends after it.
     verbose : int, default=0
         Progress bar over the drive.
+    clutter : bool, default=True
+        Add background clutter, labelled ``other``: bins, benches, parked
+        bicycles, cabinets, bollards, bus shelters and bushes on the
+        sidewalks, fences, hedges, walls and vegetation across the gaps
+        between facades. Drawn from a random stream of their own: with
+        ``clutter=False`` the rest of the scene is as it was before the
+        option existed.
 
     Returns
     -------
     scene : sklearn.utils.Bunch
         ``points`` (N, 3) float64, Morton-sorted; ``labels`` (N,) object class
         names: the ground classes ``road``, ``curb``, ``sidewalk``,
-        ``terrain`` or an object class (``building`` for facades and back
-        walls); ``instance`` (N,) int64: the object's id, -1 for ground and
+        ``terrain``, an object class (``building`` for facades and back
+        walls) or ``other`` (background clutter, an instance each);
+        ``instance`` (N,) int64: the object's id, -1 for ground and
         facades (background); ``ground`` (N,) bool: the ground classes;
         ``intensity`` (N,), ``time`` (N,) pulse time in s; ``objects``: a
         DataFrame (dict without pandas) with one row per instance (``instance,
@@ -400,6 +462,8 @@ def make_street_scene(
         if not isinstance(speed, numbers.Real) or speed <= 0:
             raise ValueError(f"speed must be > 0, got {speed!r}.")
         prof = get_sensor(prof, speed=float(speed))
+    if not isinstance(clutter, (bool, np.bool_)):
+        raise ValueError(f"clutter must be True or False, got {clutter!r}.")
     if not isinstance(object_density, numbers.Real) or object_density < 0:
         raise ValueError(f"object_density must be >= 0, got {object_density!r}.")
     for name, val, lo in (
@@ -477,6 +541,10 @@ def make_street_scene(
                 pyaw,
             )
         )
+
+    if clutter:
+        crng = np.random.default_rng([seed, 515151])
+        objects += _clutter_objects(st, crng, gaps, objects, object_density)
 
     # ---------------------------------------------------------- primitives
     blocks, chunks, labels_of, inst_of = [], [], [], []

@@ -198,29 +198,42 @@ def _place_occluders(rng, s_xy, lo, hi, occlusion):
 _VEHICLES = ("car", "van", "ute", "4wd", "truck", "bus")
 _ROW_P = np.array([0.5, 0.1, 0.1, 0.2, 0.05, 0.05])  # neighbours in a parked row
 _SMALL = ("bush", "bin", "bollards", "cabinet", "bench", "pole", "traffic_sign")
+_BEHIND = ("tree", "pole", "traffic_sign", "street_light", "bush", "bin", "cabinet")
 
 
 def _neighbour(rng, label, model, yaw, s_xy):
     """Something standing within a segmentation's link distance of the object.
 
-    A real segmentation joins such neighbours to the object (a parked row of
-    cars, a bin beside a pole); they keep the object's label. Returns placed
+    A real segmentation joins such neighbours to the object: the next car of
+    a parked row, the tree, pole or bin on the sidewalk behind a parked car,
+    a bin beside a pole. They keep the object's label. Returns placed
     primitive rows, or None when the neighbour would stand on the sensor.
     """
-    if label in _VEHICLES:
+    along = 0.0
+    if label in _VEHICLES and rng.random() < 0.55:
         nb = build_model(_VEHICLES[rng.choice(len(_VEHICLES), p=_ROW_P)], rng)
         nyaw = yaw + rng.normal(0, 0.05) + (np.pi if rng.random() < 0.2 else 0.0)
         gap = model.length / 2 + rng.uniform(0.3, 1.4) + nb.length / 2
         a = yaw + (0.0 if rng.random() < 0.5 else np.pi)
     else:
-        kind = _SMALL[rng.integers(len(_SMALL))]
+        kinds = _BEHIND if label in _VEHICLES else _SMALL
+        kind = kinds[rng.integers(len(kinds))]
         nb = build_model(kind, rng) if kind in CLASSES else build_clutter(rng, kind)[1]
         nyaw = rng.uniform(0, 2 * np.pi)
-        reach = 0.5 * np.hypot(model.length, model.width)
-        gap = reach + rng.uniform(0.2, 1.0) + 0.5 * max(nb.length, nb.width)
-        a = rng.uniform(0, 2 * np.pi)
+        size = 0.5 * max(nb.length, nb.width)
+        if label in _VEHICLES:  # on the sidewalk, on the far side from the road
+            a = yaw + np.pi / 2
+            if np.cos(a) * s_xy[0] + np.sin(a) * s_xy[1] > 0:
+                a += np.pi
+            gap = model.width / 2 + rng.uniform(0.2, 1.2) + size
+            along = rng.uniform(-0.4, 0.4) * model.length
+        else:
+            reach = 0.5 * np.hypot(model.length, model.width)
+            gap = reach + rng.uniform(0.2, 1.0) + size
+            a = rng.uniform(0, 2 * np.pi)
     nrows, nlo, nhi = place(nb, nyaw)
     c = gap * np.array([np.cos(a), np.sin(a)])
+    c = c + along * np.array([np.cos(yaw), np.sin(yaw)])
     half = 0.5 * np.hypot(nhi[0] - nlo[0], nhi[1] - nlo[1])
     if np.linalg.norm(s_xy - c) < half + 1.5:
         return None

@@ -437,11 +437,7 @@ def load_kitti_object_scan(velodyne, label_2, calib, *, image_size=(1242, 375)):
             px = uvw[:, 0] / uvw[:, 2]
             py = uvw[:, 1] / uvw[:, 2]
         in_image = (
-            front
-            & (px >= 0)
-            & (px < image_size[0])
-            & (py >= 0)
-            & (py < image_size[1])
+            front & (px >= 0) & (px < image_size[0]) & (py >= 0) & (py < image_size[1])
         )
     else:
         in_image = np.ones(n, dtype=bool)
@@ -469,7 +465,9 @@ def _read_feather(path):
     try:
         return feather.read_table(path)
     except Exception as exc:  # noqa: BLE001 - pyarrow raises several types
-        raise PointCloudFileError(path, f"not a readable feather file ({exc})") from None
+        raise PointCloudFileError(
+            path, f"not a readable feather file ({exc})"
+        ) from None
 
 
 def load_av2_sweep(path, flow_labels=None):
