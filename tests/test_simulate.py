@@ -352,3 +352,159 @@ def test_detection_drops_far_dark_and_grazing_returns():
     assert frac(80, 0.5) < 0.5 * frac(10, 0.5)
     assert frac(40, 0.05) < frac(40, 0.8)
     assert frac(40, 0.5, tilt=1.45) < frac(40, 0.5)
+
+
+# ------------------------------------------------------ clutter and effects
+_NO_EFFECTS = dict(
+    truncation=0.0,
+    mixed_pixels=0.0,
+    ground_contact=0.0,
+    neighbours=0.0,
+    distance_law="log-uniform",
+)
+
+
+def test_clutter_class_is_drawn_by_default_and_switches_off():
+    from sklearn_mls.datasets import OTHER
+
+    X, y, meta = make_street_objects(1, random_state=0, return_metadata=True)
+    assert list(y) == [*CLASSES, OTHER]
+    assert meta["kind"].iloc[-1] != OTHER  # the clutter kind is recorded
+    X, y = make_street_objects(1, random_state=0, clutter=False)
+    assert list(y) == list(CLASSES)
+    # explicit class lists are honoured; "other" needs clutter=True
+    _, y = make_street_objects({"pole": 1, OTHER: 2}, random_state=0)
+    assert list(y) == ["pole", OTHER, OTHER]
+    with pytest.raises(ValueError, match="clutter=True"):
+        make_street_objects(1, classes=[OTHER], clutter=False)
+    with pytest.raises(ValueError, match="clutter=True"):
+        make_street_objects({OTHER: 1}, clutter=False)
+
+
+def test_clutter_kinds_are_all_drawn_and_scanned():
+    from sklearn_mls.datasets._sim_clutter import CLUTTER_KINDS, build_clutter
+
+    for k, kind in enumerate(CLUTTER_KINDS):
+        got, m = build_clutter(np.random.default_rng(k), kind)
+        assert got == kind and m.rows.shape[0] > 0 and m.height > 0
+    with pytest.raises(ValueError, match="unknown clutter kind"):
+        build_clutter(np.random.default_rng(0), "spaceship")
+    X, y, meta = make_street_objects(
+        {"other": 40}, random_state=3, return_metadata=True
+    )
+    assert set(y) == {"other"} and X.lengths.min() >= 20
+    assert meta["kind"].nunique() >= 8
+    # walls and facades are large planar views: longer than any bin or bench
+    big = meta["kind"].isin(["wall", "facade", "fence", "hedge"]).to_numpy()
+    small = meta["kind"].isin(["bin", "bench", "cabinet"]).to_numpy()
+    if big.any() and small.any():
+        ext = np.array([np.ptp(X[i][:, :2], axis=0).max() for i in range(len(X))])
+        assert np.median(ext[big]) > np.median(ext[small])
+
+
+def test_named_classes_do_not_depend_on_clutter():
+    a, ya = make_street_objects(2, classes=["car", "tree"], random_state=4)
+    b, yb = make_street_objects(
+        2, classes=["car", "tree"], random_state=4, clutter=False
+    )
+    assert list(ya) == list(yb)
+    assert np.array_equal(a.points, b.points)
+
+
+def test_effects_off_is_the_plain_scan():
+    # each effect at 0 changes nothing that the others leave alone
+    base, _ = make_street_objects(3, classes=["car"], random_state=2, **_NO_EFFECTS)
+    again, _ = make_street_objects(3, classes=["car"], random_state=2, **_NO_EFFECTS)
+    assert np.array_equal(base.points, again.points)
+    on, _ = make_street_objects(
+        3, classes=["car"], random_state=2, **{**_NO_EFFECTS, "mixed_pixels": 1.0}
+    )
+    assert not (
+        on.points.shape == base.points.shape and np.allclose(on.points, base.points)
+    )
+
+
+def test_truncation_cuts_the_object():
+    kw = dict(classes=["bus"], random_state=5, occlusion=0.0, distance=(10, 12))
+    full, _, m0 = make_street_objects(6, return_metadata=True, **{**_NO_EFFECTS}, **kw)
+    cut, _, m1 = make_street_objects(
+        6, return_metadata=True, **{**_NO_EFFECTS, "truncation": 1.0}, **kw
+    )
+    assert m1["truncated"].all() and not m0["truncated"].any()
+    assert (cut.lengths < full.lengths).all()
+
+
+def test_ground_contact_leaves_ground_returns_and_cuts_the_base():
+    kw = dict(classes=["car"], random_state=6, occlusion=0.0, distance=(6, 8))
+    off, _ = make_street_objects(6, **_NO_EFFECTS, **kw)
+    on, _ = make_street_objects(6, **{**_NO_EFFECTS, "ground_contact": 1.0}, **kw)
+
+    # ground returns (z ~ 0) outside the car's footprint join the segment
+    def low_far(p):
+        r = np.hypot(p[:, 0], p[:, 1])
+        return np.sum((np.abs(p[:, 2]) < 0.08) & (r > 2.6))
+
+    assert sum(low_far(on[i]) for i in range(6)) > sum(
+        low_far(off[i]) for i in range(6)
+    )
+
+
+def test_mixed_pixels_trail_behind_edges():
+    from sklearn_mls.datasets._sim_effects import MIXED_MAX_GAP, mixed_pixels
+
+    t = np.array([10.0, 10.0, 10.0, 20.0, 10.2])
+    is_obj = np.array([True, True, True, False, True])
+    nb = [np.array([-1, 0, 1, 2, 3]), np.array([1, 2, 3, 4, -1])]
+    shift, drop = mixed_pixels(t, is_obj, nb, np.random.default_rng(0), 1.0)
+    # only the edge beams (beside the background at 20 m) move, away from the sensor
+    assert shift[0] == shift[1] == 0.0 and not drop[:2].any()
+    assert shift[2] > 0 or drop[2]
+    assert (shift <= MIXED_MAX_GAP).all()
+
+
+def test_neighbours_join_the_segment():
+    kw = dict(classes=["car"], random_state=7, occlusion=0.0, distance=(8, 10))
+    alone, _ = make_street_objects(8, **_NO_EFFECTS, **kw)
+    near, _ = make_street_objects(8, **{**_NO_EFFECTS, "neighbours": 1.0}, **kw)
+
+    def extent(X):
+        return np.array([np.ptp(X[i][:, :2], axis=0).max() for i in range(len(X))])
+
+    assert np.median(extent(near)) > np.median(extent(alone)) + 0.5
+
+
+def test_distance_law_area_draws_far_objects():
+    kw = dict(classes=["pole"], random_state=8, return_metadata=True)
+    _, _, area = make_street_objects(40, distance_law="area", **kw)
+    _, _, logu = make_street_objects(40, distance_law="log-uniform", **kw)
+    assert area["distance"].median() > logu["distance"].median()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(clutter="yes"), "clutter"),
+        (dict(truncation=1.5), "truncation"),
+        (dict(mixed_pixels=-0.1), "mixed_pixels"),
+        (dict(ground_contact=True), "ground_contact"),
+        (dict(neighbours=2), "neighbours"),
+        (dict(distance_law="cubic"), "distance_law"),
+    ],
+)
+def test_invalid_effect_arguments(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        make_street_objects(1, classes=["pole"], **kwargs)
+
+
+def test_scene_clutter_is_labelled_other():
+    on = make_street_scene(length=40.0, random_state=3, margin=2.0)
+    off = make_street_scene(length=40.0, random_state=3, margin=2.0, clutter=False)
+    assert "other" in set(on.labels) and "other" not in set(off.labels)
+    assert "other" in on.class_names
+    # clutter objects are instances with their own rows in the object table
+    inst = np.unique(on.instance[on.labels == "other"])
+    assert (inst >= 0).all()
+    table = on.objects.set_index("instance")
+    assert (table.loc[inst, "label"] == "other").all()
+    with pytest.raises(ValueError, match="clutter"):
+        make_street_scene(length=5.0, clutter=1)
