@@ -143,26 +143,41 @@ def oracle_vehicle(index, is_veh, n_seg):
 
 
 # ----------------------------------------------------------------- training
-def simulate(n_per_class, clutter, realism, seed):
-    from sklearn_mls.datasets import CLASSES, make_street_objects
+# the simulator as it was before clutter and the realism effects existed
+LEGACY = dict(
+    clutter=False,
+    truncation=0.0,
+    mixed_pixels=0.0,
+    ground_contact=0.0,
+    neighbours=0.0,
+    distance_law="log-uniform",
+)
+REALISM = dict(
+    truncation=0.1, mixed_pixels=0.3, ground_contact=0.5, distance_law="auto"
+)
+# relative class frequencies of a street (mostly cars among vehicles)
+STREET_MIX = {"car": 2.0, "van": 0.5, "truck": 0.5, "bus": 0.5, "other": 3.0}
 
-    kw = (
-        {}
-        if realism
-        else dict(
-            truncation=0.0,
-            mixed_pixels=0.0,
-            ground_contact=0.0,
-            neighbours=0.0,
-            distance_law="log-uniform",
-        )
-    )
-    counts = dict.fromkeys(CLASSES, n_per_class)
-    if clutter:
-        counts["other"] = int(n_per_class * clutter)
-    return make_street_objects(
-        counts, sensor="hdl64e", random_state=seed, clutter=bool(clutter), **kw
-    )
+VARIANTS = {
+    "plain": dict(sim=LEGACY, mix={}),
+    "realism": dict(sim={**LEGACY, **REALISM}, mix={}),
+    "clutter": dict(sim={**LEGACY, "clutter": True}, mix={"other": 3.0}),
+    "clutter+realism": dict(sim={}, mix={"other": 3.0}),
+    "street-mix (defaults)": dict(sim={}, mix=STREET_MIX),
+    "street-mix+neighbours": dict(
+        sim={"neighbours": 0.3}, mix=STREET_MIX
+    ),
+}
+
+
+def simulate(n_per_class, variant, seed):
+    """Simulated HDL-64E training objects of one variant."""
+    from sklearn_mls.datasets import CLASSES, OTHER, make_street_objects
+
+    sim, mix = variant["sim"], variant["mix"]
+    classes = list(CLASSES) + ([OTHER] if sim.get("clutter", True) else [])
+    counts = {c: max(1, int(round(n_per_class * mix.get(c, 1.0)))) for c in classes}
+    return make_street_objects(counts, sensor="hdl64e", random_state=seed, **sim)
 
 
 def lidarnet():
@@ -195,77 +210,48 @@ def lidarnet_cv(data, seed):
 
 
 # --------------------------------------------------------------------- main
-VARIANTS = {
-    "plain": dict(clutter=0, realism=False),
-    "realism": dict(clutter=0, realism=True),
-    "clutter": dict(clutter=3, realism=False),
-    "clutter+realism": dict(clutter=3, realism=True),
-}
+def _pooled(scores):
+    tp = sum(v[2] for v in scores)
+    fp = sum(v[3] for v in scores)
+    fn = sum(v[4] for v in scores)
+    return 2 * tp / max(2 * tp + fp + fn, 1), tp / max(tp + fp + fn, 1)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer simulated objects")
-    ap.add_argument("--n-per-class", type=int, default=None)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--variants", default=",".join(VARIANTS))
-    args = ap.parse_args(argv)
-    n = args.n_per_class or (40 if args.quick else 100)
-    info = print_machine()
-    t0 = time.perf_counter()
-    frames = real_frames()
-    if not frames:
-        print(f"no real street data under {DATA / 'street'}; nothing to score")
-        return
-    segged = segment_frames(frames)
-    t_seg = time.perf_counter() - t0
-    names = [s[0] for s in segged]
-    rows = {}
-    t_sim = {}
-    ln = lidarnet()
-    ln_rows = {}
-    for var in args.variants.split(","):
-        t1 = time.perf_counter()
-        X, y = simulate(n, seed=args.seed, **VARIANTS[var])
-        t_sim[var] = time.perf_counter() - t1
-        model = make_model(args.seed).fit(X, y)
-        rows[var] = {}
-        for name, _xyz, is_veh, keep, segments, index, _p in segged:
-            pred = model.predict(segments) if len(segments) else np.zeros(0)
-            seg_veh = np.isin(pred, VEHICLE_CLASSES)
-            rows[var][name] = score_frame(seg_veh, index, is_veh, keep)
-        if ln is not None:
-            ln_rows[var] = lidarnet_scores(model, ln)
-    rows["oracle"] = {}
-    for name, _xyz, is_veh, keep, segments, index, _p in segged:
-        seg_veh = oracle_vehicle(index, is_veh, len(segments))
-        rows["oracle"][name] = score_frame(seg_veh, index, is_veh, keep)
-    if ln is not None:
-        ln_rows["real LiDARNet (5-fold)"] = lidarnet_cv(ln, args.seed)
-
+def _report(n, seeds, preset, names, rows, ln_rows, times):
     lines = [
         "# Simulated -> real transfer (per-point vehicle F1 / IoU)",
         "",
-        f"Training: {n} simulated HDL-64E objects per class (`other`: 3 x that "
-        "when clutter is on), model = `make_model()` (GlobalShapeFeatures + "
-        "RandomForest(200)). Segmentation: the CLI's default "
-        f"(`build_scene_segmenter`, preset {segged[0][6]!r}).",
+        f"Training: simulated HDL-64E objects, {n} per class times the variant's "
+        "mix (`other` 3 x; street mix: car 2 x, van/truck/bus 0.5 x), model = "
+        "`make_model()` (GlobalShapeFeatures + RandomForest(200)); seeds "
+        f"{seeds}. Segmentation of the real frames: the CLI's default "
+        f"(`build_scene_segmenter`, it picks preset {preset!r}); points outside "
+        "every segment count as not vehicle. Pooled = F1 over the points of "
+        "all frames together. KITTI object scans: points in the camera image "
+        "only; 000000 has no vehicle (its F1 is undefined, `nan`, or 0 when "
+        "anything is called vehicle).",
         "",
-        "| training | " + " | ".join(names) + " | mean F1 |",
-        "|---|" + "---|" * (len(names) + 1),
+        "| training | pooled F1 (per seed) | pooled IoU | " + " | ".join(names) + " |",
+        "|---|---|---|" + "---|" * len(names),
     ]
-    for var, r in rows.items():
-        cells = [f"{r[nm][0]:.2f} / {r[nm][1]:.2f}" for nm in names]
-        f1s = [r[nm][0] for nm in names if np.isfinite(r[nm][0])]
-        lines.append(f"| {var} | " + " | ".join(cells) + f" | {np.mean(f1s):.3f} |")
+    for var, per_seed in rows.items():
+        pooled = [_pooled(list(r.values())) for r in per_seed]
+        f1 = np.mean([p[0] for p in pooled])
+        seeds_txt = ", ".join(f"{p[0]:.2f}" for p in pooled)
+        cells = [" / ".join(f"{r[nm][0]:.2f}" for r in per_seed) for nm in names]
+        lines.append(
+            f"| {var} | {f1:.3f} ({seeds_txt}) | "
+            f"{np.mean([p[1] for p in pooled]):.3f} | " + " | ".join(cells) + " |"
+        )
     lines += [
         "",
-        "Vehicle points TP / FP / FN per frame:",
+        "Vehicle points TP / FP / FN per frame (first seed):",
         "",
         "| training | " + " | ".join(names) + " |",
         "|---|" + "---|" * len(names),
     ]
-    for var, r in rows.items():
+    for var, per_seed in rows.items():
+        r = per_seed[0]
         cells = [f"{r[nm][2]} / {r[nm][3]} / {r[nm][4]}" for nm in names]
         lines.append(f"| {var} | " + " | ".join(cells) + " |")
     if ln_rows:
@@ -273,39 +259,87 @@ def main(argv=None):
             "",
             "## Distance to real objects: LiDARNet shared classes",
             "",
+            "LiDARNet v1 (HDL-32E, 533 objects: bush, car, pedestrian, pole). "
             "Simulated classes mapped to LiDARNet's (vehicles -> car, pole-like "
-            "-> pole, tree -> bush; anything else counts as wrong).",
+            "-> pole, tree -> bush; anything else, `other` included, counts as "
+            "wrong), first seed; beside it the same model trained on real "
+            "LiDARNet (5-fold stratified CV).",
             "",
             "| model | accuracy | macro F1 |",
             "|---|---|---|",
         ]
         for var, (acc, f1) in ln_rows.items():
             lines.append(f"| {var} | {acc:.3f} | {f1:.3f} |")
-    total = time.perf_counter() - t0
-    lines += [
-        "",
-        f"Segmentation of the real frames: {t_seg:.1f} s; simulation: "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in t_sim.items())
-        + f"; total {total:.0f} s ({info['cpu_count']} CPUs).",
-        "",
-    ]
+    lines += ["", "Times: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()), ""]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer objects, one seed")
+    ap.add_argument("--n-per-class", type=int, default=None)
+    ap.add_argument("--seeds", default=None, help="comma-separated seeds")
+    ap.add_argument("--variants", default=None, help="comma-separated variant names")
+    args = ap.parse_args(argv)
+    n = args.n_per_class or (40 if args.quick else 80)
+    seeds = [int(v) for v in (args.seeds or ("0" if args.quick else "0,1")).split(",")]
+    variants = args.variants.split(",") if args.variants else list(VARIANTS)
+    info = print_machine()
+    t0 = time.perf_counter()
+    frames = real_frames()
+    if not frames:
+        print(f"no real street data under {DATA / 'street'}; nothing to score")
+        return
+    segged = segment_frames(frames)
+    times = {"segmentation": time.perf_counter() - t0}
+    names = [s[0] for s in segged]
+    ln = lidarnet()
+    rows, ln_rows = {}, {}
+    for var in variants:
+        t1 = time.perf_counter()
+        rows[var] = []
+        for seed in seeds:
+            X, y = simulate(n, VARIANTS[var], seed)
+            model = make_model(seed).fit(X, y)
+            r = {}
+            for name, _xyz, is_veh, keep, segments, index, _p in segged:
+                pred = model.predict(segments) if len(segments) else np.zeros(0)
+                seg_veh = np.isin(pred, VEHICLE_CLASSES)
+                r[name] = score_frame(seg_veh, index, is_veh, keep)
+            rows[var].append(r)
+            if ln is not None and seed == seeds[0]:
+                ln_rows[var] = lidarnet_scores(model, ln)
+        times[var] = time.perf_counter() - t1
+    r = {}
+    for name, _xyz, is_veh, keep, segments, index, _p in segged:
+        seg_veh = oracle_vehicle(index, is_veh, len(segments))
+        r[name] = score_frame(seg_veh, index, is_veh, keep)
+    rows["oracle (true majority class)"] = [r]
+    if ln is not None:
+        ln_rows["real LiDARNet (5-fold)"] = lidarnet_cv(ln, seeds[0])
+    times["total"] = time.perf_counter() - t0
+    md = _report(n, seeds, segged[0][6], names, rows, ln_rows, times)
     results = {
         "machine": info,
         "n_per_class": n,
+        "seeds": seeds,
         "frames": names,
         "vehicle": {
-            v: {
-                nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), s)) for nm, s in r.items()
-            }
-            for v, r in rows.items()
+            v: [
+                {
+                    nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), sc))
+                    for nm, sc in r.items()
+                }
+                for r in per_seed
+            ]
+            for v, per_seed in rows.items()
         },
         "lidarnet": {
             k: {"accuracy": a, "macro_f1": f} for k, (a, f) in ln_rows.items()
         },
+        "times_s": times,
     }
-    save_results(
-        "sim2real" + ("_quick" if args.quick else ""), results, "\n".join(lines)
-    )
+    save_results("sim2real" + ("_quick" if args.quick else ""), results, md)
 
 
 if __name__ == "__main__":

@@ -33,21 +33,21 @@ OTHER = "other"
 
 #: Kinds of clutter and how often each is drawn.
 CLUTTER_KINDS = {
-    "wall": 0.14,
-    "facade": 0.1,
-    "fence": 0.13,
-    "hedge": 0.12,
-    "bush": 0.08,
-    "bin": 0.06,
-    "bench": 0.05,
-    "bikes": 0.07,
-    "shelter": 0.05,
-    "cabinet": 0.05,
-    "bollards": 0.04,
-    "barrier": 0.05,
+    "wall": 0.08,
+    "facade": 0.05,
+    "fence": 0.08,
+    "hedge": 0.08,
+    "bush": 0.1,
+    "bin": 0.05,
+    "bench": 0.04,
+    "bikes": 0.05,
+    "shelter": 0.04,
+    "cabinet": 0.04,
+    "bollards": 0.03,
+    "barrier": 0.04,
     "fragment": 0.06,
-    "vegetation": 0.1,
-    "group": 0.1,
+    "vegetation": 0.18,
+    "group": 0.15,
 }
 
 # classes whose cut-off pieces are clutter (vehicles stay vehicles when cut)

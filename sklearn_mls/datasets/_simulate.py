@@ -550,7 +550,7 @@ def make_street_objects(
     truncation=0.1,
     mixed_pixels=0.3,
     ground_contact=0.5,
-    neighbours=0.2,
+    neighbours=0.0,
     distance_law="auto",
 ):
     """Simulate labelled street objects as a lidar sees them.
@@ -630,7 +630,7 @@ def make_street_objects(
         Probability that an object keeps what a ground filter leaves: its
         lowest 0-15 cm are removed and some ground returns within 0.1-0.6 m
         of its footprint join it.
-    neighbours : float in [0, 1], default=0.2
+    neighbours : float in [0, 1], default=0.0
         Probability that something stands within a segmentation's link
         distance of the object and joins its segment: the next vehicle of a
         parked row beside a vehicle, a small thing (bush, bin, bollards,
