@@ -11,11 +11,16 @@ classified by a model trained only on simulated objects, and the per-point
   count, as KITTI labels objects only there);
 - the Argoverse 2 sweep with flow labels (2 x VLP-32C).
 
-Training sets differ only in the simulator's settings: with and without the
-``other`` background clutter, with and without the realism effects (scan-edge
-truncation, mixed edge pixels, ground contact points; the pre-existing
-occlusion is in every variant). ``oracle`` labels each segment by the true
-majority class of its points: the ceiling set by segmentation alone.
+Training sets differ only in the simulator's settings (``VARIANTS``):
+``plain`` is the simulator as it was (no clutter, no effects, log-uniform
+distances); ``realism`` adds the realism effects (area-law distances,
+scan-edge truncation, mixed edge pixels, ground contact; the pre-existing
+occlusion is in every variant); ``clutter`` adds the ``other`` background
+clutter; ``clutter+realism`` is the simulator's defaults; the ``street-mix``
+rows also draw the classes in street proportions (more cars than vans,
+trucks and buses) and test the opt-in ``neighbours`` effect. ``oracle``
+labels each segment by the true majority class of its points: the ceiling
+set by segmentation alone.
 
 A second table measures how far simulated objects are from real ones: the
 simulated-trained models scored on LiDARNet's shared classes (car,
@@ -164,9 +169,7 @@ VARIANTS = {
     "clutter": dict(sim={**LEGACY, "clutter": True}, mix={"other": 3.0}),
     "clutter+realism": dict(sim={}, mix={"other": 3.0}),
     "street-mix (defaults)": dict(sim={}, mix=STREET_MIX),
-    "street-mix+neighbours": dict(
-        sim={"neighbours": 0.3}, mix=STREET_MIX
-    ),
+    "street-mix+neighbours": dict(sim={"neighbours": 0.3}, mix=STREET_MIX),
 }
 
 

@@ -16,9 +16,13 @@ Frames
 footprint's centre at the origin on the ground (z = 0 is the ground), z up,
 x and y horizontal and axis-aligned with the sensor's world frame (objects are
 not rotated back to a canonical heading; their yaw is random). The sensor's
-position in that frame is in the metadata. Ground returns are not part of a
-segment; returns from occluding objects in front are removed too, so occluded
-objects have holes, as after a real segmentation.
+position in that frame is in the metadata. Returns from occluding objects in
+front are removed, so occluded objects have holes, as after a real
+segmentation; ground returns are not part of a segment except for what a
+ground filter leaves (``ground_contact``, see :mod:`._sim_effects` for this
+and the other realism effects). Besides the named :data:`CLASSES` the
+simulator draws background clutter as the class ``"other"``
+(:mod:`._sim_clutter`).
 
 Examples
 --------
@@ -533,6 +537,27 @@ def _simulate_batch(
     return still
 
 
+def _resolve_effects(sensor, *, distance_law, **probabilities):
+    """Validated realism settings: probabilities in [0, 1] and the distance law."""
+    effects = {}
+    for name, val in probabilities.items():
+        if (
+            isinstance(val, bool)
+            or not isinstance(val, numbers.Real)
+            or not 0 <= val <= 1
+        ):
+            raise ValueError(f"{name} must be a float in [0, 1], got {val!r}.")
+        effects[name] = float(val)
+    if distance_law not in _DISTANCE_LAWS:
+        raise ValueError(
+            f"distance_law must be one of {list(_DISTANCE_LAWS)}, got {distance_law!r}."
+        )
+    if distance_law == "auto":
+        distance_law = "area" if sensor.kind == "spinning" else "uniform"
+    effects["distance_law"] = distance_law
+    return effects
+
+
 def make_street_objects(
     n_samples_per_class=10,
     classes=None,
@@ -667,27 +692,14 @@ def make_street_objects(
         raise ValueError(f"clutter must be True or False, got {clutter!r}.")
     counts = _resolve_counts(n_samples_per_class, classes, bool(clutter))
     sensor = get_sensor(sensor)
-    effects = {}
-    for name, val in (
-        ("truncation", truncation),
-        ("mixed_pixels", mixed_pixels),
-        ("ground_contact", ground_contact),
-        ("neighbours", neighbours),
-    ):
-        if (
-            isinstance(val, bool)
-            or not isinstance(val, numbers.Real)
-            or not 0 <= val <= 1
-        ):
-            raise ValueError(f"{name} must be a float in [0, 1], got {val!r}.")
-        effects[name] = float(val)
-    if distance_law not in _DISTANCE_LAWS:
-        raise ValueError(
-            f"distance_law must be one of {list(_DISTANCE_LAWS)}, got {distance_law!r}."
-        )
-    if distance_law == "auto":
-        distance_law = "area" if sensor.kind == "spinning" else "uniform"
-    effects["distance_law"] = distance_law
+    effects = _resolve_effects(
+        sensor,
+        truncation=truncation,
+        mixed_pixels=mixed_pixels,
+        ground_contact=ground_contact,
+        neighbours=neighbours,
+        distance_law=distance_law,
+    )
     if (
         isinstance(min_points, bool)
         or not isinstance(min_points, numbers.Integral)
