@@ -1,0 +1,349 @@
+"""Simulated -> real transfer: train on simulated HDL-64E objects, score real scans.
+
+Every real frame under ``../shared/data/street`` is segmented exactly as
+``sklearn-mls segment`` / ``predict`` do it (the CLI's own
+``build_scene_segmenter`` with its default arguments), each segment is
+classified by a model trained only on simulated objects, and the per-point
+*vehicle* F1 and IoU are scored against the frame's own labels:
+
+- SemanticKITTI 08/000000 (HDL-64E, every point labelled);
+- the three KITTI object scans (HDL-64E; only points inside the camera image
+  count, as KITTI labels objects only there);
+- the Argoverse 2 sweep with flow labels (2 x VLP-32C).
+
+Training sets differ only in the simulator's settings (``VARIANTS``):
+``plain`` is the simulator as it was (no clutter, no effects, log-uniform
+distances); ``realism`` adds the realism effects (area-law distances,
+scan-edge truncation, mixed edge pixels, ground contact; the pre-existing
+occlusion is in every variant); ``clutter`` adds the ``other`` background
+clutter; ``clutter+realism`` is the simulator's defaults; the ``street-mix``
+rows also draw the classes in street proportions (more cars than vans,
+trucks and buses) and test the opt-in ``neighbours`` effect. ``oracle``
+labels each segment by the true majority class of its points: the ceiling
+set by segmentation alone.
+
+A second table measures how far simulated objects are from real ones: the
+simulated-trained models scored on LiDARNet's shared classes (car,
+pedestrian, pole, bush ~ tree) beside the same model trained on real LiDARNet
+(5-fold cross-validation).
+
+The feature/classifier is built in one place, :func:`make_model`; swap it
+there to compare feature transformers.
+
+Run: ``python -m benchmarks.bench_sim2real [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import time
+
+import numpy as np
+
+from benchmarks._common import DATA, print_machine, save_results
+
+VEHICLE_CLASSES = ("car", "van", "ute", "4wd", "truck", "bus")
+# simulated class -> LiDARNet class (the shared ones)
+LIDARNET_MAP = {
+    **dict.fromkeys(VEHICLE_CLASSES, "car"),
+    "pedestrian": "pedestrian",
+    "pole": "pole",
+    "lamp_post": "pole",
+    "street_light": "pole",
+    "traffic_sign": "pole",
+    "traffic_light": "pole",
+    "tree": "bush",
+}
+
+
+def make_model(random_state=0):
+    """The feature transformer + classifier under test (swap it here)."""
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.pipeline import make_pipeline
+
+    from sklearn_mls import GlobalShapeFeatures
+
+    return make_pipeline(
+        GlobalShapeFeatures(),
+        RandomForestClassifier(n_estimators=200, random_state=random_state, n_jobs=2),
+    )
+
+
+# ------------------------------------------------------------------ real data
+def real_frames():
+    """(name, points, is_vehicle, evaluated-mask) of every real street frame."""
+    from sklearn_mls.datasets import (
+        load_av2_sweep,
+        load_kitti_object_scan,
+        load_semantickitti_frame,
+    )
+
+    street = DATA / "street"
+    frames = []
+    sk = street / "semantickitti" / "000000.bin"
+    if sk.is_file():
+        f = load_semantickitti_frame(sk)
+        keep = ~np.isin(f.labels, ["unlabeled", "outlier"])
+        frames.append(("semantickitti-000000", f.points, f.is_vehicle, keep))
+    ko = street / "kitti-object"
+    for path in sorted(glob.glob(str(ko / "velodyne" / "*.bin"))):
+        stem = path.rsplit("/", 1)[-1][:-4]
+        s = load_kitti_object_scan(
+            path, ko / "label_2" / f"{stem}.txt", ko / "calib" / f"{stem}.txt"
+        )
+        frames.append((f"kitti-object-{stem}", s.points, s.is_vehicle, s.in_image))
+    av2 = street / "av2-7fab2350"
+    sweeps = sorted(glob.glob(str(av2 / "sensors" / "lidar" / "*.feather")))
+    if sweeps:
+        s = load_av2_sweep(sweeps[0], av2 / "flow_labels.feather")
+        frames.append(
+            ("av2-7fab2350", s.points, s.is_vehicle, np.ones(len(s.points), bool))
+        )
+    return frames
+
+
+def cli_segmenter_args():
+    """The default arguments of the CLI's scene segmentation."""
+    from sklearn_mls._cli._common import add_segmentation_args
+
+    p = argparse.ArgumentParser()
+    add_segmentation_args(p)
+    return p.parse_args([])
+
+
+def segment_frames(frames):
+    from sklearn_mls._cli._common import build_scene_segmenter
+
+    args = cli_segmenter_args()
+    out = []
+    for name, xyz, is_veh, keep in frames:
+        scene, preset = build_scene_segmenter(args, xyz)
+        segments, index = scene.segment(xyz)
+        out.append((name, xyz, is_veh, keep, segments, index, preset))
+    return out
+
+
+def f1_iou(pred, truth):
+    tp = int(np.sum(pred & truth))
+    fp = int(np.sum(pred & ~truth))
+    fn = int(np.sum(~pred & truth))
+    f1 = 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else float("nan")
+    iou = tp / (tp + fp + fn) if tp + fp + fn else float("nan")
+    return f1, iou, tp, fp, fn
+
+
+def score_frame(seg_vehicle, index, is_veh, keep):
+    """Per-point vehicle F1/IoU from a per-segment vehicle decision."""
+    pred = np.zeros(len(index), dtype=bool)
+    has = index >= 0
+    pred[has] = seg_vehicle[index[has]]
+    return f1_iou(pred[keep], is_veh[keep])
+
+
+def oracle_vehicle(index, is_veh, n_seg):
+    has = index >= 0
+    frac = np.bincount(index[has], weights=is_veh[has], minlength=n_seg)
+    return frac / np.maximum(np.bincount(index[has], minlength=n_seg), 1) > 0.5
+
+
+# ----------------------------------------------------------------- training
+# the simulator as it was before clutter and the realism effects existed
+LEGACY = dict(
+    clutter=False,
+    truncation=0.0,
+    mixed_pixels=0.0,
+    ground_contact=0.0,
+    neighbours=0.0,
+    distance_law="log-uniform",
+)
+REALISM = dict(
+    truncation=0.1, mixed_pixels=0.3, ground_contact=0.5, distance_law="auto"
+)
+# relative class frequencies of a street (mostly cars among vehicles)
+STREET_MIX = {"car": 2.0, "van": 0.5, "truck": 0.5, "bus": 0.5, "other": 3.0}
+
+VARIANTS = {
+    "plain": dict(sim=LEGACY, mix={}),
+    "realism": dict(sim={**LEGACY, **REALISM}, mix={}),
+    "clutter": dict(sim={**LEGACY, "clutter": True}, mix={"other": 3.0}),
+    "clutter+realism": dict(sim={}, mix={"other": 3.0}),
+    "street-mix (defaults)": dict(sim={}, mix=STREET_MIX),
+    "street-mix+neighbours": dict(sim={"neighbours": 0.3}, mix=STREET_MIX),
+}
+
+
+def simulate(n_per_class, variant, seed):
+    """Simulated HDL-64E training objects of one variant."""
+    from sklearn_mls.datasets import CLASSES, OTHER, make_street_objects
+
+    sim, mix = variant["sim"], variant["mix"]
+    classes = list(CLASSES) + ([OTHER] if sim.get("clutter", True) else [])
+    counts = {c: max(1, int(round(n_per_class * mix.get(c, 1.0)))) for c in classes}
+    return make_street_objects(counts, sensor="hdl64e", random_state=seed, **sim)
+
+
+def lidarnet():
+    from sklearn_mls.datasets import load_lidarnet
+
+    path = DATA / "lidarnet-v1"
+    if not path.is_dir():
+        return None
+    X, y = load_lidarnet(path, return_X_y=True)
+    return X, y
+
+
+def lidarnet_scores(model, data):
+    from sklearn.metrics import accuracy_score, f1_score
+
+    X, y = data
+    pred = model.predict(X)
+    mapped = np.array([LIDARNET_MAP.get(p, "-") for p in pred], dtype=object)
+    return accuracy_score(y, mapped), f1_score(y, mapped, average="macro")
+
+
+def lidarnet_cv(data, seed):
+    from sklearn.metrics import accuracy_score, f1_score
+    from sklearn.model_selection import StratifiedKFold, cross_val_predict
+
+    X, y = data
+    cv = StratifiedKFold(5, shuffle=True, random_state=seed)
+    pred = cross_val_predict(make_model(seed), X, y, cv=cv)
+    return accuracy_score(y, pred), f1_score(y, pred, average="macro")
+
+
+# --------------------------------------------------------------------- main
+def _pooled(scores):
+    tp = sum(v[2] for v in scores)
+    fp = sum(v[3] for v in scores)
+    fn = sum(v[4] for v in scores)
+    return 2 * tp / max(2 * tp + fp + fn, 1), tp / max(tp + fp + fn, 1)
+
+
+def _report(n, seeds, preset, names, rows, ln_rows, times):
+    lines = [
+        "# Simulated -> real transfer (per-point vehicle F1 / IoU)",
+        "",
+        f"Training: simulated HDL-64E objects, {n} per class times the variant's "
+        "mix (`other` 3 x; street mix: car 2 x, van/truck/bus 0.5 x), model = "
+        "`make_model()` (GlobalShapeFeatures + RandomForest(200)); seeds "
+        f"{seeds}. Segmentation of the real frames: the CLI's default "
+        f"(`build_scene_segmenter`, it picks preset {preset!r}); points outside "
+        "every segment count as not vehicle. Pooled = F1 over the points of "
+        "all frames together. KITTI object scans: points in the camera image "
+        "only; 000000 has no vehicle (its F1 is undefined, `nan`, or 0 when "
+        "anything is called vehicle).",
+        "",
+        "| training | pooled F1 (per seed) | pooled IoU | " + " | ".join(names) + " |",
+        "|---|---|---|" + "---|" * len(names),
+    ]
+    for var, per_seed in rows.items():
+        pooled = [_pooled(list(r.values())) for r in per_seed]
+        f1 = np.mean([p[0] for p in pooled])
+        seeds_txt = ", ".join(f"{p[0]:.2f}" for p in pooled)
+        cells = [" / ".join(f"{r[nm][0]:.2f}" for r in per_seed) for nm in names]
+        lines.append(
+            f"| {var} | {f1:.3f} ({seeds_txt}) | "
+            f"{np.mean([p[1] for p in pooled]):.3f} | " + " | ".join(cells) + " |"
+        )
+    lines += [
+        "",
+        "Vehicle points TP / FP / FN per frame (first seed):",
+        "",
+        "| training | " + " | ".join(names) + " |",
+        "|---|" + "---|" * len(names),
+    ]
+    for var, per_seed in rows.items():
+        r = per_seed[0]
+        cells = [f"{r[nm][2]} / {r[nm][3]} / {r[nm][4]}" for nm in names]
+        lines.append(f"| {var} | " + " | ".join(cells) + " |")
+    if ln_rows:
+        lines += [
+            "",
+            "## Distance to real objects: LiDARNet shared classes",
+            "",
+            "LiDARNet v1 (HDL-32E, 533 objects: bush, car, pedestrian, pole). "
+            "Simulated classes mapped to LiDARNet's (vehicles -> car, pole-like "
+            "-> pole, tree -> bush; anything else, `other` included, counts as "
+            "wrong), first seed; beside it the same model trained on real "
+            "LiDARNet (5-fold stratified CV).",
+            "",
+            "| model | accuracy | macro F1 |",
+            "|---|---|---|",
+        ]
+        for var, (acc, f1) in ln_rows.items():
+            lines.append(f"| {var} | {acc:.3f} | {f1:.3f} |")
+    lines += ["", "Times: " + ", ".join(f"{k} {v:.0f} s" for k, v in times.items()), ""]
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer objects, one seed")
+    ap.add_argument("--n-per-class", type=int, default=None)
+    ap.add_argument("--seeds", default=None, help="comma-separated seeds")
+    ap.add_argument("--variants", default=None, help="comma-separated variant names")
+    args = ap.parse_args(argv)
+    n = args.n_per_class or (40 if args.quick else 80)
+    seeds = [int(v) for v in (args.seeds or ("0" if args.quick else "0,1")).split(",")]
+    variants = args.variants.split(",") if args.variants else list(VARIANTS)
+    info = print_machine()
+    t0 = time.perf_counter()
+    frames = real_frames()
+    if not frames:
+        print(f"no real street data under {DATA / 'street'}; nothing to score")
+        return
+    segged = segment_frames(frames)
+    times = {"segmentation": time.perf_counter() - t0}
+    names = [s[0] for s in segged]
+    ln = lidarnet()
+    rows, ln_rows = {}, {}
+    for var in variants:
+        t1 = time.perf_counter()
+        rows[var] = []
+        for seed in seeds:
+            X, y = simulate(n, VARIANTS[var], seed)
+            model = make_model(seed).fit(X, y)
+            r = {}
+            for name, _xyz, is_veh, keep, segments, index, _p in segged:
+                pred = model.predict(segments) if len(segments) else np.zeros(0)
+                seg_veh = np.isin(pred, VEHICLE_CLASSES)
+                r[name] = score_frame(seg_veh, index, is_veh, keep)
+            rows[var].append(r)
+            if ln is not None and seed == seeds[0]:
+                ln_rows[var] = lidarnet_scores(model, ln)
+        times[var] = time.perf_counter() - t1
+    r = {}
+    for name, _xyz, is_veh, keep, segments, index, _p in segged:
+        seg_veh = oracle_vehicle(index, is_veh, len(segments))
+        r[name] = score_frame(seg_veh, index, is_veh, keep)
+    rows["oracle (true majority class)"] = [r]
+    if ln is not None:
+        ln_rows["real LiDARNet (5-fold)"] = lidarnet_cv(ln, seeds[0])
+    times["total"] = time.perf_counter() - t0
+    md = _report(n, seeds, segged[0][6], names, rows, ln_rows, times)
+    results = {
+        "machine": info,
+        "n_per_class": n,
+        "seeds": seeds,
+        "frames": names,
+        "vehicle": {
+            v: [
+                {
+                    nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), sc))
+                    for nm, sc in r.items()
+                }
+                for r in per_seed
+            ]
+            for v, per_seed in rows.items()
+        },
+        "lidarnet": {
+            k: {"accuracy": a, "macro_f1": f} for k, (a, f) in ln_rows.items()
+        },
+        "times_s": times,
+    }
+    save_results("sim2real" + ("_quick" if args.quick else ""), results, md)
+
+
+if __name__ == "__main__":
+    main()
