@@ -9,7 +9,7 @@ from importlib import import_module
 _LAZY = {
     # simulated mobile-lidar scanner
     "make_street_objects": "._simulate",
-    "make_street_scene": "._simulate",
+    "make_street_scene": "._sim_scene",
     "CLASSES": "._simulate",
     "OTHER": "._simulate",
     "SensorProfile": "._simulate",

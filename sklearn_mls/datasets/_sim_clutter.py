@@ -6,7 +6,7 @@ parked bicycles, bus shelters, utility cabinets, bollards, barriers, and
 fragments of objects cut by the edge of the scan. A model trained only on
 the named classes forces all of them into one of those; training with this
 class lets it say ``other``. Every builder returns a
-:class:`~sklearn_mls.datasets._sim_models.Model` in the canonical frame
+:class:`~sklearn_mls.datasets._sim_parts.Model` in the canonical frame
 (base on the ground at z = 0, footprint centred on the origin).
 
 Examples
@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 
 from ._sim_furniture import _building
-from ._sim_models import _B, Model, build_model, place
+from ._sim_models import build_model, place
+from ._sim_parts import _B, Model, stretch_x
 from ._sim_raycast import rows_extent, transform_rows
 
 __all__ = ["CLUTTER_KINDS", "OTHER", "build_clutter"]
@@ -77,16 +78,7 @@ def _long_facade(rng):
     """A long facade seen in part (wider than the ``building`` class patches)."""
     m = _building(rng)
     f = rng.uniform(1.5, 3.5)
-    rows = m.rows.copy()
-    # stretch along x: world-aligned boxes and triangles scale cleanly
-    rows[:, 4] *= f
-    rows[:, 19] *= f
-    box = rows[:, 0] == 0
-    rows[box, 16] *= f
-    tri = rows[:, 0] == 3
-    rows[tri, 7] *= f
-    rows[tri, 10] *= f
-    rows[:, 22] *= f
+    rows = stretch_x(m.rows, f)
     return Model(rows, m.length * f, m.width, m.height, front_only=True)
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._sim_models import _B, Model, _rot
+from ._sim_parts import _B, Model, _rot
 
 __all__ = []
 

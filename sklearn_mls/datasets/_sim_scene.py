@@ -24,10 +24,12 @@ import numbers
 import numpy as np
 from sklearn.utils import Bunch
 
-from .._jit import njit
 from ..utils._progress import progress
+from ..utils._spatial import morton_codes
 from ._sim_clutter import OTHER, build_clutter
-from ._sim_models import CLASSES, build_model, place
+from ._sim_models import CLASSES, VEHICLES, build_model, place
+from ._sim_params import check_flag, seed_from
+from ._sim_parts import stretch_x
 from ._sim_raycast import (
     SceneIndex,
     chunk_order,
@@ -41,7 +43,6 @@ __all__ = ["GROUND_CLASSES", "make_street_scene"]
 
 GROUND_CLASSES = ("road", "curb", "sidewalk", "terrain")
 SCENE_CLASSES = GROUND_CLASSES + CLASSES + (OTHER,)
-_VEHICLES = ("car", "van", "ute", "4wd", "truck", "bus")
 _VEHICLE_P = np.array([0.42, 0.12, 0.1, 0.2, 0.08, 0.08])
 _FURNITURE = (
     "tree",
@@ -161,7 +162,7 @@ def _facades(st, rng):
                 gaps.append((side, x, x1))
                 # back wall of the plot
                 m = build_model("building", rng)
-                rows = _squeeze_x(_facing(m, side), (x1 - x) / m.length)
+                rows = stretch_x(_facing(m, side), (x1 - x) / m.length)
                 rows = transform_rows(
                     rows,
                     np.eye(3),
@@ -181,7 +182,7 @@ def _facades(st, rng):
                 break
             rows = _facing(m, side)
             if w < m.length:
-                rows = _squeeze_x(rows, w / m.length)
+                rows = stretch_x(rows, w / m.length)
             xc = x + w / 2
             z = st.walk_z(xc, st.back) - 0.02
             # the wall's street face sits on the sidewalk's back edge
@@ -195,21 +196,6 @@ def _facing(model, side):
     """A facade model turned so that its street face looks at the road."""
     rot = np.eye(3) if side < 0 else np.diag([-1.0, -1.0, 1.0])
     return transform_rows(model.rows, rot, np.zeros(3))
-
-
-def _squeeze_x(rows, f):
-    """Scale a model's x coordinates (facade width) by f (boxes and triangles)."""
-    out = rows.copy()
-    out[:, 4] *= f
-    out[:, 19] *= f
-    box = out[:, 0] == 0
-    # world-aligned boxes: scale their x half extent; triangles: their x edges
-    out[box, 16] *= f
-    tri = out[:, 0] == 3
-    out[tri, 7] *= f
-    out[tri, 10] *= f
-    out[:, 22] *= max(f, 1.0)
-    return out
 
 
 def _line_objects(rng, st, labels, probs, y_line, gap_range, zfun, yaw_fn, density):
@@ -285,27 +271,14 @@ def _clutter_objects(st, rng, gaps, objects, density):
     return out
 
 
-@njit(cache=True)
-def _morton(q):
-    n = q.shape[0]
-    out = np.zeros(n, dtype=np.uint64)
-    for i in range(n):
-        code = np.uint64(0)
-        for b in range(21):
-            for a in range(3):
-                bit = (np.uint64(q[i, a]) >> np.uint64(b)) & np.uint64(1)
-                code |= bit << np.uint64(3 * b + a)
-        out[i] = code
-    return out
+def _morton_sort(points, cell=0.1):
+    """Permutation sorting points along a Morton (Z-order) curve.
 
-
-def morton_order(points, cell=0.1):
-    """Permutation sorting points along a Morton (Z-order) curve."""
+    Points that share a ``cell`` keep their order (a stable sort).
+    """
     if points.shape[0] == 0:
         return np.zeros(0, dtype=np.int64)
-    q = np.floor((points - points.min(0)) / cell).astype(np.int64)
-    q = np.clip(q, 0, 2**21 - 1)
-    return np.argsort(_morton(q), kind="stable")
+    return np.argsort(morton_codes(points, cell=cell), kind="stable")
 
 
 def _trajectory_rays(sensor, rng, st, lane_y, t0, t1):
@@ -378,6 +351,213 @@ def _trajectory_rays(sensor, rng, st, lane_y, t0, t1):
             )
 
 
+def _scene_sensor(length, sensor, speed, clutter, object_density, widths, pedestrians):
+    """The validated sensor profile of a scene; a ValueError names a bad argument."""
+    if (
+        isinstance(length, bool)
+        or not isinstance(length, numbers.Real)
+        or not 1.0 <= length <= 2000.0
+    ):
+        raise ValueError(
+            f"length must be a number in [1, 2000] metres, got {length!r}."
+        )
+    prof = get_sensor(sensor)
+    if speed is not None:
+        if not isinstance(speed, numbers.Real) or speed <= 0:
+            raise ValueError(f"speed must be > 0, got {speed!r}.")
+        prof = get_sensor(prof, speed=float(speed))
+    check_flag("clutter", clutter)
+    if not isinstance(object_density, numbers.Real) or object_density < 0:
+        raise ValueError(f"object_density must be >= 0, got {object_density!r}.")
+    for name, val, lo in zip(("road_width", "sidewalk_width"), widths, (6.0, 0.5)):
+        if val is not None and (not isinstance(val, numbers.Real) or val < lo):
+            raise ValueError(f"{name} must be >= {lo} m, got {val!r}.")
+    if pedestrians is not None and (
+        not isinstance(pedestrians, numbers.Integral) or pedestrians < 0
+    ):
+        raise ValueError(f"pedestrians must be an int >= 0, got {pedestrians!r}.")
+    return prof
+
+
+def _lined_objects(st, rng, object_density):
+    """Parked vehicles along both road edges and furniture on both sidewalks."""
+    objects = []
+    park = st.rw / 2 - 1.0
+    for side in (-1.0, 1.0):
+
+        def vyaw(label, side=side):
+            return (0.0 if side < 0 else np.pi) + rng.normal(0, 0.04)
+
+        objects += _line_objects(
+            rng,
+            st,
+            VEHICLES,
+            _VEHICLE_P,
+            side * park,
+            (0.6, 7.0),
+            st.road_z,
+            vyaw,
+            0.8 * object_density,
+        )
+        y_furn = side * (st.rw / 2 + st.curb_w + min(0.7, st.sw * 0.3))
+        objects += _line_objects(
+            rng,
+            st,
+            _FURNITURE,
+            _FURNITURE_P,
+            y_furn,
+            (3.0, 14.0),
+            st.walk_z,
+            lambda label: rng.uniform(0, 2 * np.pi),
+            object_density,
+        )
+    return objects
+
+
+def _pedestrians(st, rng, n_ped, objects):
+    """Up to ``n_ped`` pedestrians on the sidewalks, clear of other objects."""
+    out = []
+    length = st.length
+    for _ in range(n_ped):
+        side = rng.choice([-1.0, 1.0])
+        m = build_model("pedestrian", rng)
+        pyaw = rng.uniform(0, 2 * np.pi)
+        rows, lo, hi = place(m, pyaw)
+        x = rng.uniform(1.0, length - 1.0) if length > 2 else length / 2
+        y = side * rng.uniform(
+            st.rw / 2 + st.curb_w + 1.0, max(st.back - 0.5, st.rw / 2 + st.curb_w + 1.1)
+        )
+        # keep clear of other objects on the sidewalk
+        clash = any(
+            abs(0.5 * (rows_extent(o[1])[0][0] + rows_extent(o[1])[1][0]) - x) < 1.0
+            and np.sign(o[1][0, 5]) == side
+            and o[0] not in VEHICLES
+            for o in objects + out
+        )
+        if clash:
+            continue
+        out.append(
+            (
+                "pedestrian",
+                transform_rows(rows, np.eye(3), (x, y, st.walk_z(x, y))),
+                m,
+                pyaw,
+            )
+        )
+    return out
+
+
+_BASE_KEYS = ("instance", "label", "x", "y", "z", "yaw", "length", "width", "height")
+
+
+def _scene_primitives(objects, pieces):
+    """Index every primitive of the scene.
+
+    ``objects`` are ``(label, rows, model, yaw)`` instances, ``pieces``
+    ``(label, rows)`` background (facades, ground). Returns the
+    :class:`SceneIndex`, the primitive table, each primitive's block, each
+    block's label index and instance id (-1 for background) and the base
+    columns of the object table.
+    """
+    blocks, chunks, labels_of, inst_of = [], [], [], []
+    table = {k: [] for k in _BASE_KEYS}
+    for inst, (label, rows, m, yaw) in enumerate(objects):
+        order, b = chunk_order(rows)
+        blocks.append(rows[order])
+        chunks.append(b)
+        labels_of.append(label)
+        inst_of.append(inst)
+        lo, hi = rows_extent(rows)
+        table["instance"].append(inst)
+        table["label"].append(label)
+        table["x"].append(0.5 * (lo[0] + hi[0]))
+        table["y"].append(0.5 * (lo[1] + hi[1]))
+        table["z"].append(lo[2])
+        table["yaw"].append(float(np.mod(yaw, 2 * np.pi)))
+        table["length"].append(m.length)
+        table["width"].append(m.width)
+        table["height"].append(m.height)
+    for label, rows in pieces:
+        order, b = chunk_order(rows, leaf=16)
+        blocks.append(rows[order])
+        chunks.append(b)
+        labels_of.append(label)
+        inst_of.append(-1)
+    sizes = np.array([b.shape[0] for b in blocks])
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    prims = np.concatenate(blocks, axis=0)
+    index = SceneIndex(prims, np.column_stack([starts[:-1], starts[1:]]), chunks)
+    lab_idx = np.array([SCENE_CLASSES.index(lb) for lb in labels_of])
+    prim_obj = np.repeat(np.arange(len(blocks)), sizes)
+    return index, prims, prim_obj, lab_idx, np.asarray(inst_of, dtype=np.int64), table
+
+
+def _drive(prof, rng, st, lane_y, t0, t1, index, prims, seed, verbose):
+    """Scan the scene along the drive: points, hit primitives, times, intensities."""
+    out_p, out_h, out_t, out_int = [], [], [], []
+    key = 0
+    gen = _trajectory_rays(prof, rng, st, lane_y, t0, t1)
+    for o, d, _ring, t in progress(gen, verbose=verbose, desc="scanning street"):
+        th, ph, cs = index.cast(
+            o,
+            d,
+            key0=key,
+            tmin=prof.min_range,
+            tmax=prof.max_range,
+            seed=seed,
+            detection_range=prof.detection_range,
+            dropout=prof.dropout,
+        )
+        key += o.shape[0]
+        ok = np.flatnonzero(ph >= 0)
+        r = th[ok] + rng.normal(0, prof.range_noise, ok.size)
+        out_p.append(o[ok] + r[:, None] * d[ok])
+        out_h.append(ph[ok])
+        out_t.append(t[ok])
+        out_int.append(intensity(prims[ph[ok], 1], cs[ok], r, prof, rng))
+    pts = np.concatenate(out_p) if out_p else np.zeros((0, 3))
+    hit = np.concatenate(out_h) if out_h else np.zeros(0, dtype=np.int64)
+    tt = np.concatenate(out_t) if out_t else np.zeros(0)
+    inten = np.concatenate(out_int) if out_int else np.zeros(0)
+    return pts, hit, tt, inten
+
+
+def _object_table(base, instance, pts, n_inst):
+    """One row per instance: its base columns, point box and point count."""
+    cnt = np.bincount(instance[instance >= 0], minlength=n_inst)
+    bb = {
+        k: np.full(n_inst, np.nan)
+        for k in ("xmin", "ymin", "zmin", "xmax", "ymax", "zmax")
+    }
+    has = instance >= 0
+    if has.any():
+        for a, ax in enumerate("xyz"):
+            lo = np.full(n_inst, np.inf)
+            hi = np.full(n_inst, -np.inf)
+            np.minimum.at(lo, instance[has], pts[has, a])
+            np.maximum.at(hi, instance[has], pts[has, a])
+            seen = cnt > 0
+            bb[ax + "min"][seen] = lo[seen]
+            bb[ax + "max"][seen] = hi[seen]
+    table = {k: np.asarray(v) for k, v in base.items()}
+    table["label"] = table["label"].astype(object)
+    table.update(bb)
+    table["n_points"] = cnt
+    return table
+
+
+def _trajectory_table(prof, st, lane_y, t0, t1):
+    """The sensor's ``time, x, y, z, heading`` every 0.1 s of the drive."""
+    ts = np.arange(t0, t1 + 1e-9, 0.1)
+    return {
+        "time": ts,
+        "x": prof.speed * ts,
+        "y": np.full(ts.size, lane_y),
+        "z": st.road_z(prof.speed * ts, lane_y) + prof.height,
+        "heading": np.zeros(ts.size),
+    }
+
+
 def make_street_scene(
     length=100.0,
     sensor="lynx",
@@ -447,216 +627,47 @@ def make_street_scene(
     >>> set(scene.labels[scene.ground]) <= {"road", "curb", "sidewalk", "terrain"}
     True
     """
-    from ._simulate import _seed_from
-
-    if (
-        isinstance(length, bool)
-        or not isinstance(length, numbers.Real)
-        or not 1.0 <= length <= 2000.0
-    ):
-        raise ValueError(
-            f"length must be a number in [1, 2000] metres, got {length!r}."
-        )
-    prof = get_sensor(sensor)
-    if speed is not None:
-        if not isinstance(speed, numbers.Real) or speed <= 0:
-            raise ValueError(f"speed must be > 0, got {speed!r}.")
-        prof = get_sensor(prof, speed=float(speed))
-    if not isinstance(clutter, (bool, np.bool_)):
-        raise ValueError(f"clutter must be True or False, got {clutter!r}.")
-    if not isinstance(object_density, numbers.Real) or object_density < 0:
-        raise ValueError(f"object_density must be >= 0, got {object_density!r}.")
-    for name, val, lo in (
-        ("road_width", road_width, 6.0),
-        ("sidewalk_width", sidewalk_width, 0.5),
-    ):
-        if val is not None and (not isinstance(val, numbers.Real) or val < lo):
-            raise ValueError(f"{name} must be >= {lo} m, got {val!r}.")
-    if pedestrians is not None and (
-        not isinstance(pedestrians, numbers.Integral) or pedestrians < 0
-    ):
-        raise ValueError(f"pedestrians must be an int >= 0, got {pedestrians!r}.")
-    seed = _seed_from(random_state)
+    prof = _scene_sensor(
+        length,
+        sensor,
+        speed,
+        clutter,
+        object_density,
+        (road_width, sidewalk_width),
+        pedestrians,
+    )
+    seed = seed_from(random_state)
     rng = np.random.default_rng([seed, 424242])
     length = float(length)
     st = _Street(rng, length, road_width, sidewalk_width)
 
-    # --------------------------------------------------------------- layout
+    # layout: facades with gaps, ground, lined objects, pedestrians, clutter
     facade_pieces, gaps = _facades(st, rng)
     ground_pieces = _ground_pieces(st, rng, gaps)
-    objects = []  # (label, rows, model)
-    park = st.rw / 2 - 1.0
-    for side in (-1.0, 1.0):
-
-        def vyaw(label, side=side):
-            return (0.0 if side < 0 else np.pi) + rng.normal(0, 0.04)
-
-        objects += _line_objects(
-            rng,
-            st,
-            _VEHICLES,
-            _VEHICLE_P,
-            side * park,
-            (0.6, 7.0),
-            st.road_z,
-            vyaw,
-            0.8 * object_density,
-        )
-        y_furn = side * (st.rw / 2 + st.curb_w + min(0.7, st.sw * 0.3))
-        objects += _line_objects(
-            rng,
-            st,
-            _FURNITURE,
-            _FURNITURE_P,
-            y_furn,
-            (3.0, 14.0),
-            st.walk_z,
-            lambda label: rng.uniform(0, 2 * np.pi),
-            object_density,
-        )
+    objects = _lined_objects(st, rng, object_density)
     n_ped = int(round(length / 15.0)) if pedestrians is None else int(pedestrians)
-    for _ in range(n_ped):
-        side = rng.choice([-1.0, 1.0])
-        m = build_model("pedestrian", rng)
-        pyaw = rng.uniform(0, 2 * np.pi)
-        rows, lo, hi = place(m, pyaw)
-        x = rng.uniform(1.0, length - 1.0) if length > 2 else length / 2
-        y = side * rng.uniform(
-            st.rw / 2 + st.curb_w + 1.0, max(st.back - 0.5, st.rw / 2 + st.curb_w + 1.1)
-        )
-        # keep clear of other objects on the sidewalk
-        clash = any(
-            abs(0.5 * (rows_extent(o[1])[0][0] + rows_extent(o[1])[1][0]) - x) < 1.0
-            and np.sign(o[1][0, 5]) == side
-            and o[0] not in _VEHICLES
-            for o in objects
-        )
-        if clash:
-            continue
-        objects.append(
-            (
-                "pedestrian",
-                transform_rows(rows, np.eye(3), (x, y, st.walk_z(x, y))),
-                m,
-                pyaw,
-            )
-        )
-
+    objects += _pedestrians(st, rng, n_ped, objects)
     if clutter:
         crng = np.random.default_rng([seed, 515151])
         objects += _clutter_objects(st, crng, gaps, objects, object_density)
 
-    # ---------------------------------------------------------- primitives
-    blocks, chunks, labels_of, inst_of = [], [], [], []
-    table = {
-        k: []
-        for k in (
-            "instance",
-            "label",
-            "x",
-            "y",
-            "z",
-            "yaw",
-            "length",
-            "width",
-            "height",
-        )
-    }
-    for inst, (label, rows, m, yaw) in enumerate(objects):
-        order, b = chunk_order(rows)
-        blocks.append(rows[order])
-        chunks.append(b)
-        labels_of.append(label)
-        inst_of.append(inst)
-        lo, hi = rows_extent(rows)
-        table["instance"].append(inst)
-        table["label"].append(label)
-        table["x"].append(0.5 * (lo[0] + hi[0]))
-        table["y"].append(0.5 * (lo[1] + hi[1]))
-        table["z"].append(lo[2])
-        table["yaw"].append(float(np.mod(yaw, 2 * np.pi)))
-        table["length"].append(m.length)
-        table["width"].append(m.width)
-        table["height"].append(m.height)
-    for label, rows in facade_pieces + ground_pieces:
-        order, b = chunk_order(rows, leaf=16)
-        blocks.append(rows[order])
-        chunks.append(b)
-        labels_of.append(label)
-        inst_of.append(-1)
-    sizes = np.array([b.shape[0] for b in blocks])
-    starts = np.concatenate([[0], np.cumsum(sizes)])
-    prims = np.concatenate(blocks, axis=0)
-    index = SceneIndex(prims, np.column_stack([starts[:-1], starts[1:]]), chunks)
-    label_names = list(SCENE_CLASSES)
-    lab_idx = np.array([label_names.index(lb) for lb in labels_of])
-    prim_obj = np.repeat(np.arange(len(blocks)), sizes)
-
-    # --------------------------------------------------------------- drive
+    index, prims, prim_obj, lab_idx, inst_of, base = _scene_primitives(
+        objects, facade_pieces + ground_pieces
+    )
     lane_y = -(st.rw / 2 - 3.5)  # right-hand lane, next to the parking strip
     t0, t1 = -margin / prof.speed, (length + margin) / prof.speed
-    out_p, out_o, out_t, out_int = [], [], [], []
-    key = 0
-    gen = _trajectory_rays(prof, rng, st, lane_y, t0, t1)
-    for o, d, _ring, t in progress(gen, verbose=verbose, desc="scanning street"):
-        th, ph, cs = index.cast(
-            o,
-            d,
-            key0=key,
-            tmin=prof.min_range,
-            tmax=prof.max_range,
-            seed=seed,
-            detection_range=prof.detection_range,
-            dropout=prof.dropout,
-        )
-        key += o.shape[0]
-        ok = np.flatnonzero(ph >= 0)
-        r = th[ok] + rng.normal(0, prof.range_noise, ok.size)
-        out_p.append(o[ok] + r[:, None] * d[ok])
-        obj = prim_obj[ph[ok]]
-        out_o.append(obj)
-        out_t.append(t[ok])
-        out_int.append(intensity(prims[ph[ok], 1], cs[ok], r, prof, rng))
-    pts = np.concatenate(out_p) if out_p else np.zeros((0, 3))
-    obj = np.concatenate(out_o) if out_o else np.zeros(0, dtype=np.int64)
-    tt = np.concatenate(out_t) if out_t else np.zeros(0)
-    inten = np.concatenate(out_int) if out_int else np.zeros(0)
-    order = morton_order(pts)
+    pts, hit, tt, inten = _drive(
+        prof, rng, st, lane_y, t0, t1, index, prims, seed, verbose
+    )
+    obj = prim_obj[hit]
+    order = _morton_sort(pts)
     pts, obj, tt, inten = pts[order], obj[order], tt[order], inten[order]
-    names = np.array(label_names, dtype=object)
+    names = np.array(SCENE_CLASSES, dtype=object)
     labels = names[lab_idx[obj]]
-    instance = np.asarray(inst_of, dtype=np.int64)[obj]
-    ground = np.isin(lab_idx[obj], [label_names.index(g) for g in GROUND_CLASSES])
-
-    # ------------------------------------------------------ object table
-    n_inst = len(objects)
-    cnt = np.bincount(instance[instance >= 0], minlength=n_inst)
-    bb = {
-        k: np.full(n_inst, np.nan)
-        for k in ("xmin", "ymin", "zmin", "xmax", "ymax", "zmax")
-    }
-    has = instance >= 0
-    if has.any():
-        for a, ax in enumerate("xyz"):
-            lo = np.full(n_inst, np.inf)
-            hi = np.full(n_inst, -np.inf)
-            np.minimum.at(lo, instance[has], pts[has, a])
-            np.maximum.at(hi, instance[has], pts[has, a])
-            seen = cnt > 0
-            bb[ax + "min"][seen] = lo[seen]
-            bb[ax + "max"][seen] = hi[seen]
-    table = {k: np.asarray(v) for k, v in table.items()}
-    table["label"] = table["label"].astype(object)
-    table.update(bb)
-    table["n_points"] = cnt
-    ts = np.arange(t0, t1 + 1e-9, 0.1)
-    traj = {
-        "time": ts,
-        "x": prof.speed * ts,
-        "y": np.full(ts.size, lane_y),
-        "z": st.road_z(prof.speed * ts, lane_y) + prof.height,
-        "heading": np.zeros(ts.size),
-    }
+    instance = inst_of[obj]
+    ground = np.isin(lab_idx[obj], [SCENE_CLASSES.index(g) for g in GROUND_CLASSES])
+    table = _object_table(base, instance, pts, len(objects))
+    traj = _trajectory_table(prof, st, lane_y, t0, t1)
     try:
         import pandas as pd
 

@@ -1,4 +1,4 @@
-"""Simulated mobile-lidar scanner: street objects and street scenes.
+"""Simulated mobile-lidar scanner: labelled street objects.
 
 The scanner casts every beam of a sensor (a spinning Velodyne HDL-64E-like
 multi-beam sensor, or an Optech Lynx-like pair of profile scanners on a
@@ -22,7 +22,9 @@ segmentation; ground returns are not part of a segment except for what a
 ground filter leaves (``ground_contact``, see :mod:`._sim_effects` for this
 and the other realism effects). Besides the named :data:`CLASSES` the
 simulator draws background clutter as the class ``"other"``
-(:mod:`._sim_clutter`).
+(:mod:`._sim_clutter`). Whole streets scanned along a trajectory are
+simulated by :func:`~sklearn_mls.datasets.make_street_scene`
+(:mod:`._sim_scene`).
 
 Examples
 --------
@@ -37,6 +39,7 @@ True
 from __future__ import annotations
 
 import numbers
+from typing import NamedTuple
 
 import numpy as np
 
@@ -44,9 +47,9 @@ from .._segments import SegmentArray
 from ..utils._progress import progress
 from ._sim_clutter import OTHER, build_clutter
 from ._sim_effects import ground_contact, mixed_pixels, truncation_mask
-from ._sim_models import CLASSES, build_model, occluder, place
+from ._sim_models import CLASSES, VEHICLES, build_model, occluder, place
+from ._sim_params import check_flag, seed_from
 from ._sim_raycast import cast, chunk_order, rows_extent, transform_rows, zplane_row
-from ._sim_scene import make_street_scene
 from ._sim_sensors import (
     SensorProfile,
     get_sensor,
@@ -61,7 +64,6 @@ __all__ = [
     "SensorProfile",
     "get_sensor",
     "make_street_objects",
-    "make_street_scene",
 ]
 
 _ATTRIBUTES = ("intensity", "range", "ring", "time")
@@ -117,27 +119,6 @@ def _resolve_counts(n_samples_per_class, classes, clutter=False):
         if n < 0:
             raise ValueError(f"n_samples_per_class for {c!r} must be >= 0, got {n}.")
     return counts
-
-
-def _seed_from(random_state):
-    if random_state is None:
-        return int(np.random.SeedSequence().entropy % (2**63))
-    if isinstance(random_state, np.random.RandomState):
-        return int(random_state.randint(0, 2**31 - 1))
-    if isinstance(random_state, np.random.Generator):
-        return int(random_state.integers(0, 2**63 - 1))
-    if isinstance(random_state, numbers.Integral) and not isinstance(
-        random_state, bool
-    ):
-        if random_state < 0:
-            raise ValueError(
-                f"random_state must be a non-negative int, got {random_state}."
-            )
-        return int(random_state)
-    raise ValueError(
-        "random_state must be None, an int, a RandomState or a Generator, "
-        f"got {random_state!r}."
-    )
 
 
 def _log_uniform(rng, lo, hi):
@@ -199,7 +180,6 @@ def _place_occluders(rng, s_xy, lo, hi, occlusion):
     return rows
 
 
-_VEHICLES = ("car", "van", "ute", "4wd", "truck", "bus")
 _ROW_P = np.array([0.5, 0.1, 0.1, 0.2, 0.05, 0.05])  # neighbours in a parked row
 _SMALL = ("bush", "bin", "bollards", "cabinet", "bench", "pole", "traffic_sign")
 _BEHIND = ("tree", "pole", "traffic_sign", "street_light", "bush", "bin", "cabinet")
@@ -214,18 +194,18 @@ def _neighbour(rng, label, model, yaw, s_xy):
     primitive rows, or None when the neighbour would stand on the sensor.
     """
     along = 0.0
-    if label in _VEHICLES and rng.random() < 0.55:
-        nb = build_model(_VEHICLES[rng.choice(len(_VEHICLES), p=_ROW_P)], rng)
+    if label in VEHICLES and rng.random() < 0.55:
+        nb = build_model(VEHICLES[rng.choice(len(VEHICLES), p=_ROW_P)], rng)
         nyaw = yaw + rng.normal(0, 0.05) + (np.pi if rng.random() < 0.2 else 0.0)
         gap = model.length / 2 + rng.uniform(0.3, 1.4) + nb.length / 2
         a = yaw + (0.0 if rng.random() < 0.5 else np.pi)
     else:
-        kinds = _BEHIND if label in _VEHICLES else _SMALL
+        kinds = _BEHIND if label in VEHICLES else _SMALL
         kind = kinds[rng.integers(len(kinds))]
         nb = build_model(kind, rng) if kind in CLASSES else build_clutter(rng, kind)[1]
         nyaw = rng.uniform(0, 2 * np.pi)
         size = 0.5 * max(nb.length, nb.width)
-        if label in _VEHICLES:  # on the sidewalk, on the far side from the road
+        if label in VEHICLES:  # on the sidewalk, on the far side from the road
             a = yaw + np.pi / 2
             if np.cos(a) * s_xy[0] + np.sin(a) * s_xy[1] > 0:
                 a += np.pi
@@ -315,7 +295,7 @@ def _draw_one(label, sensor, rng, occlusion, distance, erng=None, effects=None):
         if model.front_only:
             beta = yaw + np.pi / 2 + rng.normal(0, 0.05)
         heading = beta + (np.pi / 2 if rng.random() < 0.5 else -np.pi / 2)
-        if label in ("car", "van", "ute", "4wd", "truck", "bus"):
+        if label in VEHICLES:
             yaw = heading + (0.0 if rng.random() < 0.5 else np.pi) + rng.normal(0, 0.05)
             meta["yaw"] = yaw
         rows, lo, hi = place(model, yaw)
@@ -415,25 +395,26 @@ def _apply_effects(
     return sel[order], r[order]
 
 
-def _simulate_batch(
-    labels,
-    pending,
-    sensor,
-    seed,
-    attempt,
-    occlusion,
-    distance,
-    min_points,
-    attributes,
-    results,
-    metas,
-    effects,
-):
+class _Run(NamedTuple):
+    """Validated settings of one :func:`make_street_objects` call."""
+
+    labels: list
+    sensor: SensorProfile
+    seed: int
+    occlusion: float
+    distance: tuple
+    min_points: int
+    attributes: tuple
+    effects: dict
+
+
+def _simulate_batch(run, pending, attempt, results, metas):
     """Draw and scan the ``pending`` objects in one ray-casting call.
 
     Fills ``results`` / ``metas`` for objects with enough returns and returns
     the indices that must be re-drawn.
     """
+    labels, sensor, seed, effects = run.labels, run.sensor, run.seed, run.effects
     batch = []
     for i in pending:
         rng = np.random.default_rng([seed, i, attempt])
@@ -443,8 +424,8 @@ def _simulate_batch(
                 labels[i],
                 sensor,
                 rng,
-                occlusion,
-                distance,
+                run.occlusion,
+                run.distance,
                 erng,
                 effects,
             )
@@ -512,7 +493,7 @@ def _simulate_batch(
     refl = prims[p_hit[idx], 1]
     oo = o[obj[idx]] if sensor.kind == "spinning" else o[idx]
     cols = [oo + r[:, None] * d[idx]]
-    for a in attributes:
+    for a in run.attributes:
         if a == "intensity":
             cols.append(intensity(refl, cos[idx], r, sensor, rng)[:, None])
         elif a == "range":
@@ -526,7 +507,7 @@ def _simulate_batch(
     off = np.concatenate([[0], np.cumsum(counts)])
     still = []
     for k, i in enumerate(pending):
-        if counts[k] < min_points:
+        if counts[k] < run.min_points:
             still.append(i)
             continue
         results[i] = pts[off[k] : off[k + 1]]
@@ -556,6 +537,151 @@ def _resolve_effects(sensor, *, distance_law, **probabilities):
         distance_law = "area" if sensor.kind == "spinning" else "uniform"
     effects["distance_law"] = distance_law
     return effects
+
+
+def _check_count(name, value):
+    """``value`` if it is an int >= 1, else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ValueError(f"{name} must be an int >= 1, got {value!r}.")
+    return value
+
+
+def _resolve_attributes(attributes):
+    if isinstance(attributes, str):
+        attributes = (attributes,)
+    attributes = tuple(attributes)
+    bad = [a for a in attributes if a not in _ATTRIBUTES]
+    if bad:
+        raise ValueError(
+            f"unknown attribute(s) {bad}; valid ones are {list(_ATTRIBUTES)}."
+        )
+    return attributes
+
+
+def _resolve_distance(distance, sensor):
+    if distance is None:
+        distance = sensor.object_distance
+    distance = tuple(float(v) for v in distance)
+    if len(distance) != 2 or not 0 < distance[0] <= distance[1]:
+        raise ValueError(
+            f"distance must be (lo, hi) with 0 < lo <= hi, got {distance!r}."
+        )
+    return distance
+
+
+def _simulate_all(run, max_attempts, verbose):
+    """Scan every object, re-drawing those with too few returns.
+
+    Returns the objects' segments, their labels and metadata rows, in
+    ``run.labels`` order.
+    """
+    n = len(run.labels)
+    results = [None] * n
+    metas = [None] * n
+    pending = list(range(n))
+    for attempt in progress(
+        range(max_attempts), verbose=verbose, desc="simulating objects"
+    ):
+        if not pending:
+            break
+        still = []
+        # batches of objects keep the ray arrays small (memory, cache)
+        for b0 in range(0, len(pending), _BATCH):
+            still += _simulate_batch(
+                run, pending[b0 : b0 + _BATCH], attempt, results, metas
+            )
+        pending = still
+    if pending:
+        raise RuntimeError(
+            f"{len(pending)} object(s) (first: {run.labels[pending[0]]!r}) got "
+            f"fewer than min_points={run.min_points} returns in {max_attempts} "
+            "attempts; lower min_points or the distance range."
+        )
+    y = np.empty(n, dtype=object)
+    y[:] = run.labels
+    return _segments(results, run.attributes), y, metas
+
+
+_META_KEYS = (
+    "distance",
+    "sensor_x",
+    "sensor_y",
+    "sensor_z",
+    "heading",
+    "yaw",
+    "length",
+    "width",
+    "height",
+    "n_points",
+    "n_rays",
+    "n_occluders",
+    "attempts",
+    "kind",
+    "truncated",
+)
+
+
+def _metadata(y, sensor, metas):
+    """One row per object (a DataFrame; a dict of arrays without pandas)."""
+    n = len(y)
+    table = {"label": y.copy(), "sensor": np.full(n, sensor.name, dtype=object)}
+    for key in _META_KEYS:
+        table[key] = np.array([m[key] for m in metas]) if n else np.zeros(0)
+    table["kind"] = table["kind"].astype(object)
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - pandas is optional
+        return table
+    return pd.DataFrame(table)
+
+
+def _validated_run(
+    n_samples_per_class,
+    classes,
+    sensor,
+    random_state,
+    *,
+    clutter,
+    min_points,
+    occlusion,
+    attributes,
+    distance,
+    max_attempts,
+    **effects,
+):
+    """Check :func:`make_street_objects`' arguments; returns the run settings.
+
+    A ValueError names the first offending argument; the seed is drawn from
+    ``random_state`` last, once every argument is valid.
+    """
+    clutter = check_flag("clutter", clutter)
+    counts = _resolve_counts(n_samples_per_class, classes, clutter)
+    sensor = get_sensor(sensor)
+    effects = _resolve_effects(sensor, **effects)
+    _check_count("min_points", min_points)
+    if not isinstance(occlusion, numbers.Real) or not 0 <= occlusion <= 1:
+        raise ValueError(f"occlusion must be a float in [0, 1], got {occlusion!r}.")
+    attributes = _resolve_attributes(attributes)
+    distance = _resolve_distance(distance, sensor)
+    _check_count("max_attempts", max_attempts)
+    return _Run(
+        labels=[c for c, n in counts.items() for _ in range(n)],
+        sensor=sensor,
+        seed=seed_from(random_state),
+        occlusion=occlusion,
+        distance=distance,
+        min_points=min_points,
+        attributes=attributes,
+        effects=effects,
+    )
+
+
+def _segments(results, attributes):
+    """The objects' point arrays as one SegmentArray."""
+    columns = ("x", "y", "z", *attributes)
+    if not results:
+        return SegmentArray(np.zeros((0, len(columns))), [0], columns)
+    return SegmentArray.from_list(results, columns=columns, dtype=np.float64)
 
 
 def make_street_objects(
@@ -661,9 +787,8 @@ def make_street_objects(
         parked row beside a vehicle, a small thing (bush, bin, bollards,
         cabinet, bench, pole, sign) beside anything else. The label is kept.
 
-        With ``clutter=False``, the four effects at 0 and
-        ``distance_law="log-uniform"``, the output is the
-        same as the simulator's before these options existed.
+        With ``clutter=False``, these four at 0 and ``distance_law="log-uniform"``
+        the objects are plain first-hit scans, without any realism effect.
 
     Returns
     -------
@@ -688,115 +813,24 @@ def make_street_objects(
     >>> bool((meta["n_points"] == X.lengths).all())
     True
     """
-    if not isinstance(clutter, (bool, np.bool_)):
-        raise ValueError(f"clutter must be True or False, got {clutter!r}.")
-    counts = _resolve_counts(n_samples_per_class, classes, bool(clutter))
-    sensor = get_sensor(sensor)
-    effects = _resolve_effects(
+    run = _validated_run(
+        n_samples_per_class,
+        classes,
         sensor,
+        random_state,
+        clutter=clutter,
+        min_points=min_points,
+        occlusion=occlusion,
+        attributes=attributes,
+        distance=distance,
+        max_attempts=max_attempts,
         truncation=truncation,
         mixed_pixels=mixed_pixels,
         ground_contact=ground_contact,
         neighbours=neighbours,
         distance_law=distance_law,
     )
-    if (
-        isinstance(min_points, bool)
-        or not isinstance(min_points, numbers.Integral)
-        or min_points < 1
-    ):
-        raise ValueError(f"min_points must be an int >= 1, got {min_points!r}.")
-    if not isinstance(occlusion, numbers.Real) or not 0 <= occlusion <= 1:
-        raise ValueError(f"occlusion must be a float in [0, 1], got {occlusion!r}.")
-    if isinstance(attributes, str):
-        attributes = (attributes,)
-    attributes = tuple(attributes)
-    bad = [a for a in attributes if a not in _ATTRIBUTES]
-    if bad:
-        raise ValueError(
-            f"unknown attribute(s) {bad}; valid ones are {list(_ATTRIBUTES)}."
-        )
-    if distance is None:
-        distance = sensor.object_distance
-    distance = tuple(float(v) for v in distance)
-    if len(distance) != 2 or not 0 < distance[0] <= distance[1]:
-        raise ValueError(
-            f"distance must be (lo, hi) with 0 < lo <= hi, got {distance!r}."
-        )
-    if (
-        isinstance(max_attempts, bool)
-        or not isinstance(max_attempts, numbers.Integral)
-        or max_attempts < 1
-    ):
-        raise ValueError(f"max_attempts must be an int >= 1, got {max_attempts!r}.")
-    seed = _seed_from(random_state)
-
-    labels = [c for c, n in counts.items() for _ in range(n)]
-    n = len(labels)
-    results = [None] * n
-    metas = [None] * n
-    pending = list(range(n))
-    for attempt in progress(
-        range(max_attempts), verbose=verbose, desc="simulating objects"
-    ):
-        if not pending:
-            break
-        still = []
-        # batches of objects keep the ray arrays small (memory, cache)
-        for b0 in range(0, len(pending), _BATCH):
-            still += _simulate_batch(
-                labels,
-                pending[b0 : b0 + _BATCH],
-                sensor,
-                seed,
-                attempt,
-                occlusion,
-                distance,
-                min_points,
-                attributes,
-                results,
-                metas,
-                effects,
-            )
-        pending = still
-    if pending:
-        raise RuntimeError(
-            f"{len(pending)} object(s) (first: {labels[pending[0]]!r}) got fewer than "
-            f"min_points={min_points} returns in {max_attempts} attempts; lower "
-            "min_points or the distance range."
-        )
-    columns = ("x", "y", "z", *attributes)
-    if n == 0:
-        segments = SegmentArray(np.zeros((0, len(columns))), [0], columns)
-    else:
-        segments = SegmentArray.from_list(results, columns=columns, dtype=np.float64)
-    y = np.empty(n, dtype=object)
-    y[:] = labels
+    segments, y, metas = _simulate_all(run, max_attempts, verbose)
     if not return_metadata:
         return segments, y
-    keys = [
-        "distance",
-        "sensor_x",
-        "sensor_y",
-        "sensor_z",
-        "heading",
-        "yaw",
-        "length",
-        "width",
-        "height",
-        "n_points",
-        "n_rays",
-        "n_occluders",
-        "attempts",
-        "kind",
-        "truncated",
-    ]
-    table = {"label": y.copy(), "sensor": np.full(n, sensor.name, dtype=object)}
-    for key in keys:
-        table[key] = np.array([m[key] for m in metas]) if n else np.zeros(0)
-    table["kind"] = table["kind"].astype(object)
-    try:
-        import pandas as pd
-    except ImportError:  # pragma: no cover - pandas is optional
-        return segments, y, table
-    return segments, y, pd.DataFrame(table)
+    return segments, y, _metadata(y, run.sensor, metas)
