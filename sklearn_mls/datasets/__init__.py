@@ -33,8 +33,8 @@ _LAZY = {
     "get_data_home": "._loaders",
     "load_sydney_urban_objects": "._sydney",
     "fetch_sydney_urban_objects": "._sydney",
-    "read_sydney_bin": "._sydney",
-    "read_sydney_csv": "._sydney",
+    "read_sydney_bin": "._sydney_format",
+    "read_sydney_csv": "._sydney_format",
     # real street scans with per-point labels
     "read_kitti_bin": "._street",
     "read_kitti_calib": "._street",

@@ -30,6 +30,7 @@ from sklearn.utils import Bunch
 from .._segments import SegmentArray
 from ..utils._progress import progress
 from ._io import PointCloudFileError, read_las, read_xyz
+from ._sydney_format import read_sydney_bin
 
 __all__ = [
     "get_data_home",
@@ -104,8 +105,6 @@ def _default_reader(path):
     if suffix == ".npy":
         return _npy(path)
     if suffix == ".bin":
-        from ._sydney import read_sydney_bin
-
         return read_sydney_bin(path)
     return read_xyz(path)
 
