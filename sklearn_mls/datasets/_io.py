@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -213,6 +214,31 @@ def _class_names(info, attrs):
     return names
 
 
+@contextmanager
+def _open_checked(path, attributes):
+    """Open a LAS/LAZ file and check its header and the requested attributes.
+
+    Yields the open laspy reader, the header as :func:`las_header` reports
+    it and the attribute names to read; the reader is closed on exit.
+    Failures raise :class:`PointCloudFileError` naming the file.
+    """
+    laspy = _laspy()
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
+    try:
+        reader = laspy.open(path)
+    except Exception as exc:  # noqa: BLE001 - every parser failure is reported
+        raise _wrap(path, exc) from exc
+    with reader:
+        try:
+            info = _header_info(reader.header, path)
+            _check_las_size(path, reader.header)
+        except Exception as exc:  # noqa: BLE001
+            raise _wrap(path, exc) from exc
+        names = _resolve_attributes(attributes, info["dimensions"], path)
+        yield reader, info, names
+
+
 def read_las(path, attributes="default", *, sort=None, sort_cell=None):
     """Read a LAS or LAZ file into coordinates and per-point attributes.
 
@@ -228,8 +254,8 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
         name raises ``ValueError`` listing the available ones).
     sort : {None, "morton"}, default=None
         ``"morton"`` returns the points (and attributes) in Morton order,
-        which speeds up later per-point stages (DESIGN §6); ``order`` in the
-        result maps back to the file order.
+        which speeds up later per-point stages (points near in space are
+        near in memory); ``order`` in the result maps back to the file order.
     sort_cell : float, default=None
         Grid cell of the Morton sort (file units); ``None`` is the finest.
 
@@ -265,24 +291,11 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
     >>> scan.class_names[64]
     'car'
     """
-    laspy = _laspy()
     if sort not in (None, "morton"):
         raise ValueError(f"sort must be None or 'morton', got {sort!r}.")
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
-    try:
-        reader = laspy.open(path)
-    except Exception as exc:  # noqa: BLE001 - every parser failure is reported
-        raise _wrap(path, exc) from exc
-    with reader:
+    with _open_checked(path, attributes) as (reader, info, names):
         header = reader.header
-        try:
-            info = _header_info(header, path)
-            _check_las_size(path, header)
-        except Exception as exc:  # noqa: BLE001
-            raise _wrap(path, exc) from exc
-        names = _resolve_attributes(attributes, info["dimensions"], path)
         try:
             pts = reader.read_points(header.point_count)
         except Exception as exc:  # noqa: BLE001
@@ -362,25 +375,12 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
     >>> [len(c.points) for c in iter_las_chunks(path, chunk_size=1000)]
     [1000, 1000, 500]
     """
-    laspy = _laspy()
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
-    try:
-        reader = laspy.open(path)
-    except Exception as exc:  # noqa: BLE001
-        raise _wrap(path, exc) from exc
-    with reader:
+    with _open_checked(path, attributes) as (reader, info, names):
         header = reader.header
-        try:
-            info = _header_info(header, path)
-            _check_las_size(path, header)
-        except Exception as exc:  # noqa: BLE001
-            raise _wrap(path, exc) from exc
-        names = _resolve_attributes(attributes, info["dimensions"], path)
         total = int(header.point_count)
         start = 0
         while start < total:
