@@ -16,6 +16,7 @@ from sklearn_mls.datasets._sim_raycast import (
     cast,
     cone_row,
     ellipsoid_rows,
+    rows_extent,
     triangle_rows,
 )
 
@@ -275,6 +276,30 @@ def test_porous_tree_canopy_lets_beams_through():
     solid[:, 2] = 0.0
     _, hit_solid, _ = cast(o, d, solid)
     assert (hit_porous >= 0).sum() < (hit_solid >= 0).sum()
+
+
+def test_every_class_has_a_model_builder():
+    from sklearn_mls.datasets._sim_models import VEHICLES, build_model
+
+    assert set(VEHICLES) <= set(CLASSES)
+    for label in CLASSES:
+        m = build_model(label, np.random.default_rng(0))
+        assert m.rows.shape[0] > 0 and m.rows.shape[1] == 24
+        assert m.height > 0 and m.length > 0 and m.width > 0
+
+
+def test_stretch_x_scales_lengths_and_keeps_the_caller_rows():
+    from sklearn_mls.datasets._sim_parts import stretch_x
+
+    rows = np.vstack(
+        [box_row((1.0, 0.0, 0.5), (0.5, 0.2, 0.5)), box_row((-1.0, 0, 0.5), (0.5,) * 3)]
+    )
+    before = rows.copy()
+    lo, hi = rows_extent(stretch_x(rows, 2.0))
+    np.testing.assert_allclose([lo[0], hi[0]], [-3.0, 3.0])
+    np.testing.assert_array_equal(rows, before)
+    lo, hi = rows_extent(stretch_x(rows, 0.5))
+    np.testing.assert_allclose([lo[0], hi[0]], [-0.75, 0.75])
 
 
 # ------------------------------------------------------------------ scene
