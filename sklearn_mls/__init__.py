@@ -8,7 +8,7 @@ as the user set it.
 
 from importlib import import_module
 
-from ._domain import UNLABELED, UNLABELED_STR
+from ._domain import UNLABELED, UNLABELED_STR, TransferLearningWarning
 from ._persist import ModelFileError, load_model, read_model_header, save_model
 from ._segments import RaggedArray, SegmentArray, check_segments
 from ._version import __version__
@@ -24,6 +24,7 @@ _LAZY = {
     "VoxNetFeaturizer": ".deep",
     "CDANClassifier": ".deep",
     "MultiClassTrAdaBoostClassifier": "._tradaboost",
+    "DomainAdaptiveClassifier": "._domain_adaptive",
     "GroundFilter": "._scene",
     "ConnectedComponentSegmenter": "._scene",
     "SceneSegmenter": "._scene",
@@ -34,6 +35,7 @@ __all__ = [
     "UNLABELED_STR",
     "RaggedArray",
     "SegmentArray",
+    "TransferLearningWarning",
     "__version__",
     "ModelFileError",
     "check_segments",

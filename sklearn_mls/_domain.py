@@ -18,6 +18,7 @@ __all__ = [
     "UNLABELED",
     "UNLABELED_STR",
     "DomainAwareMixin",
+    "TransferLearningWarning",
     "check_sample_domain",
     "source_mask",
     "target_mask",
@@ -28,6 +29,17 @@ __all__ = [
 UNLABELED = -1
 #: Label of an unlabelled sample when class labels are strings.
 UNLABELED_STR = "__unlabeled__"
+
+
+class TransferLearningWarning(UserWarning):
+    """A transfer-learning estimator changed course or fell back.
+
+    Raised (as a warning) when, for instance, boosting for transfer finds a
+    round no better than chance on the target samples and restarts or falls
+    back to pooled training, or when a domain-adaptive model selection has too
+    few labelled target samples to tell its candidates apart. The message says
+    what happened and what the estimator did instead.
+    """
 
 
 def check_sample_domain(sample_domain, n_samples, *, input_name="sample_domain"):

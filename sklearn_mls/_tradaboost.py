@@ -30,6 +30,7 @@ from sklearn.utils.validation import (
 
 from ._domain import (
     DomainAwareMixin,
+    TransferLearningWarning,
     check_sample_domain,
     unlabeled_mask,
 )
@@ -77,14 +78,17 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
     ----------
     estimator : object, default=None
         The base classifier. ``None`` means a depth-2
-        :class:`~sklearn.tree.DecisionTreeClassifier`. A classifier whose
+        :class:`~sklearn.tree.DecisionTreeClassifier` (deeper trees fit the
+        few target samples at once and lost on real DALES -> LiDARNet
+        features; stumps lost on global shape features). A classifier whose
         ``fit`` takes ``sample_weight`` is fit with the weights ``p^t``; any
         other is fit on a weighted resample (drawn with replacement with
         probabilities ``p^t``, ``n_samples`` draws) instead.
 
-    n_estimators : int, default=50
+    n_estimators : int, default=200
         The number of boosting rounds ``N`` (fewer when boosting stops early).
-        It also sets ``beta``.
+        It also sets ``beta``. 200 rounds scored at least as well as 50 or 100
+        on the real DALES -> LiDARNet benchmark.
 
     learning_rate : float, default=1.0
         Shrinks ``alpha_t``; as in :class:`~sklearn.ensemble.AdaBoostClassifier`.
@@ -116,6 +120,27 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         multiplied by ``sample_weight``). ``1.0`` weights every sample the same,
         as the original TrAdaBoost; ``"balanced"`` gives the source and the
         target the same total initial weight.
+
+    on_chance : {"pooled", "balanced", "stop"}, default="pooled"
+        What to do when, with source samples present, a round's learner is no
+        better than chance on the target (weighted error ``>= 1 - 1/K``)
+        before ``max(2, ceil(n_estimators / 10))`` rounds were kept: the
+        ensemble collapses to a learner or two (typically when the source
+        outweighs the target and the learners follow the source). Each case
+        issues a :class:`~sklearn_mls.TransferLearningWarning` saying what
+        happened.
+
+        - ``"pooled"``: fall back to pooled boosting (SAMME over source and
+          target samples alike, i.e. scikit-learn's AdaBoost on the pooled
+          set), the choice that won on real DALES -> LiDARNet features;
+        - ``"balanced"``: first restart with the source and the target given
+          the same total weight, then fall back to pooled boosting if that
+          collapses too;
+        - ``"stop"``: the thesis' Algorithm 1 as written: drop the round and
+          stop (``ValueError`` when it is the first round), with the warning.
+
+        A chance round after that many rounds stops boosting, as in SAMME.
+        ``fit_strategy_`` records what was fit.
 
     random_state : int, RandomState instance or None, default=None
         Seeds the base estimator of each round exactly as
@@ -169,6 +194,11 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
     feature_importances_ : ndarray of shape (n_features,)
         ``alpha``-weighted mean of the base estimators' importances.
 
+    fit_strategy_ : {"tradaboost", "tradaboost-balanced", "pooled"}
+        What the ensemble is: TrAdaBoost as asked, TrAdaBoost restarted with
+        balanced source and target weight, or pooled boosting (see
+        ``on_chance``).
+
     n_features_in_ : int
         Number of features seen during :term:`fit`.
 
@@ -188,6 +218,10 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
     marker (:data:`~sklearn_mls.UNLABELED` / :data:`~sklearn_mls.UNLABELED_STR`)
     are left out too (TrAdaBoost is supervised); at least one labelled target
     sample is needed.
+
+    The thesis' Algorithm 1 exactly (no restart, no fallback) is
+    ``on_chance="stop"`` with ``source_weight=1.0`` and the correction of
+    choice; only the warning is added.
 
     References
     ----------
@@ -222,6 +256,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             Interval(Real, 0, None, closed="neither"),
             StrOptions({"balanced"}),
         ],
+        "on_chance": [StrOptions({"pooled", "balanced", "stop"})],
         "random_state": ["random_state"],
     }
 
@@ -232,10 +267,11 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         self,
         estimator=None,
         *,
-        n_estimators=50,
+        n_estimators=200,
         learning_rate=1.0,
         correction="binary",
         source_weight=1.0,
+        on_chance="pooled",
         random_state=None,
     ):
         self.estimator = estimator
@@ -243,6 +279,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         self.learning_rate = learning_rate
         self.correction = correction
         self.source_weight = source_weight
+        self.on_chance = on_chance
         self.random_state = random_state
 
     def _check_X(self, X):
@@ -314,16 +351,6 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
                 "with positive weight (sample_domain < 0); got none."
             )
 
-        if self.source_weight == "balanced":
-            w_src = sample_weight[is_target].sum() / max(
-                sample_weight[is_source].sum(), np.finfo(float).tiny
-            )
-        else:
-            w_src = float(self.source_weight)
-        if n_source:
-            sample_weight[is_source] *= w_src
-        sample_weight /= sample_weight.sum()
-
         self._validate_estimator(default=DecisionTreeClassifier(max_depth=2))
         self._use_sample_weight = has_fit_parameter(self.estimator_, "sample_weight")
         self.classes_ = np.unique(y)
@@ -335,16 +362,94 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             else 1.0
         )
 
+        # attempts: as asked; then (on_chance="balanced") the source and the
+        # target given the same total weight; then (unless on_chance="stop")
+        # pooled boosting, SAMME over every sample
+        plan = [("tradaboost", self.source_weight)]
+        if n_source and self.on_chance == "balanced":
+            balanced = self._source_factor("balanced", sample_weight, is_source)
+            start = self._source_factor(self.source_weight, sample_weight, is_source)
+            if start > balanced * (1 + 1e-9):
+                plan.append(("tradaboost-balanced", "balanced"))
+        if n_source and self.on_chance != "stop":
+            plan.append(("pooled", self.source_weight))
+        for attempt, (strategy, source_weight) in enumerate(plan):
+            w = sample_weight.copy()
+            if n_source:
+                w[is_source] *= self._source_factor(source_weight, w, is_source)
+            w /= w.sum()
+            pooled = strategy == "pooled"
+            chance_round = self._boost_all(X, y, w, is_source, pooled=pooled)
+            self.fit_strategy_ = strategy
+            early = chance_round is not None and chance_round < self._min_rounds()
+            if not (n_source and early):
+                break
+            last = attempt == len(plan) - 1
+            on = "samples" if pooled else f"{n_target} labelled target samples"
+            what = (
+                f"MultiClassTrAdaBoostClassifier ({strategy}): the learner of "
+                f"round {chance_round + 1} is no better than chance on the {on} "
+                f"(weighted error >= 1 - 1/K = {1 - 1 / self.n_classes_:.3f}; "
+                f"source share of the initial weights {self._first_share:.2f}), "
+                f"so boosting stopped after {len(self.estimators_)} round(s)"
+            )
+            if last:
+                if not self.estimators_:
+                    raise ValueError(
+                        f"{what}: worse than random on the target samples, the "
+                        "ensemble can not be fit."
+                    )
+                keep = (
+                    "pooled boosting was the last resort; this ensemble is kept"
+                    if pooled
+                    else f"on_chance={self.on_chance!r} keeps this ensemble "
+                    "(on_chance='pooled' would fall back to pooled boosting)"
+                )
+                warnings.warn(
+                    f"{what}; {keep}.",
+                    TransferLearningWarning,
+                    stacklevel=3,
+                )
+                break
+            nxt = plan[attempt + 1][0]
+            action = (
+                "restarting with source and target given the same total weight"
+                if nxt == "tradaboost-balanced"
+                else "falling back to pooled boosting (SAMME over source and "
+                "target samples alike)"
+            )
+            warnings.warn(f"{what}; {action}.", TransferLearningWarning, stacklevel=3)
+        self.target_weight_share_ = 1.0 - self.source_weight_share_
+        return self
+
+    def _min_rounds(self):
+        """Rounds a fit must keep before a chance round counts as a collapse."""
+        return max(2, int(np.ceil(0.1 * self.n_estimators)))
+
+    @staticmethod
+    def _source_factor(source_weight, sample_weight, is_source):
+        if source_weight == "balanced":
+            return sample_weight[~is_source].sum() / max(
+                sample_weight[is_source].sum(), np.finfo(float).tiny
+            )
+        return float(source_weight)
+
+    def _boost_all(self, X, y, sample_weight, is_source, *, pooled):
+        """The boosting loop of one attempt; returns the index of the round
+        that was no better than chance on the target (``None`` when none)."""
         n = self.n_estimators
+        n_source = int(is_source.sum())
         self.estimators_ = []
         self.estimator_weights_ = np.zeros(n, dtype=np.float64)
         self.estimator_errors_ = np.ones(n, dtype=np.float64)
         self.source_errors_ = np.full(n, np.nan)
         self.correction_factors_ = np.full(n, np.nan)
         self.source_weight_share_ = np.full(n, np.nan)
+        self._first_share = sample_weight[is_source].sum() / sample_weight.sum()
 
-        # all-target fast path: index-free arrays (and bit-identical to SAMME)
-        domains = (is_source, is_target) if n_source else None
+        # all-target fast path: index-free arrays (and bit-identical to SAMME);
+        # pooled boosting takes it too, with every sample counted as target
+        domains = (is_source, ~is_source) if n_source and not pooled else None
         random_state = check_random_state(self.random_state)
         epsilon = np.finfo(sample_weight.dtype).eps
         for iboost in range(n):
@@ -358,9 +463,15 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             sample_weight, estimator_weight, estimator_error = self._boost(
                 iboost, X, y, sample_weight, random_state, domains
             )
-            if sample_weight is None:  # worse than chance: dropped, stop
+            if sample_weight is None:  # no better than chance: dropped, stop
                 self.source_weight_share_[iboost] = np.nan
-                break
+                if not (self.estimators_ or n_source):
+                    raise ValueError(
+                        "BaseClassifier in MultiClassTrAdaBoostClassifier ensemble "
+                        "is worse than random on the target samples, ensemble can "
+                        "not be fit."
+                    )
+                return iboost
             self.estimator_weights_[iboost] = estimator_weight
             self.estimator_errors_[iboost] = estimator_error
             if estimator_error == 0:
@@ -371,15 +482,14 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
                     "Sample weights have reached infinite values, at iteration "
                     f"{iboost}, causing overflow. Iterations stopped. Try lowering "
                     "the learning rate.",
-                    stacklevel=2,
+                    stacklevel=3,
                 )
                 break
             if sample_weight_sum <= 0:
                 break
             if iboost < n - 1:
                 sample_weight /= sample_weight_sum
-        self.target_weight_share_ = 1.0 - self.source_weight_share_
-        return self
+        return None
 
     def _correction(self, error):
         if self.correction is None:
@@ -420,14 +530,11 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         if estimator_error <= 0:  # perfect on the target: stop (as SAMME)
             self.correction_factors_[iboost] = self._correction(0.0)
             return sample_weight, 1.0, 0.0
-        if estimator_error >= 1.0 - (1.0 / n_classes):
+        # chance level; with source samples, up to round-off too (an error of
+        # 1 - 1/K that float sums put a hair below gives alpha ~ 1e-16)
+        chance = 1.0 - (1.0 / n_classes) - (0.0 if domains is None else 1e-9)
+        if estimator_error >= chance:
             self.estimators_.pop(-1)
-            if len(self.estimators_) == 0:
-                raise ValueError(
-                    "BaseClassifier in MultiClassTrAdaBoostClassifier ensemble is "
-                    "worse than random on the target samples, ensemble can not be "
-                    "fit."
-                )
             return None, None, None
 
         estimator_weight = self.learning_rate * (

@@ -1,4 +1,6 @@
-"""Tests of MultiClassTrAdaBoostClassifier (issue 7)."""
+"""Tests of MultiClassTrAdaBoostClassifier."""
+
+import warnings
 
 import numpy as np
 import pytest
@@ -15,7 +17,11 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.tree import DecisionTreeClassifier
 from sklearn.utils.estimator_checks import check_estimator
 
-from sklearn_mls import UNLABELED, MultiClassTrAdaBoostClassifier
+from sklearn_mls import (
+    UNLABELED,
+    MultiClassTrAdaBoostClassifier,
+    TransferLearningWarning,
+)
 from sklearn_mls.model_selection import StratifiedTargetKFold, make_target_scorer
 
 
@@ -217,20 +223,100 @@ def test_stops_when_target_is_fit_perfectly():
     assert clf.estimator_errors_[0] == 0 and clf.estimator_weights_[0] == 1.0
 
 
-def test_worse_than_chance_on_target_raises_or_stops():
+def _contradicting_source(n_source=200, n_target=20):
     # source labels disagree with the target everywhere and outweigh it: the
     # first learner follows the source and is worse than chance on the target
     rng = np.random.RandomState(0)
-    X = rng.uniform(-1, 1, size=(220, 1))
+    X = rng.uniform(-1, 1, size=(n_source + n_target, 1))
     y = (X[:, 0] > 0).astype(int)
-    sd = np.r_[np.ones(200, int), -np.ones(20, int)]
-    y[:200] = 1 - y[:200]
-    with pytest.raises(ValueError, match="worse than random"):
-        MultiClassTrAdaBoostClassifier(n_estimators=5).fit(X, y, sample_domain=sd)
-    # the same data with a balanced initial weighting still fits
+    y[:n_source] = 1 - y[:n_source]
+    sd = np.r_[np.ones(n_source, int), -np.ones(n_target, int)]
+    return X, y, sd
+
+
+def test_worse_than_chance_thesis_mode_raises_and_warns():
+    X, y, sd = _contradicting_source()
+    with pytest.raises(ValueError, match="round 1 is no better than chance"):
+        MultiClassTrAdaBoostClassifier(n_estimators=5, on_chance="stop").fit(
+            X, y, sample_domain=sd
+        )
+    # the same data with a small initial source weight fits, without warning
     clf = MultiClassTrAdaBoostClassifier(n_estimators=5, source_weight=0.01)
-    clf.fit(X, y, sample_domain=sd)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TransferLearningWarning)
+        clf.fit(X, y, sample_domain=sd)
     assert clf.score(X[200:], y[200:]) == 1.0
+    assert clf.fit_strategy_ == "tradaboost"
+
+
+@pytest.mark.parametrize(
+    "on_chance, strategy",
+    [("pooled", "pooled"), ("balanced", "tradaboost-balanced")],
+)
+def test_worse_than_chance_restarts_or_falls_back(on_chance, strategy):
+    X, y, sd = _contradicting_source()
+    clf = MultiClassTrAdaBoostClassifier(n_estimators=5, on_chance=on_chance)
+    with pytest.warns(TransferLearningWarning) as record:
+        clf.fit(X, y, sample_domain=sd)
+    msg = str(record[0].message)
+    assert "round 1 is no better than chance" in msg
+    assert ("pooled boosting" if on_chance == "pooled" else "same total") in msg
+    assert clf.fit_strategy_ == strategy
+    assert len(clf.estimators_) >= 1
+
+
+def _collapse_data(seed=2):
+    """The collapse seen on real PFH + bag-of-features data, in miniature.
+
+    240 source samples outweigh 15 target samples whose classes 1 and 2 sit
+    where the source has 2 and 1: round 1's depth-2 tree follows the source
+    (target error 0.6, just better than chance) and round 2's is at chance,
+    so Algorithm 1 as written keeps a single learner.
+    """
+    rng = np.random.RandomState(seed)
+    centres = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
+    ys = rng.randint(3, size=240)
+    Xs = centres[ys] + rng.normal(scale=0.5, size=(240, 2))
+    yt = np.repeat([0, 1, 2], 5)
+    at = np.r_[[0] * 5, [2] * 4, [1] * 6]  # one class-1 target where the source agrees
+    Xt = centres[at] + rng.normal(scale=0.5, size=(15, 2))
+    yte = np.repeat([0, 1, 2], 100)
+    Xte = centres[np.array([0, 2, 1])[yte]] + rng.normal(scale=0.5, size=(300, 2))
+    X, y = np.r_[Xs, Xt], np.r_[ys, yt]
+    sd = np.r_[np.ones(240, int), -np.ones(15, int)]
+    return X, y, sd, Xte, yte
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_collapse_is_detected_and_falls_back_to_pooled(seed):
+    X, y, sd, Xte, yte = _collapse_data(seed)
+    thesis = MultiClassTrAdaBoostClassifier(on_chance="stop", random_state=0)
+    with pytest.warns(TransferLearningWarning, match="round 2 is no better"):
+        thesis.fit(X, y, sample_domain=sd)
+    assert len(thesis.estimators_) == 1 and thesis.fit_strategy_ == "tradaboost"
+
+    clf = MultiClassTrAdaBoostClassifier(random_state=0)
+    with pytest.warns(TransferLearningWarning, match="falling back to pooled"):
+        clf.fit(X, y, sample_domain=sd)
+    assert clf.fit_strategy_ == "pooled" and len(clf.estimators_) > 1
+    pooled = AdaBoostClassifier(
+        DecisionTreeClassifier(max_depth=2), n_estimators=200, random_state=0
+    ).fit(X, y)
+    # the fallback is scikit-learn's AdaBoost on the pooled samples
+    np.testing.assert_array_equal(clf.predict(Xte), pooled.predict(Xte))
+    np.testing.assert_array_equal(clf.estimator_weights_, pooled.estimator_weights_)
+
+
+def test_no_warning_without_source_or_when_boosting_is_fine():
+    X, y = _data(n_classes=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TransferLearningWarning)
+        MultiClassTrAdaBoostClassifier(n_estimators=20, random_state=0).fit(X, y)
+        Xs, ys, Xt, yt, _, _ = _shifted_domains()
+        sd = np.r_[np.ones(len(ys), int), -np.ones(len(yt), int)]
+        clf = MultiClassTrAdaBoostClassifier(n_estimators=20, random_state=0)
+        clf.fit(np.r_[Xs, Xt], np.r_[ys, yt], sample_domain=sd)
+    assert clf.fit_strategy_ == "tradaboost"
 
 
 # ------------------------------------------------------------ inputs
