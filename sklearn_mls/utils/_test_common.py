@@ -7,6 +7,7 @@ carries a reason a reviewer would accept. Estimators not listed are built with
 their defaults and must pass everything.
 """
 
+from sklearn.ensemble import RandomForestClassifier
 from sklearn.linear_model import LogisticRegression
 
 from .._scene import ConnectedComponentSegmenter
@@ -39,6 +40,14 @@ TEST_PARAMS = {
     },
     # issue 7 (helper: TrAdaBoost): few rounds keep the checks fast
     "MultiClassTrAdaBoostClassifier": {"n_estimators": 5},
+    # small forests, two candidate families and two folds keep the checks fast
+    "DomainAdaptiveClassifier": {
+        "estimator": RandomForestClassifier(n_estimators=5, random_state=0),
+        "methods": ["target_only", "pooled"],
+        "source_weights": [1.0],
+        "cv": 2,
+        "n_repeats": 1,
+    },
     # issue 8 (helper: CDAN): tabular input through the small MLP feature
     # module; without sample_domain it trains as a plain classifier
     "CDANClassifier": {

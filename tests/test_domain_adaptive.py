@@ -1,0 +1,223 @@
+"""Tests of DomainAdaptiveClassifier (the negative-transfer guard)."""
+
+import numpy as np
+import pytest
+import sklearn
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.metrics import f1_score
+from sklearn.neighbors import KNeighborsClassifier
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from sklearn_mls import (
+    UNLABELED_STR,
+    DomainAdaptiveClassifier,
+    TransferLearningWarning,
+)
+from sklearn_mls._domain_adaptive import METHODS
+
+NAMES = np.array(["car", "pole", "tree"])
+
+
+def _domains(seed=0, k=5, n_source=150, n_test=300, shift=1.0, shuffle=False):
+    """Three string classes; the target is the source shifted by ``shift``."""
+    rng = np.random.RandomState(seed)
+    centres = np.array([[0, 0], [3, 0], [0, 3]], dtype=float)
+    ys = rng.randint(3, size=n_source)
+    Xs = centres[ys] + rng.normal(scale=0.9, size=(n_source, 2))
+    if shuffle:
+        ys = rng.permutation(ys)
+    yt = np.repeat([0, 1, 2], k)
+    Xt = centres[yt] + shift + rng.normal(scale=0.9, size=(len(yt), 2))
+    yte = rng.randint(3, size=n_test)
+    Xte = centres[yte] + shift + rng.normal(scale=0.9, size=(n_test, 2))
+    X = np.r_[Xs, Xt]
+    y = NAMES[np.r_[ys, yt]]
+    sd = np.r_[np.ones(n_source, int), -np.ones(len(yt), int)]
+    return X, y, sd, Xte, NAMES[yte]
+
+
+def _small(**kw):
+    kw.setdefault("estimator", RandomForestClassifier(n_estimators=20))
+    kw.setdefault("random_state", 0)
+    return DomainAdaptiveClassifier(**kw)
+
+
+def test_cv_results_list_every_candidate_and_best_is_refit():
+    X, y, sd, Xte, yte = _domains()
+    Xu = Xte[:60]
+    Xa = np.r_[X, Xu]
+    ya = np.r_[y, np.full(60, UNLABELED_STR)]
+    sda = np.r_[sd, -np.ones(60, int)]
+    before = (Xa.copy(), ya.copy(), sda.copy())
+    clf = _small().fit(Xa, ya, sample_domain=sda)
+    res = clf.cv_results_
+    assert set(res["method"]) == set(METHODS)
+    n = len(res["method"])
+    for key in ("mean_test_score", "std_test_score", "rank_test_score", "params"):
+        assert len(res[key]) == n
+    assert not np.isnan(res["mean_test_score"]).any(), res["fit_error"]
+    best = np.flatnonzero(
+        (res["method"] == clf.best_method_)
+        & np.array([p == clf.best_params_ for p in res["params"]])
+    )
+    assert res["mean_test_score"][best[0]] == clf.best_score_
+    assert clf.best_score_ == np.nanmax(res["mean_test_score"])
+    assert list(clf.classes_) == list(NAMES)
+    assert clf.n_unlabeled_samples_ == 60 and clf.n_target_samples_ == 15
+    np.testing.assert_array_equal(clf.predict(Xte), clf.best_estimator_.predict(Xte))
+    proba = clf.predict_proba(Xte)
+    assert proba.shape == (len(Xte), 3)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    for a, b in zip((Xa, ya, sda), before):  # inputs untouched
+        np.testing.assert_array_equal(a, b)
+
+
+def test_helpful_source_is_used_and_beats_target_only():
+    f_da, f_to = [], []
+    for seed in range(3):
+        X, y, sd, Xte, yte = _domains(seed=seed, k=2, shift=0.3)
+        clf = _small(methods=["target_only", "pooled"], random_state=seed)
+        clf.fit(X, y, sample_domain=sd)
+        tgt = sd < 0
+        only = RandomForestClassifier(20, random_state=seed).fit(X[tgt], y[tgt])
+        f_da.append(f1_score(yte, clf.predict(Xte), average="macro"))
+        f_to.append(f1_score(yte, only.predict(Xte), average="macro"))
+        assert clf.best_method_ == "pooled"
+    assert np.mean(f_da) > np.mean(f_to) + 0.02, (f_da, f_to)
+
+
+def test_harmful_source_is_not_chosen():
+    X, y, sd, Xte, yte = _domains(k=10, shuffle=True)
+    clf = _small(methods=["target_only", "pooled"], source_weights=[None])
+    clf.fit(X, y, sample_domain=sd)
+    assert clf.best_method_ == "target_only", clf.cv_results_["mean_test_score"]
+    assert f1_score(yte, clf.predict(Xte), average="macro") > 0.8
+
+
+def test_ties_go_to_the_simpler_candidate():
+    X, y, sd, _, _ = _domains(k=4, shift=0.2)
+    methods = ["pooled", "target_only", "align"]
+    clf = _small(methods=methods).fit(X, y, sample_domain=sd)
+    res = clf.cv_results_
+    assert list(res["complexity"]) == sorted(res["complexity"])
+    assert clf.best_score_ == np.max(res["mean_test_score"])
+    # everything within the tolerance ties: the simplest wins
+    tied = _small(methods=methods, tie_tolerance=1.0).fit(X, y, sample_domain=sd)
+    assert tied.best_method_ == "target_only"
+    # exact ties: the earliest of the simplest family (here weight 0.1)
+    same = _small(methods=["pooled"], source_weights=[0.1, 0.1]).fit(
+        X, y, sample_domain=sd
+    )
+    assert same.best_params_ == {"source_weight": 0.1}
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_tiny_targets_choose_sensibly(k):
+    """1-3 labelled target samples per class, helpful source: the choice uses
+    the source, and the folds are leave-one-out (k=1) or repeated."""
+    X, y, sd, Xte, yte = _domains(k=k, shift=0.2)
+    clf = _small(methods=["target_only", "pooled"]).fit(X, y, sample_domain=sd)
+    if k == 1:
+        assert clf.n_splits_ == 3  # leave-one-out over the 3 target samples
+        assert "split1_test_score" not in clf.cv_results_
+    else:
+        assert clf.n_splits_ == k
+        assert "split1_test_score" in clf.cv_results_  # repeated
+    assert clf.best_method_ == "pooled"
+    assert f1_score(yte, clf.predict(Xte), average="macro") > 0.8
+
+
+def test_single_target_sample_falls_back_with_warning():
+    X, y, sd, Xte, yte = _domains(k=1)
+    keep = np.r_[np.flatnonzero(sd > 0), np.flatnonzero(sd < 0)[:1]]
+    with pytest.warns(TransferLearningWarning, match="cannot be cross-validated"):
+        clf = _small().fit(X[keep], y[keep], sample_domain=sd[keep])
+    assert clf.best_method_ == "pooled" and clf.best_params_["source_weight"] == 1.0
+    assert clf.n_splits_ == 0
+    assert f1_score(yte, clf.predict(Xte), average="macro") > 0.7
+
+
+def test_differing_label_sets_predict_the_union():
+    """The target brings 'other' (absent from the source), the source brings
+    'fence' (absent from the target): both can be predicted."""
+    rng = np.random.RandomState(0)
+    X, y, sd, Xte, yte = _domains(k=6, shift=0.2)
+    y = y.astype(object)
+    fence = rng.normal(size=(50, 2)) * 0.5 + [-4, -4]
+    other = rng.normal(size=(8, 2)) * 0.5 + [6, 6]
+    X2 = np.r_[X, fence, other]
+    y2 = np.r_[y, ["fence"] * 50, ["other"] * 8].astype(object)
+    sd2 = np.r_[sd, np.ones(50, int), -np.ones(8, int)]
+    clf = _small(methods=["target_only", "pooled", "coral"]).fit(
+        X2, y2, sample_domain=sd2
+    )
+    assert list(clf.classes_) == ["car", "fence", "other", "pole", "tree"]
+    assert clf.best_method_ in ("pooled", "coral")
+    pred = clf.predict(np.array([[-4.0, -4.0], [6.0, 6.0]]))
+    assert list(pred) == ["fence", "other"]
+    assert clf.predict_proba(Xte).shape == (len(Xte), 5)
+    # target-only never sees 'fence'; its probability column is 0
+    only = _small(methods=["target_only"]).fit(X2, y2, sample_domain=sd2)
+    assert np.all(only.predict_proba(Xte)[:, 1] == 0)
+
+
+def test_self_training_uses_unlabelled_target_samples():
+    X, y, sd, Xte, yte = _domains(k=3, shift=1.5)
+    Xa = np.r_[X, Xte[:150]]
+    ya = np.r_[y, np.full(150, UNLABELED_STR)]
+    sda = np.r_[sd, -np.ones(150, int)]
+    clf = _small(methods=["self_training"]).fit(Xa, ya, sample_domain=sda)
+    assert clf.best_method_ == "self_training"
+    res = clf.cv_results_
+    assert [p["source_weight"] for p in res["params"]] == [0.0, 0.1]
+    assert not np.isnan(res["mean_test_score"]).any()
+    assert f1_score(yte[150:], clf.predict(Xte[150:]), average="macro") > 0.8
+    # without unlabelled samples the candidates are skipped, not failed
+    clf = _small(methods=["target_only", "self_training"]).fit(X, y, sample_domain=sd)
+    assert clf.best_method_ == "target_only"
+    assert all("skipped" in e for e in clf.cv_results_["fit_error"][1:])
+
+
+def test_any_classifier_and_integer_labels():
+    X, y, sd, Xte, yte = _domains(k=4, shift=0.3)
+    yi = np.searchsorted(NAMES, y)
+    clf = DomainAdaptiveClassifier(
+        KNeighborsClassifier(3),
+        methods=["target_only", "pooled", "align", "tradaboost"],
+        random_state=0,
+    ).fit(X, yi, sample_domain=sd)
+    assert not any(clf.cv_results_["fit_error"]), clf.cv_results_["fit_error"]
+    assert (
+        f1_score(np.searchsorted(NAMES, yte), clf.predict(Xte), average="macro") > 0.7
+    )
+
+
+def test_no_domain_means_target_only():
+    X, y, _, Xte, yte = _domains(k=10)
+    clf = _small().fit(X, y)
+    assert set(clf.cv_results_["method"]) == {"target_only", "self_training"}
+    assert clf.best_method_ == "target_only"
+
+
+def test_sample_domain_routed_through_pipeline():
+    X, y, sd, Xte, yte = _domains(k=3, shift=0.2)
+    with sklearn.config_context(enable_metadata_routing=True):
+        pipe = make_pipeline(
+            StandardScaler(), _small(methods=["target_only", "pooled"])
+        )
+        pipe.fit(X, y, sample_domain=sd)
+    assert pipe[-1].n_source_samples_ == 150
+    assert pipe[-1].n_target_samples_ == 9
+
+
+def test_bad_input():
+    X, y, sd, _, _ = _domains(k=2)
+    bad = y.astype(object)
+    bad[0] = UNLABELED_STR  # sample 0 is source
+    with pytest.raises(ValueError, match=r"y\[0\].*source"):
+        _small().fit(X, bad, sample_domain=sd)
+    with pytest.raises(ValueError, match="methods"):
+        _small(methods=["magic"]).fit(X, y, sample_domain=sd)
+    with pytest.raises(ValueError, match="source_weights"):
+        _small(source_weights=[-1.0]).fit(X, y, sample_domain=sd)
