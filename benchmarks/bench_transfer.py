@@ -1,0 +1,274 @@
+"""Transfer learning curves: macro-F1 on the target vs labelled target objects.
+
+For k = 1, 3, 5, 10, 20 labelled target objects per class (a fresh draw per
+repeat; every other target object is the test set) every method is fit on the
+same features:
+
+- ``source-only``: random forest on the source alone;
+- ``target-only RF``: random forest on the k labelled target objects;
+- ``pooled RF`` / ``pooled AdaBoost``: source + labelled target as one set;
+- ``TrAdaBoost default``: :class:`~sklearn_mls.MultiClassTrAdaBoostClassifier`
+  with its defaults (pooled fallback on a collapse);
+- ``TrAdaBoost thesis``: the thesis' Algorithm 1 as written
+  (``on_chance="stop"``);
+- ``DomainAdaptiveClassifier``: the negative-transfer guard, given the test
+  objects' features as unlabelled target samples (a transductive setting: the
+  user passes every segment of the target scan);
+- ``self-training``: ``DomainAdaptiveClassifier(methods=["self_training"])``
+  with the same unlabelled samples.
+
+Scenarios: real DALES (airborne) -> LiDARNet (mobile) on car, pole,
+tree ~ bush (skipped without ``../shared/data``), and simulated Lynx -> HDL-64E
+(``make_street_objects``) on five shared classes.
+
+The feature step is :func:`featurize` (one place): ``GlobalShapeFeatures``
+today; ``--features segment`` switches to ``SegmentFeatures`` when the package
+has it. Run ``python benchmarks/bench_transfer.py [--quick]``; results go to
+``benchmarks/results/transfer[_quick].{md,json}`` and a learning-curve plot.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+
+import numpy as np
+from sklearn.ensemble import AdaBoostClassifier, RandomForestClassifier
+from sklearn.metrics import f1_score
+from sklearn.tree import DecisionTreeClassifier
+
+from benchmarks._common import DATA, RESULTS, machine_info, save_results
+from sklearn_mls import (
+    UNLABELED_STR,
+    DomainAdaptiveClassifier,
+    MultiClassTrAdaBoostClassifier,
+    TransferLearningWarning,
+)
+
+SHARED = {"car": "car", "pole": "pole", "tree": "tree", "bush": "tree"}
+SIM_CLASSES = ["car", "pedestrian", "pole", "traffic_sign", "tree"]
+METHODS = [
+    "source-only",
+    "target-only RF",
+    "pooled RF",
+    "pooled AdaBoost",
+    "TrAdaBoost default",
+    "TrAdaBoost thesis",
+    "DomainAdaptiveClassifier",
+    "self-training",
+]
+
+
+def featurize(segments, kind="shape"):
+    """The one feature step of the benchmark (segments -> 2-D features)."""
+    import sklearn_mls
+
+    if kind == "segment":
+        return sklearn_mls.SegmentFeatures().fit_transform(segments)
+    return sklearn_mls.GlobalShapeFeatures().fit_transform(segments)
+
+
+def _rf(seed):
+    return RandomForestClassifier(n_estimators=100, random_state=seed)
+
+
+def run_methods(Fs, ys, Fl, yl, Fu, Fte, seed):
+    """Fit every method on one draw; return {method: predictions on Fte}."""
+    X, y = np.r_[Fs, Fl], np.r_[ys, yl].astype(object)
+    sd = np.r_[np.ones(len(ys), int), -np.ones(len(yl), int)]
+    Xu = np.r_[X, Fu]
+    yu = np.r_[y, np.full(len(Fu), UNLABELED_STR, dtype=object)]
+    sdu = np.r_[sd, -np.ones(len(Fu), int)]
+    ada = AdaBoostClassifier(
+        DecisionTreeClassifier(max_depth=2), n_estimators=200, random_state=seed
+    )
+    fits = {
+        "source-only": lambda: _rf(seed).fit(Fs, ys),
+        "target-only RF": lambda: _rf(seed).fit(Fl, yl),
+        "pooled RF": lambda: _rf(seed).fit(X, y),
+        "pooled AdaBoost": lambda: ada.fit(X, y),
+        "TrAdaBoost default": lambda: MultiClassTrAdaBoostClassifier(
+            random_state=seed
+        ).fit(X, y, sample_domain=sd),
+        "TrAdaBoost thesis": lambda: MultiClassTrAdaBoostClassifier(
+            on_chance="stop", random_state=seed
+        ).fit(X, y, sample_domain=sd),
+        "DomainAdaptiveClassifier": lambda: DomainAdaptiveClassifier(
+            random_state=seed
+        ).fit(Xu, yu, sample_domain=sdu),
+        "self-training": lambda: DomainAdaptiveClassifier(
+            methods=["self_training"], random_state=seed
+        ).fit(Xu, yu, sample_domain=sdu),
+    }
+    out, notes = {}, {}
+    for name, fit in fits.items():
+        with warnings.catch_warnings(record=True) as w:
+            warnings.simplefilter("always", TransferLearningWarning)
+            try:
+                model = fit()
+                out[name] = model.predict(Fte)
+            except ValueError as e:  # the thesis' algorithm can refuse to fit
+                out[name], notes[name] = None, f"failed: {e}"[:80]
+                continue
+        if name == "DomainAdaptiveClassifier":
+            notes[name] = f"{model.best_method_} {model.best_params_}"
+        elif name.startswith("TrAdaBoost"):
+            notes[name] = f"{model.fit_strategy_}, {len(model.estimators_)} rounds"
+        if any(issubclass(x.category, TransferLearningWarning) for x in w):
+            notes[name] = notes.get(name, "") + " (warned)"
+    return out, notes
+
+
+def curves(name, Fs, ys, Ft, yt, ks, n_draws, log):
+    rows = {m: {} for m in METHODS}
+    for k in ks:
+        scores = {m: [] for m in METHODS}
+        for draw in range(n_draws):
+            rng = np.random.RandomState(draw)
+            tl = np.concatenate(
+                [
+                    rng.choice(np.flatnonzero(yt == c), k, replace=False)
+                    for c in np.unique(yt)
+                ]
+            )
+            te = np.setdiff1d(np.arange(len(yt)), tl)
+            unl = rng.choice(te, min(60, len(te)), replace=False)
+            t0 = time.perf_counter()
+            pred, notes = run_methods(Fs, ys, Ft[tl], yt[tl], Ft[unl], Ft[te], draw)
+            for m in METHODS:
+                f = (
+                    np.nan
+                    if pred[m] is None
+                    else f1_score(yt[te], pred[m], average="macro")
+                )
+                scores[m].append(f)
+            log(
+                f"{name} k={k} draw={draw} ({time.perf_counter() - t0:.0f}s): "
+                + ", ".join(f"{m}={scores[m][-1]:.3f}" for m in METHODS)
+                + " | "
+                + "; ".join(f"{m}: {v}" for m, v in notes.items())
+            )
+        for m in METHODS:
+            rows[m][k] = (float(np.nanmean(scores[m])), float(np.nanstd(scores[m])))
+    return rows
+
+
+def load_real():
+    from sklearn_mls.datasets import load_dales_objects, load_lidarnet
+
+    D = load_dales_objects(DATA / "dales-objects")
+    L = load_lidarnet(DATA / "lidarnet-v1")
+    ds = np.flatnonzero(np.isin(D.target, list(SHARED)))
+    lt = np.flatnonzero(np.isin(L.target, list(SHARED)))
+    ys = np.array([SHARED[c] for c in D.target[ds]])
+    yt = np.array([SHARED[c] for c in L.target[lt]])
+    return D.data[ds], ys, L.data[lt], yt
+
+
+def load_simulated(quick):
+    from sklearn_mls.datasets import make_street_objects
+
+    n_s, n_t = (20, 30) if quick else (40, 50)
+    Xs, ys = make_street_objects(n_s, SIM_CLASSES, sensor="lynx", random_state=0)
+    Xt, yt = make_street_objects(n_t, SIM_CLASSES, sensor="hdl64e", random_state=1)
+    return Xs, np.asarray(ys), Xt, np.asarray(yt)
+
+
+def _table(title, rows, ks):
+    lines = [f"## {title}", "", "| method | " + " | ".join(f"k={k}" for k in ks) + " |"]
+    lines.append("|---|" + "---|" * len(ks))
+    for m in METHODS:
+        cells = [f"{rows[m][k][0]:.3f} +- {rows[m][k][1]:.3f}" for k in ks]
+        lines.append(f"| {m} | " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
+def _plot(all_rows, ks, path):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    fig, axes = plt.subplots(1, len(all_rows), figsize=(6 * len(all_rows), 4.5))
+    axes = np.atleast_1d(axes)
+    for ax, (title, rows) in zip(axes, all_rows.items()):
+        for m in METHODS:
+            ax.plot(ks, [rows[m][k][0] for k in ks], marker="o", label=m)
+        ax.set(
+            xscale="log",
+            xlabel="labelled target objects per class",
+            ylabel="macro-F1 (target test)",
+            title=title,
+        )
+        ax.set_xticks(ks, [str(k) for k in ks])
+        ax.grid(alpha=0.3)
+    axes[-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    return path
+
+
+def main(quick=False, features="shape"):
+    info = machine_info()
+    ks = (1, 3, 5) if quick else (1, 3, 5, 10, 20)
+    n_draws = 3
+    logs = []
+
+    def log(msg):
+        print(msg, flush=True)
+        logs.append(msg)
+
+    t0 = time.perf_counter()
+    scenarios = {}
+    if (DATA / "dales-objects").exists() and (DATA / "lidarnet-v1").exists():
+        scenarios["DALES -> LiDARNet (real)"] = load_real()
+    else:
+        log("real scenario skipped: ../shared/data is absent")
+    scenarios["Lynx -> HDL-64E (simulated)"] = load_simulated(quick)
+    all_rows = {}
+    for name, (Xs, ys, Xt, yt) in scenarios.items():
+        Fs, Ft = featurize(Xs, features), featurize(Xt, features)
+        c, n = np.unique(yt, return_counts=True)
+        log(f"{name}: source {len(ys)}, target {len(yt)} {dict(zip(c, n.tolist()))}")
+        all_rows[name] = curves(name, Fs, ys, Ft, yt, ks, n_draws, log)
+    suffix = "_quick" if quick else ""
+    plot = _plot(all_rows, list(ks), RESULTS / f"transfer{suffix}.png")
+    md = [
+        "# Transfer learning curves (macro-F1 on unseen target objects)",
+        "",
+        f"features={features}, draws={n_draws} (mean +- std), "
+        f"total {time.perf_counter() - t0:.0f} s; "
+        f"python {info['python']}, scikit-learn {info['scikit-learn']}, "
+        f"{info['cpu_count']} CPUs. DomainAdaptiveClassifier and self-training "
+        "also get up to 60 test objects as unlabelled target samples.",
+        "",
+    ]
+    for name, rows in all_rows.items():
+        md += _table(name, rows, ks)
+    if plot:
+        md += [f"![learning curves]({plot.name})", ""]
+    md += ["## Log", "", "```", *logs, "```", ""]
+    save_results(
+        f"transfer{suffix}",
+        {
+            "info": info,
+            "ks": list(ks),
+            "rows": {
+                n: {m: {str(k): v for k, v in r.items()} for m, r in rows.items()}
+                for n, rows in all_rows.items()
+            },
+            "log": logs,
+        },
+        "\n".join(md),
+    )
+
+
+if __name__ == "__main__":
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="k = 1, 3, 5; fewer sims")
+    p.add_argument("--features", choices=["shape", "segment"], default="shape")
+    a = p.parse_args()
+    main(a.quick, a.features)
