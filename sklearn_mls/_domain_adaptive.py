@@ -174,7 +174,7 @@ class DomainAdaptiveClassifier(
       with its defaults (its own weak learner);
     - ``"self_training"``: the base estimator pseudo-labels the unlabelled
       target samples it is sure of (``self_training_threshold``) and is refit,
-      up to 5 times; once from the target alone and once pooled with the
+      up to 3 times; once from the target alone and once pooled with the
       smallest positive ``source_weights`` entry. Skipped (score NaN) without
       unlabelled target samples.
 
@@ -194,7 +194,7 @@ class DomainAdaptiveClassifier(
         The candidate families to try, among ``"target_only"``,
         ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
         ``"self_training"``; ``None`` means all.
-    source_weights : sequence of float or None, default=(0.1, 0.3, 1.0, None)
+    source_weights : sequence of float or None, default=(0.3, 1.0, None)
         Total source weight relative to the total labelled target weight, one
         ``"pooled"`` candidate each; ``None`` is plain pooling (weight 1 per
         sample). ``"align"`` and ``"coral"`` use 1.0.
@@ -301,7 +301,7 @@ class DomainAdaptiveClassifier(
         estimator=None,
         *,
         methods=None,
-        source_weights=(0.1, 0.3, 1.0, None),
+        source_weights=(0.3, 1.0, None),
         self_training_threshold=0.8,
         cv=5,
         n_repeats="auto",
@@ -347,7 +347,7 @@ class DomainAdaptiveClassifier(
             elif m in ("align", "coral"):
                 out.append((m, {"source_weight": 1.0}, rank))
             elif m == "self_training":
-                st = {"threshold": self.self_training_threshold, "max_iter": 5}
+                st = {"threshold": self.self_training_threshold, "max_iter": 3}
                 out += [
                     (m, {**st, "source_weight": w}, rank)
                     for w in (st_weights if has_source else [0.0])
