@@ -12,6 +12,7 @@ import warnings
 from numbers import Integral, Real
 
 import numpy as np
+from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import f1_score
@@ -150,6 +151,37 @@ def _fit_candidate(method, params, base, d, seed):
     return est
 
 
+def _cv_score(method, params, base, d, folds, seed, labels):
+    """Macro-F1 of the out-of-fold target predictions, one per repeat, and the
+    error message of a candidate that cannot be fit (``""`` otherwise)."""
+    if method == "self_training" and not len(d.unl):
+        return None, "skipped: no unlabelled target samples"
+    scores = []
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TransferLearningWarning)
+            for r, splits in enumerate(folds):
+                pred = np.empty(len(d.tgt), dtype=d.y.dtype)
+                for i, (train, test) in enumerate(splits):
+                    sub = d.subset(d.tgt[train])
+                    model = _fit_candidate(
+                        method, params, base, sub, seed + 1000 * r + i
+                    )
+                    pred[test] = model.predict(d.X[d.tgt[test]])
+                scores.append(
+                    f1_score(
+                        d.y[d.tgt],
+                        pred,
+                        labels=labels,
+                        average="macro",
+                        zero_division=0,
+                    )
+                )
+    except (ValueError, AttributeError) as e:
+        return None, f"{type(e).__name__}: {e}"
+    return scores, ""
+
+
 class DomainAdaptiveClassifier(
     DomainAwareMixin, ClassifierMixin, MetaEstimatorMixin, BaseEstimator
 ):
@@ -213,6 +245,9 @@ class DomainAdaptiveClassifier(
         simplest of them (order above) is chosen.
     random_state : int, RandomState instance or None, default=None
         Seeds the folds and every candidate's estimator.
+    n_jobs : int, default=None
+        Candidates cross-validated in parallel (joblib; ``None`` means 1,
+        ``-1`` all cores). The results do not depend on it.
     verbose : int, default=0
         Print each candidate's score.
 
@@ -293,6 +328,7 @@ class DomainAdaptiveClassifier(
         "n_repeats": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "tie_tolerance": [Interval(Real, 0, None, closed="left")],
         "random_state": ["random_state"],
+        "n_jobs": [Integral, None],
         "verbose": ["verbose"],
     }
 
@@ -307,6 +343,7 @@ class DomainAdaptiveClassifier(
         n_repeats="auto",
         tie_tolerance=0.0,
         random_state=None,
+        n_jobs=None,
         verbose=0,
     ):
         self.estimator = estimator
@@ -317,6 +354,7 @@ class DomainAdaptiveClassifier(
         self.n_repeats = n_repeats
         self.tie_tolerance = tie_tolerance
         self.random_state = random_state
+        self.n_jobs = n_jobs
         self.verbose = verbose
 
     # ----------------------------------------------------------- candidates
@@ -379,22 +417,6 @@ class DomainAdaptiveClassifier(
             for r in range(repeats):
                 folds.append(list(make(r).split(np.zeros(n_t), y[tgt])))
         return n_splits, folds
-
-    def _cv_score(self, method, params, base, d, folds, seed, labels):
-        scores = []
-        for r, splits in enumerate(folds):
-            pred = np.empty(len(d.tgt), dtype=d.y.dtype)
-            for i, (train, test) in enumerate(splits):
-                model = _fit_candidate(
-                    method, params, base, d.subset(d.tgt[train]), seed + 1000 * r + i
-                )
-                pred[test] = model.predict(d.X[d.tgt[test]])
-            scores.append(
-                f1_score(
-                    d.y[d.tgt], pred, labels=labels, average="macro", zero_division=0
-                )
-            )
-        return scores
 
     # ------------------------------------------------------------------ fit
     @_fit_context(prefer_skip_nested_validation=False)
@@ -459,25 +481,19 @@ class DomainAdaptiveClassifier(
         n_rep = len(folds)
         split = np.full((len(cands), n_rep), np.nan)
         errors = [""] * len(cands)
-        for c, (method, params, _) in enumerate(cands):
-            if not folds:
-                continue
-            if method == "self_training" and not len(d.unl):
-                errors[c] = "skipped: no unlabelled target samples"
-                continue
-            try:
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore", TransferLearningWarning)
-                    split[c] = self._cv_score(
-                        method, params, base, d, folds, seed, labels
+        if folds:
+            out = Parallel(n_jobs=self.n_jobs)(
+                delayed(_cv_score)(method, params, base, d, folds, seed, labels)
+                for method, params, _ in cands
+            )
+            for c, (scores, errors[c]) in enumerate(out):
+                if scores is not None:
+                    split[c] = scores
+                if self.verbose:
+                    print(
+                        f"[DomainAdaptiveClassifier] {cands[c][0]} {cands[c][1]}: "
+                        f"{np.mean(split[c]):.3f} {errors[c]}"
                     )
-            except (ValueError, AttributeError) as e:
-                errors[c] = f"{type(e).__name__}: {e}"
-            if self.verbose:
-                print(
-                    f"[DomainAdaptiveClassifier] {method} {params}: "
-                    f"{np.mean(split[c]):.3f} {errors[c]}"
-                )
         mean = split.mean(axis=1) if n_rep else np.full(len(cands), np.nan)
         std = split.std(axis=1) if n_rep else np.full(len(cands), np.nan)
         order = np.argsort(-np.nan_to_num(mean, nan=-np.inf), kind="stable")

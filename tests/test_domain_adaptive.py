@@ -223,3 +223,14 @@ def test_bad_input():
         _small(methods=["magic"]).fit(X, y, sample_domain=sd)
     with pytest.raises(ValueError, match="source_weights"):
         _small(source_weights=[-1.0]).fit(X, y, sample_domain=sd)
+
+
+def test_n_jobs_gives_the_same_results():
+    X, y, sd, Xte, _ = _domains(k=3, shift=0.2)
+    kw = dict(methods=["target_only", "pooled", "coral"])
+    one = _small(**kw).fit(X, y, sample_domain=sd)
+    two = _small(n_jobs=2, **kw).fit(X, y, sample_domain=sd)
+    np.testing.assert_array_equal(
+        one.cv_results_["mean_test_score"], two.cv_results_["mean_test_score"]
+    )
+    np.testing.assert_array_equal(one.predict(Xte), two.predict(Xte))
