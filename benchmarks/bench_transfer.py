@@ -211,8 +211,71 @@ def _plot(all_rows, ks, path):
     return path
 
 
-def main(quick=False, features="shape"):
+def tradaboost_pfh(k=5, n_draws=3):
+    """TrAdaBoost's collapse on PFH + bag-of-features (real data): pooled
+    AdaBoost vs TrAdaBoost default vs the thesis' Algorithm 1, same features."""
+    from sklearn_mls import BagOfFeaturesEncoder, PFHExtractor, RaggedArray
+
+    Xs, ys, Xt, yt = load_real()
+    pfh = PFHExtractor(k=10)
+    Ds, Dt = pfh.fit_transform(Xs), pfh.transform(Xt)
+    rows = {"pooled AdaBoost": [], "TrAdaBoost default": [], "TrAdaBoost thesis": []}
+    notes = []
+    for draw in range(n_draws):
+        rng = np.random.RandomState(draw)
+        tl = np.concatenate(
+            [
+                rng.choice(np.flatnonzero(yt == c), k, replace=False)
+                for c in np.unique(yt)
+            ]
+        )
+        te = np.setdiff1d(np.arange(len(yt)), tl)
+        bof = BagOfFeaturesEncoder(n_words=50, random_state=draw)
+        bof.fit(RaggedArray.concatenate([Ds, Dt[tl]]))
+        Fs, Ft = bof.transform(Ds), bof.transform(Dt)
+        X, y = np.r_[Fs, Ft[tl]], np.r_[ys, yt[tl]]
+        sd = np.r_[np.ones(len(ys), int), -np.ones(len(tl), int)]
+        ada = AdaBoostClassifier(
+            DecisionTreeClassifier(max_depth=2), n_estimators=200, random_state=draw
+        ).fit(X, y)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", TransferLearningWarning)
+            tra = MultiClassTrAdaBoostClassifier(random_state=draw)
+            tra.fit(X, y, sample_domain=sd)
+            thesis = MultiClassTrAdaBoostClassifier(on_chance="stop", random_state=draw)
+            thesis.fit(X, y, sample_domain=sd)
+        for name, m in zip(rows, (ada, tra, thesis)):
+            rows[name].append(f1_score(yt[te], m.predict(Ft[te]), average="macro"))
+        notes.append(
+            f"draw {draw}: default {tra.fit_strategy_} ({len(tra.estimators_)} "
+            f"rounds), thesis {len(thesis.estimators_)} rounds, predicted classes "
+            f"{len(np.unique(thesis.predict(Ft[te])))}"
+        )
+    lines = [
+        f"## TrAdaBoost on PFH + bag of features (DALES -> LiDARNet, k={k})",
+        "",
+        "| method | macro-F1 (mean +- std) | per draw |",
+        "|---|---|---|",
+    ]
+    for name, v in rows.items():
+        lines.append(
+            f"| {name} | {np.mean(v):.3f} +- {np.std(v):.3f} | "
+            + ", ".join(f"{x:.3f}" for x in v)
+            + " |"
+        )
+    return lines + ["", *[f"- {n}" for n in notes], ""]
+
+
+def main(quick=False, features="shape", pfh=False):
     info = machine_info()
+    if pfh:  # only the PFH + BoF TrAdaBoost comparison
+        t0 = time.perf_counter()
+        lines = tradaboost_pfh()
+        lines[1:1] = ["", f"total {time.perf_counter() - t0:.0f} s", ""]
+        save_results(
+            "transfer_pfh", {"info": info, "markdown": lines}, "\n".join(lines)
+        )
+        return
     ks = (1, 3, 5) if quick else (1, 3, 5, 10, 20)
     n_draws = 3
     logs = []
@@ -270,5 +333,10 @@ if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="k = 1, 3, 5; fewer sims")
     p.add_argument("--features", choices=["shape", "segment"], default="shape")
+    p.add_argument(
+        "--pfh",
+        action="store_true",
+        help="only TrAdaBoost on PFH + BoF (real), to transfer_pfh.md",
+    )
     a = p.parse_args()
-    main(a.quick, a.features)
+    main(a.quick, a.features, a.pfh)
