@@ -25,6 +25,7 @@ _LAZY = {
     "CDANClassifier": ".deep",
     "MultiClassTrAdaBoostClassifier": "._tradaboost",
     "OpenSetClassifier": "._open_set",
+    "classify_segments": "._open_set",
     "DomainAdaptiveClassifier": "._domain_adaptive",
     "GroundFilter": "._scene",
     "ConnectedComponentSegmenter": "._scene",
