@@ -16,6 +16,7 @@ from ._version import __version__
 # public name -> private module that defines it (loaded on first access)
 _LAZY = {
     "GlobalShapeFeatures": "._shape",
+    "SegmentFeatures": "._segment_features",
     "PFHExtractor": "._pfh",
     "estimate_normals": "._normals",
     "BagOfFeaturesEncoder": "._bof",

@@ -40,7 +40,20 @@ def files(tmp_path_factory):
     write_las(scan, scene.points, classification=scene.labels)
     model = root / "shape_rf.skmls"
     assert (
-        main(["train", str(folder), "-o", str(model), "--features", "shape", "-q"]) == 0
+        main(
+            [
+                "train",
+                str(folder),
+                "-o",
+                str(model),
+                "--features",
+                "shape",
+                "--classifier",
+                "rf",
+                "-q",
+            ]
+        )
+        == 0
     )
     return {
         "root": root,
@@ -172,6 +185,8 @@ def test_train_from_labelled_scan(files, tmp_path):
             str(model_path),
             "--features",
             "shape",
+            "--classifier",
+            "rf",
             "--n-jobs",
             "1",
             "--random-state",
@@ -263,6 +278,79 @@ def test_train_with_label_map_and_two_step(files, tmp_path):
     assert main(bad) == 2
 
 
+def test_train_default_trains_and_predicts(files, tmp_path):
+    # the defaults: SegmentFeatures -> scaler -> calibrated extra trees
+    model_path = tmp_path / "default.skmls"
+    assert main(["train", str(files["folder"]), "-o", str(model_path), "-q"]) == 0
+    model, header = _persist.load_model(model_path)
+    assert header["steps"] == [
+        "segmentfeatures",
+        "standardscaler",
+        "calibratedclassifiercv",
+    ]
+    meta = header["metadata"]
+    assert meta["features"] == "auto" and meta["classifier"] == "auto"
+    assert meta["up_axis"] == "z" and meta["unit"] == 1.0
+    assert meta["layout"] == "generic"
+    X, y = make_street_objects(5, classes=CLASSES, sensor="lynx", random_state=0)
+    proba = model.predict_proba(X)
+    np.testing.assert_allclose(proba.sum(axis=1), 1.0)
+    # the training objects come back as labelled
+    assert np.mean(model.predict(X) == y) >= 0.9
+    out = tmp_path / "default.laz"
+    rc = main(
+        [
+            "predict",
+            str(files["scan"]),
+            "--model",
+            str(model_path),
+            "-o",
+            str(out),
+            "-q",
+        ]
+    )
+    assert rc == 0
+    assert len(read_las(out).points) == len(files["scene"].points)
+
+
+def _write_lidarnet_like(root, X, y):
+    """Objects in the LiDARNet CSV layout: y up, 0.2 m per unit."""
+    head = (
+        "origin_x,origin_y,origin_z,relative_x,relative_y,relative_z,object,complexity"
+    )
+    for i, (seg, label) in enumerate(zip(X, y)):
+        xyz = seg[:, :3] / 0.2
+        file_xyz = np.c_[xyz[:, 0], xyz[:, 2], -xyz[:, 1]]  # z up -> y up
+        rows = np.c_[file_xyz + 100.0, file_xyz - file_xyz.mean(0)]
+        (root / label).mkdir(parents=True, exist_ok=True)
+        with open(root / label / f"{label}{i}.csv", "w") as fh:
+            fh.write(head + "\n")
+            for r in rows:
+                fh.write(",".join(f"{v:.4f}" for v in r) + f",{label},1\n")
+
+
+def test_train_object_folder_frame_auto_and_forced(tmp_path):
+    X, y = make_street_objects(
+        4, classes=["car", "pole", "tree"], sensor="hdl64e", random_state=2
+    )
+    root = tmp_path / "lidarnet-like"
+    _write_lidarnet_like(root, X, y)
+    auto = tmp_path / "auto.skmls"
+    args = ["train", str(root), "--features", "shape", "--classifier", "rf", "-q"]
+    assert main([*args, "-o", str(auto)]) == 0
+    model, header = _persist.load_model(auto)
+    meta = header["metadata"]
+    assert meta["layout"] == "lidarnet"
+    assert meta["up_axis"] == "y" and meta["unit"] == 0.2
+    # read back as metres, z up: the model labels the original objects
+    assert np.mean(model.predict(X) == y) >= 0.9
+    forced = tmp_path / "forced.skmls"
+    rc = main([*args, "-o", str(forced), "--up-axis", "z", "--unit", "1"])
+    assert rc == 0
+    meta = _persist.read_model_header(forced)["metadata"]
+    assert meta["up_axis"] == "z" and meta["unit"] == 1.0
+
+
 @pytest.mark.slow
 def test_train_pfh_bag_of_features(files, tmp_path):
     # the thesis' path (PFH + BoF) from a flat folder plus a file,label map
@@ -276,6 +364,8 @@ def test_train_pfh_bag_of_features(files, tmp_path):
             str(labels),
             "-o",
             str(model_path),
+            "--features",
+            "pfh",
             "--classifier",
             "svm",
             "--n-words",

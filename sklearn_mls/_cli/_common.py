@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..pipeline import CLASSIFIERS, FEATURES
 from . import CLIError
 
 __all__ = [
@@ -55,9 +56,6 @@ class HelpFormatter(argparse.HelpFormatter):
             return "".join(indent + line for line in text.splitlines(keepends=True))
         return super()._fill_text(text, width, indent)
 
-
-FEATURES = ("pfh", "shape", "voxnet")
-CLASSIFIERS = ("rf", "svm", "two-step")
 
 #: LAS classes never used as object labels (ASPRS codes and names).
 _IGNORED_CODES = {0, 1, 2, 7, 11, 18}
@@ -109,16 +107,34 @@ def add_common_args(p, *, n_jobs=True, random_state=True):
     )
 
 
-def add_unit_arg(p):
+def add_unit_arg(p, *, objects=False):
+    """``--unit`` (and with ``objects``, ``--up-axis`` of object folders)."""
     p.add_argument(
         "--unit",
         default="auto",
+        metavar="{auto,NUMBER}",
         help=(
             "metres per coordinate unit of the input (0.3048 for feet); 'auto' "
-            "reads it from a LAS file's CRS (1 when it has none). Features and "
-            "segmentation work in metres."
+            "reads it from a LAS file's CRS (1 when it has none)"
+            + (
+                ", and for an object folder recognises the LiDARNet CSV layout "
+                "(0.2 m per unit), else 1"
+                if objects
+                else ""
+            )
+            + ". Features and segmentation work in metres."
         ),
     )
+    if objects:
+        p.add_argument(
+            "--up-axis",
+            choices=("auto", "x", "y", "z"),
+            default="auto",
+            help=(
+                "vertical axis of the object files (rotated to z); 'auto': y for "
+                "the LiDARNet CSV layout, else z. LAS/LAZ scans are z up"
+            ),
+        )
 
 
 def add_segmentation_args(p):
@@ -199,18 +215,24 @@ def add_model_args(p):
     g.add_argument(
         "--features",
         choices=FEATURES,
-        default="pfh",
+        default="auto",
         help=(
-            "pfh: point feature histograms + bag of features (the thesis' "
-            "Chapter 3); shape: global shape features (fast); voxnet: occupancy "
-            "grids + VoxNet features (torch). Default pfh"
+            "auto (default): SegmentFeatures, global shape, height and width "
+            "profiles and occupancy (the measured best on real mobile lidar); "
+            "pfh: the thesis' Chapter 3 path, PFH k=6 + bag of features; shape: "
+            "global shape features only; voxnet: occupancy grids + VoxNet "
+            "features (torch)"
         ),
     )
     g.add_argument(
         "--classifier",
         choices=CLASSIFIERS,
-        default="rf",
-        help="random forest, RBF SVM, or the two-step hierarchical classifier",
+        default="auto",
+        help=(
+            "auto (default): extra trees with isotonic-calibrated probabilities; "
+            "et: extra trees; rf: random forest; svm: RBF SVM; two-step: the "
+            "two-step hierarchical classifier"
+        ),
     )
     g.add_argument(
         "--n-words", type=int, default=50, help="bag-of-features vocabulary (pfh)"
@@ -401,14 +423,24 @@ def load_labelled(path, args, progress, n_jobs=None):
     if not path.exists():
         raise CLIError(f"no such file or folder: {path}")
     if path.is_dir():
-        from ..datasets import load_object_folder
+        from ..datasets import detect_object_frame, load_object_folder
 
         label_from = "parent"
         if getattr(args, "labels", None):
             label_from = _read_labels_csv(args.labels)
+        frame = detect_object_frame(path)
+        up_axis = getattr(args, "up_axis", "auto")
+        up_axis = frame.up_axis if up_axis in (None, "auto") else up_axis
+        unit = getattr(args, "unit", "auto")
+        unit = frame.scale if unit in (None, "auto") else resolve_unit(unit)
         try:
             X, y = load_object_folder(
-                path, label_from=label_from, return_X_y=True, verbose=progress.verbose
+                path,
+                label_from=label_from,
+                up_axis=up_axis,
+                scale=unit,
+                return_X_y=True,
+                verbose=progress.verbose,
             )
         except (ValueError, OSError) as exc:
             raise CLIError(f"{path}: {exc}") from None
@@ -417,11 +449,23 @@ def load_labelled(path, args, progress, n_jobs=None):
                 f"{path}: no labelled object files found (expected one sub-folder "
                 "per class, or --labels MAP.csv with file,label rows)"
             )
-        unit = resolve_unit(getattr(args, "unit", "auto"))
-        if unit != 1.0:
-            X = X.with_data(X.points * np.r_[[unit] * 3, [1] * (X.points.shape[1] - 3)])
-        info = {"data": str(path), "data_kind": "object folder", "unit": unit}
+        if frame.layout != "generic":
+            progress.say(
+                f"      {frame.layout} layout: {up_axis} up, {unit:g} m per unit"
+            )
+        info = {
+            "data": str(path),
+            "data_kind": "object folder",
+            "layout": frame.layout,
+            "unit": unit,
+            "up_axis": up_axis,
+        }
         return X, np.asarray(y).astype(str), info
+    if getattr(args, "up_axis", "auto") not in (None, "auto", "z"):
+        raise CLIError(
+            f"--up-axis {args.up_axis}: applies to object folders only; LAS/LAZ "
+            "scans are z up"
+        )
     scan = read_scan(path)
     if "classification" not in scan.attributes:
         raise CLIError(f"{path}: the scan has no classification to learn from")
@@ -493,89 +537,35 @@ def _parse_groups(text, classes):
     return groups
 
 
-def feature_steps(
-    features, *, random_state=0, n_jobs=None, n_words=50, epochs=8, device="cpu"
-):
-    """The feature part of the CLI's model pipeline, as a list of steps."""
-    if features == "pfh":
-        from .. import BagOfFeaturesEncoder, PFHExtractor
-
-        return [
-            PFHExtractor(k=6, n_bins=5, n_jobs=n_jobs),
-            BagOfFeaturesEncoder(n_words=n_words, random_state=random_state),
-        ]
-    if features == "shape":
-        from .. import GlobalShapeFeatures
-
-        return [GlobalShapeFeatures()]
-    if features == "voxnet":
-        try:
-            from .. import VoxelGridTransformer, VoxNetFeaturizer
-        except ImportError as exc:  # pragma: no cover - torch is a requirement
-            raise CLIError(f"--features voxnet needs torch: {exc}") from None
-        if str(device).startswith("cuda"):
-            import torch
-
-            if not torch.cuda.is_available():
-                raise CLIError(f"--device {device}: torch sees no CUDA GPU here")
-        return [
-            VoxelGridTransformer(grid_size=32, resolution=0.2, n_jobs=n_jobs),
-            VoxNetFeaturizer(
-                max_epochs=epochs,
-                random_state=random_state,
-                train_split=None,
-                device=device,
-            ),
-        ]
-    raise CLIError(f"unknown features {features!r}; choose from {FEATURES}")
-
-
-def classifier(name, classes, *, random_state=0, n_jobs=None, groups=None):
-    if name == "rf":
-        from sklearn.ensemble import RandomForestClassifier
-
-        return RandomForestClassifier(
-            n_estimators=200, random_state=random_state, n_jobs=n_jobs
-        )
-    if name == "svm":
-        from sklearn.calibration import CalibratedClassifierCV
-        from sklearn.svm import SVC
-
-        # calibrated probabilities (SVC(probability=True) is deprecated)
-        return CalibratedClassifierCV(SVC(C=10.0), cv=3, ensemble=False)
-    if name == "two-step":
-        from .. import TwoStepHierarchicalClassifier
-
-        return TwoStepHierarchicalClassifier(
-            groups=_parse_groups(groups, classes),
-            random_state=random_state,
-            n_jobs=n_jobs,
-        )
-    raise CLIError(f"unknown classifier {name!r}; choose from {CLASSIFIERS}")
-
-
 def build_model(args, classes, *, final=None):
-    """Features -> scaler -> classifier (``final`` replaces the classifier)."""
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
+    """The model of :func:`sklearn_mls.pipeline.make_segment_classifier`.
 
-    steps = feature_steps(
-        args.features,
-        random_state=args.random_state,
-        n_jobs=args.n_jobs,
-        n_words=getattr(args, "n_words", 50),
-        epochs=getattr(args, "epochs", 8),
-        device=getattr(args, "device", "cpu"),
-    )
-    if final is None:
-        final = classifier(
-            args.classifier,
-            classes,
+    Built from the ``--features``, ``--classifier``, ``--n-words``,
+    ``--groups``, ``--epochs``, ``--device`` and ``--random-state``
+    arguments; ``final`` replaces the classifier.
+    """
+    from ..pipeline import make_segment_classifier
+
+    classifier = getattr(args, "classifier", "auto")
+    groups = None
+    if classifier == "two-step":
+        groups = _parse_groups(getattr(args, "groups", None), classes)
+    try:
+        return make_segment_classifier(
+            args.features,
+            classifier,
             random_state=args.random_state,
             n_jobs=args.n_jobs,
-            groups=getattr(args, "groups", None),
+            n_words=getattr(args, "n_words", 50),
+            groups=groups,
+            epochs=getattr(args, "epochs", 8),
+            device=getattr(args, "device", "cpu"),
+            final_estimator=final,
         )
-    return make_pipeline(*steps, StandardScaler(), final)
+    except ImportError as exc:  # pragma: no cover - torch is a requirement
+        raise CLIError(f"--features {args.features} needs torch: {exc}") from None
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
 
 
 def check_classes(y, min_per_class=1, what="training data"):

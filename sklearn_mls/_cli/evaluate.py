@@ -66,7 +66,7 @@ def add_parser(sub):
         default=None,
         help="write the report: .md (markdown), .csv (per-class table), else text",
     )
-    add_unit_arg(p)
+    add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)
     add_common_args(p)

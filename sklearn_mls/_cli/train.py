@@ -56,7 +56,7 @@ def add_parser(sub):
         default=0.5,
         help="scan input: least share of a segment's points in its class (0.5)",
     )
-    add_unit_arg(p)
+    add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)
     add_common_args(p)
@@ -73,7 +73,7 @@ def run(args):
     prog.step(f"reading labelled segments from {args.data}")
     X, y, info = load_labelled(args.data, args, prog, n_jobs=args.n_jobs)
     classes, counts = check_classes(
-        y, {"two-step": 2, "svm": 3}.get(args.classifier, 1)
+        y, {"two-step": 2, "svm": 3, "auto": 3}.get(args.classifier, 1)
     )
     prog.done(
         f": {len(X)} segments, {X.n_points:,} points; "
@@ -116,7 +116,15 @@ def run(args):
 def _argv_of(args):
     """A reconstruction of the arguments (when called as a function)."""
     out = [str(args.data), "-o", str(args.output)]
-    for key in ("features", "classifier", "random_state", "n_jobs", "labels", "unit"):
+    for key in (
+        "features",
+        "classifier",
+        "random_state",
+        "n_jobs",
+        "labels",
+        "unit",
+        "up_axis",
+    ):
         value = getattr(args, key, None)
         if value is not None:
             out += [f"--{key.replace('_', '-')}", str(value)]

@@ -25,6 +25,7 @@ _LAZY = {
     "USER_CLASS_CODES": "._io",
     # object collections (issue 4)
     "load_object_folder": "._loaders",
+    "detect_object_frame": "._loaders",
     "load_lidarnet": "._loaders",
     "load_dales_objects": "._loaders",
     "read_object_file": "._loaders",

@@ -32,6 +32,8 @@ from ..utils._progress import progress
 from ._io import PointCloudFileError, read_las, read_xyz
 
 __all__ = [
+    "LIDARNET_COLUMNS",
+    "detect_object_frame",
     "get_data_home",
     "load_dales_objects",
     "load_lidarnet",
@@ -299,6 +301,8 @@ def load_object_folder(
     attributes=(),
     reader=None,
     on_error="raise",
+    up_axis="z",
+    scale=1.0,
     return_X_y=False,
     verbose=0,
 ):
@@ -332,6 +336,12 @@ def load_object_folder(
     on_error : {"raise", "warn"}, default="raise"
         An unreadable file raises :class:`PointCloudFileError` naming it, or
         is skipped with one warning listing every skipped file.
+    up_axis : {"z", "y", "x", "-z", "-y", "-x"}, default="z"
+        The files' vertical axis; points are rotated (a proper rotation) so
+        that it becomes +z (as :func:`load_lidarnet`).
+        :func:`detect_object_frame` tells it for known layouts.
+    scale : float, default=1.0
+        Metres per file unit; coordinates are multiplied by it.
     return_X_y : bool, default=False
         Return ``(data, target)`` instead of the Bunch.
     verbose : int, default=0
@@ -359,6 +369,7 @@ def load_object_folder(
     root_p = Path(os.fspath(root))
     if not root_p.is_dir():
         raise FileNotFoundError(f"No such folder: {os.fspath(root)!r}")
+    rot = _frame_rotation(up_axis, scale)
     attributes = tuple(str(a) for a in attributes)
     label_fn, mapping_file = _label_fn(label_from, root_p, label_pattern)
     suffixes = None if reader is not None else _SUFFIXES
@@ -415,6 +426,7 @@ def load_object_folder(
         on_error,
         verbose,
         "reading objects",
+        transform=None if rot is None else lambda a, p: _apply_rotation(a, rot),
     )
     return _result(
         arrays,
@@ -444,6 +456,119 @@ published files are y up in units of about 0.2 m; undocumented by the
 authors). Cite the authors when using the data."""
 
 
+def _frame_rotation(up_axis, scale):
+    """``(3, 3)`` matrix taking file coordinates to metres, z up (None: identity)."""
+    if up_axis not in _UP_AXIS:
+        raise ValueError(f"up_axis must be one of {sorted(_UP_AXIS)}, got {up_axis!r}.")
+    try:
+        scale = float(scale)
+    except (TypeError, ValueError):
+        raise ValueError(f"scale must be a positive number, got {scale!r}.") from None
+    if not (np.isfinite(scale) and scale > 0):
+        raise ValueError(f"scale must be a positive number, got {scale}.")
+    if up_axis == "z" and scale == 1.0:
+        return None
+    return _UP_AXIS[up_axis].T * scale
+
+
+def _apply_rotation(a, rot):
+    out = a.copy()
+    out[:, :3] = a[:, :3] @ rot
+    return out
+
+
+#: Header of a LiDARNet v1 object file (y up, about 0.2 m per unit).
+LIDARNET_COLUMNS = (
+    "origin_x",
+    "origin_y",
+    "origin_z",
+    "relative_x",
+    "relative_y",
+    "relative_z",
+    "object",
+    "complexity",
+)
+LIDARNET_UP_AXIS = "y"
+LIDARNET_SCALE = 0.2
+
+
+def _first_line(path):
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for line in fh:
+                if line.strip():
+                    return line.strip()
+    except (OSError, UnicodeDecodeError):
+        return ""
+    return ""
+
+
+def _is_lidarnet_file(path):
+    cols = [c.strip().lower() for c in re.split(r"[,;\t ]+", _first_line(path))]
+    return tuple(cols) == LIDARNET_COLUMNS
+
+
+def detect_object_frame(path, *, max_files=5):
+    """Guess the vertical axis and unit of object files from their layout.
+
+    Known layouts: the LiDARNet v1 CSV (header :data:`LIDARNET_COLUMNS`,
+    ``origin_x, ..., object, complexity``), which is y up in units of about
+    0.2 m (the values :func:`load_lidarnet` uses). Anything else is taken
+    as z up in metres (for LAS/LAZ scans the unit comes from their CRS, which
+    this function does not read).
+
+    Parameters
+    ----------
+    path : str or path-like
+        An object file, or a folder searched recursively for object files
+        (as :func:`load_object_folder`; hidden files skipped).
+    max_files : int, default=5
+        Text files of a folder whose first line is read (in natural order);
+        the folder is LiDARNet when all the files read are.
+
+    Returns
+    -------
+    frame : Bunch
+        ``layout`` (``"lidarnet"`` or ``"generic"``), ``up_axis`` (``"y"`` or
+        ``"z"``) and ``scale`` (metres per unit: 0.2 or 1.0), ready for
+        ``load_object_folder(..., up_axis=frame.up_axis, scale=frame.scale)``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from sklearn_mls.datasets import detect_object_frame
+    >>> root = tempfile.mkdtemp()
+    >>> os.makedirs(os.path.join(root, "car"))
+    >>> with open(os.path.join(root, "car", "car1.csv"), "w") as fh:
+    ...     _ = fh.write("origin_x,origin_y,origin_z,relative_x,relative_y,"
+    ...                  "relative_z,object,complexity\\n1,2,3,0,0,0,car,1\\n")
+    >>> frame = detect_object_frame(root)
+    >>> frame.layout, frame.up_axis, frame.scale
+    ('lidarnet', 'y', 0.2)
+    >>> detect_object_frame(os.path.join(root, "car")).layout
+    'lidarnet'
+    """
+    p = Path(os.fspath(path))
+    if p.is_dir():
+        files = sorted(
+            (
+                q
+                for q in p.rglob("*")
+                if q.is_file()
+                and q.suffix.lower() in _TEXT_SUFFIXES
+                and not any(s.startswith(".") for s in q.relative_to(p).parts)
+            ),
+            key=lambda q: _natural_key(q.relative_to(p).as_posix()),
+        )[: max(1, int(max_files))]
+    elif p.is_file():
+        files = [p] if p.suffix.lower() in _TEXT_SUFFIXES else []
+    else:
+        raise FileNotFoundError(f"No such file or folder: {os.fspath(path)!r}")
+    if files and all(_is_lidarnet_file(q) for q in files):
+        return Bunch(layout="lidarnet", up_axis=LIDARNET_UP_AXIS, scale=LIDARNET_SCALE)
+    return Bunch(layout="generic", up_axis="z", scale=1.0)
+
+
 def _resolve_root(root, name):
     if root is None:
         root = os.path.join(get_data_home(), name)
@@ -459,8 +584,8 @@ def _resolve_root(root, name):
 def load_lidarnet(
     root=None,
     *,
-    up_axis="y",
-    scale=0.2,
+    up_axis=LIDARNET_UP_AXIS,
+    scale=LIDARNET_SCALE,
     coordinates="relative",
     classes=None,
     on_error="raise",
@@ -497,15 +622,13 @@ def load_lidarnet(
         ``data``, ``target``, ``target_names``, ``filenames``, ``columns``,
         ``DESCR`` and ``complexity`` (the authors' per-object integer).
     """
-    if up_axis not in _UP_AXIS:
-        raise ValueError(f"up_axis must be one of {sorted(_UP_AXIS)}, got {up_axis!r}.")
     if coordinates not in ("relative", "origin"):
         raise ValueError(
             f"coordinates must be 'relative' or 'origin', got {coordinates!r}."
         )
-    scale = float(scale)
-    if not (np.isfinite(scale) and scale > 0):
-        raise ValueError(f"scale must be a positive number, got {scale}.")
+    rot = _frame_rotation(up_axis, scale)
+    if rot is None:
+        rot = np.eye(3)
     root = _resolve_root(root, "lidarnet-v1")
     dirs = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d)))
     if classes is not None:
@@ -529,7 +652,6 @@ def load_lidarnet(
     if not paths:
         raise ValueError(f"no LiDARNet CSV files under {root!r}.")
     cols = tuple(f"{coordinates}_{a}" for a in "xyz")
-    rot = _UP_AXIS[up_axis].T * scale
     complexity = []
 
     def reader(p):

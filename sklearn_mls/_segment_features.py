@@ -1,0 +1,463 @@
+"""One fixed-length description of each segment: global shape, height and
+width profiles, occupancy, and optional multi-scale local descriptors."""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.utils import check_random_state
+from sklearn.utils.validation import check_is_fitted
+
+from ._bof import BagOfFeaturesEncoder
+from ._pfh import PFHExtractor
+from ._shape import _FEATURES as _SHAPE_FEATURES
+from ._shape import _shape_features
+from .base import SegmentInputMixin
+from .utils._sklearn import Interval, StrOptions, _fit_context
+
+__all__ = ["SegmentFeatures"]
+
+_QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
+_SLICE_FEATURES = ("std_major", "std_minor", "offset")
+_OCCUPANCY_FEATURES = (
+    "footprint_area",
+    "volume",
+    "footprint_fill",
+    "volume_fill",
+    "n_levels",
+)
+
+
+# ------------------------------------------------------------------ kernels
+def _ids(offsets):
+    return np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
+
+
+def _height_quantiles(z, zmin, offsets):
+    """Quantiles of ``z - zmin`` per segment (linear interpolation)."""
+    ids = _ids(offsets)
+    rel = z - zmin[ids]
+    v = rel[np.lexsort((rel, ids))]
+    lens = np.diff(offsets)
+    start = offsets[:-1]
+    cols = []
+    for q in _QUANTILES:
+        pos = q * (lens - 1)
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, lens - 1)
+        frac = pos - lo
+        cols.append(v[start + lo] * (1 - frac) + v[start + hi] * frac)
+    return np.stack(cols, axis=1)
+
+
+def _level(z, zmin, height, ids, n_levels):
+    """Equal-height level of each point within its segment (0 .. n_levels-1)."""
+    h = np.where(height > 0, height, 1.0)[ids]
+    lev = np.floor((z - zmin[ids]) / h * n_levels).astype(np.int64)
+    return np.clip(lev, 0, n_levels - 1)
+
+
+def _height_profile(z, zmin, height, offsets, n_bins):
+    """Share of each segment's points in ``n_bins`` equal-height bins."""
+    ids = _ids(offsets)
+    n = len(offsets) - 1
+    key = ids * n_bins + _level(z, zmin, height, ids, n_bins)
+    counts = np.bincount(key, minlength=n * n_bins).reshape(n, n_bins)
+    return counts / np.diff(offsets)[:, None]
+
+
+def _slice_features(xyz, zmin, height, offsets, n_slices):
+    """Horizontal spread of each of ``n_slices`` equal-height slices.
+
+    Per slice: the standard deviations along its principal horizontal axes
+    and the horizontal distance of its centroid from the segment's (metres;
+    0 for an empty slice). Invariant to rotation about z and translation.
+    """
+    ids = _ids(offsets)
+    n = len(offsets) - 1
+    m = n * n_slices
+    key = ids * n_slices + _level(xyz[:, 2], zmin, height, ids, n_slices)
+    cnt = np.bincount(key, minlength=m).astype(np.float64)
+    safe = np.where(cnt > 0, cnt, 1.0)
+    lens = np.diff(offsets).astype(np.float64)
+    seg_mean = np.stack(
+        [np.bincount(ids, xyz[:, j], minlength=n) / lens for j in range(2)], axis=1
+    )
+    c = xyz[:, :2] - seg_mean[ids]  # centred on the segment: no cancellation
+    mx = np.bincount(key, c[:, 0], minlength=m) / safe
+    my = np.bincount(key, c[:, 1], minlength=m) / safe
+    dx, dy = c[:, 0] - mx[key], c[:, 1] - my[key]
+    sxx = np.bincount(key, dx * dx, minlength=m) / safe
+    syy = np.bincount(key, dy * dy, minlength=m) / safe
+    sxy = np.bincount(key, dx * dy, minlength=m) / safe
+    half = 0.5 * (sxx + syy)
+    root = np.sqrt(np.clip(0.25 * (sxx - syy) ** 2 + sxy**2, 0, None))
+    major = np.sqrt(np.clip(half + root, 0, None))
+    minor = np.sqrt(np.clip(half - root, 0, None))
+    offset = np.hypot(mx, my)
+    out = np.stack([major, minor, offset], axis=1).reshape(n, n_slices * 3)
+    return out
+
+
+def _occupancy(xyz, zmin, height, offsets, cell):
+    """Occupied-cell measures of each segment (robust to point density).
+
+    Cells of size ``cell`` in the frame of the segment's principal
+    horizontal axes, centred on its bounding-box centre (so the counts do
+    not depend on a rotation about z or a translation, up to points on cell
+    boundaries): footprint area (m2), occupied volume (m3), their fill of
+    the bounding rectangle and box, and the number of occupied height
+    levels.
+    """
+    ids = _ids(offsets)
+    n = len(offsets) - 1
+    lens = np.diff(offsets).astype(np.float64)
+    mean = np.stack(
+        [np.bincount(ids, xyz[:, j], minlength=n) / lens for j in range(2)], axis=1
+    )
+    c = xyz[:, :2] - mean[ids]
+    sxx = np.bincount(ids, c[:, 0] ** 2, minlength=n)
+    syy = np.bincount(ids, c[:, 1] ** 2, minlength=n)
+    sxy = np.bincount(ids, c[:, 0] * c[:, 1], minlength=n)
+    angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)
+    ca, sa = np.cos(angle)[ids], np.sin(angle)[ids]
+    uv = np.stack([c[:, 0] * ca + c[:, 1] * sa, -c[:, 0] * sa + c[:, 1] * ca], 1)
+    lo = np.full((n, 2), np.inf)
+    hi = np.full((n, 2), -np.inf)
+    for j in range(2):
+        np.minimum.at(lo[:, j], ids, uv[:, j])
+        np.maximum.at(hi[:, j], ids, uv[:, j])
+    centre = 0.5 * (lo + hi)
+    iuv = np.rint((uv - centre[ids]) / cell).astype(np.int64)
+    iz = np.floor((xyz[:, 2] - zmin[ids]) / cell).astype(np.int64)
+    span = int(max(np.abs(iuv).max(initial=0), iz.max(initial=0))) + 1
+    w = 2 * span + 1
+    foot_key = (ids * w + iuv[:, 0] + span) * w + iuv[:, 1] + span
+    cells = np.unique(foot_key)
+    n_cells = np.bincount(cells // (w * w), minlength=n)
+    vox = np.unique(foot_key * w + iz)
+    n_vox = np.bincount(vox // (w**3), minlength=n)
+    levels = np.unique(ids * w + iz)
+    n_levels = np.bincount(levels // w, minlength=n)
+    area = n_cells * cell**2
+    volume = n_vox * cell**3
+    rect = np.prod(np.floor((hi - lo) / cell) + 1, axis=1) * cell**2
+    box = rect * (np.floor(height / cell) + 1) * cell
+    return np.stack([area, volume, area / rect, volume / box, n_levels * 1.0], 1)
+
+
+# -------------------------------------------------------------- estimator
+class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
+    """Describe each segment by global shape, profiles and local descriptors.
+
+    The union of what classifies street objects from mobile lidar, each part
+    switchable and each usable on its own (coordinates in metres, z up):
+
+    - ``shape``: the global shape features of
+      :class:`~sklearn_mls.GlobalShapeFeatures` (height, principal
+      horizontal extents, eigenvalue features, verticality, ...).
+    - ``height_quantiles``: heights above the segment's lowest point at
+      which 10, 25, 50, 75 and 90 % of its points lie (metres).
+    - ``height_bins``: the vertical profile, the share of points in that
+      many equal-height bins (a density-normalised histogram).
+    - ``n_slices``: per equal-height slice, the standard deviations along
+      its principal horizontal axes and its centroid's horizontal offset
+      from the segment's centroid (a width profile: crown on a trunk, arm
+      of a street light, a car's roof).
+    - ``occupancy``: footprint area, occupied volume, their fill of the
+      bounding rectangle / box and the number of occupied levels, counted
+      on cells of ``cell_size`` metres, so they do not grow with the point
+      density (a near object has many more points than a far one).
+    - ``local``: bag-of-features histograms of FPFH or PFH descriptors at
+      each radius of ``radii`` (:class:`~sklearn_mls.PFHExtractor` then
+      :class:`~sklearn_mls.BagOfFeaturesEncoder`, one vocabulary per
+      radius).
+
+    Every part is invariant to point order, translation and rotation about
+    z (up to float round-off and points on a cell boundary). The point count
+    is left out unless ``with_count``: it depends on the range and the
+    sensor, which hurts a model trained on one scanner and applied to
+    another.
+
+    Parameters
+    ----------
+    shape : bool, default=True
+        Include the global shape features.
+    with_count : bool, default=False
+        Include ``log_n_points`` among the shape features.
+    height_quantiles : bool, default=True
+        Include the height quantiles.
+    height_bins : int, default=8
+        Bins of the vertical profile; 0 leaves it out.
+    n_slices : int, default=4
+        Slices of the width profile; 0 leaves it out.
+    occupancy : bool, default=True
+        Include the occupied-cell measures.
+    cell_size : float, default=0.25
+        Cell edge of the occupancy measures (metres).
+    local : {"none", "fpfh", "pfh"}, default="none"
+        Local descriptors to encode. ``"none"``: global features only (the
+        measured default: as accurate on real mobile lidar and many times
+        faster, see ``benchmarks/bench_real.py``).
+    radii : tuple of float, default=(0.25, 0.5)
+        Neighbourhood radii (metres) of the local descriptors.
+    n_words : int, default=20
+        Vocabulary size per radius.
+    assignment : {"hard", "soft"}, default="soft"
+        Word assignment of the bag of features.
+    max_descriptors : int, default=50_000
+        Descriptors each vocabulary is fitted on (a random sample).
+    random_state : int, RandomState instance or None, default=None
+        Seed of the vocabularies' sampling and k-means.
+    n_jobs : int, default=None
+        Threads of the local descriptors (see
+        :class:`~sklearn_mls.PFHExtractor`).
+
+    Attributes
+    ----------
+    n_features_out_ : int
+        Number of output features.
+    feature_names_out_ : ndarray of str
+        Output feature names.
+    local_extractors_ : list of (PFHExtractor, BagOfFeaturesEncoder)
+        The fitted local stages, one pair per radius (empty without
+        ``local``).
+
+    Notes
+    -----
+    Segments need at least 1 point (fewer raise ``ValueError`` naming the
+    segment); with fewer than 3 points the eigenvalue features are 0 and
+    the local histograms are 0. Columns after ``x, y, z`` are ignored.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls import SegmentFeatures
+    >>> rng = np.random.default_rng(0)
+    >>> pole = rng.normal(size=(200, 3)) * [0.05, 0.05, 2.0]
+    >>> bush = rng.normal(size=(200, 3)) * [0.6, 0.5, 0.4]
+    >>> F = SegmentFeatures().fit_transform([pole, bush])
+    >>> F.shape
+    (2, 40)
+    >>> SegmentFeatures(local="fpfh", n_words=4, random_state=0).fit(
+    ...     [pole, bush]).n_features_out_
+    48
+    """
+
+    _segment_translation_invariant = True
+    _segment_rtol = 1e-6
+
+    _parameter_constraints = {
+        "shape": ["boolean"],
+        "with_count": ["boolean"],
+        "height_quantiles": ["boolean"],
+        "height_bins": [Interval(numbers.Integral, 0, None, closed="left")],
+        "n_slices": [Interval(numbers.Integral, 0, None, closed="left")],
+        "occupancy": ["boolean"],
+        "cell_size": [Interval(numbers.Real, 0, None, closed="neither")],
+        "local": [StrOptions({"none", "fpfh", "pfh"})],
+        "radii": ["array-like"],
+        "n_words": [Interval(numbers.Integral, 1, None, closed="left")],
+        "assignment": [StrOptions({"hard", "soft"})],
+        "max_descriptors": [Interval(numbers.Integral, 1, None, closed="left")],
+        "random_state": ["random_state"],
+        "n_jobs": [numbers.Integral, None],
+    }
+
+    def __init__(
+        self,
+        *,
+        shape=True,
+        with_count=False,
+        height_quantiles=True,
+        height_bins=8,
+        n_slices=4,
+        occupancy=True,
+        cell_size=0.25,
+        local="none",
+        radii=(0.25, 0.5),
+        n_words=20,
+        assignment="soft",
+        max_descriptors=50_000,
+        random_state=None,
+        n_jobs=None,
+    ):
+        self.shape = shape
+        self.with_count = with_count
+        self.height_quantiles = height_quantiles
+        self.height_bins = height_bins
+        self.n_slices = n_slices
+        self.occupancy = occupancy
+        self.cell_size = cell_size
+        self.local = local
+        self.radii = radii
+        self.n_words = n_words
+        self.assignment = assignment
+        self.max_descriptors = max_descriptors
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    # ------------------------------------------------------------- fit
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None):
+        """Learn the local vocabularies (if any) from the segments.
+
+        Parameters
+        ----------
+        X : SegmentArray or list of (n_points, d) arrays
+            Segments, ``x, y, z`` first (metres, z up).
+        y : ignored
+
+        Returns
+        -------
+        self : SegmentFeatures
+        """
+        self._fit(X)
+        return self
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit_transform(self, X, y=None):
+        """Fit, then return the features (the descriptors computed once).
+
+        Parameters
+        ----------
+        X : SegmentArray or list of (n_points, d) arrays
+        y : ignored
+
+        Returns
+        -------
+        F : ndarray of shape (n_segments, n_features_out_)
+        """
+        return self._fit(X, return_features=True)
+
+    def _fit(self, X, return_features=False):
+        seg = self._validate_segments(X)
+        radii = self._check_radii()
+        parts = [self._global(seg)] if return_features else []
+        self.local_extractors_ = []
+        names = self._global_names()
+        if self.local != "none":
+            rs = check_random_state(self.random_state)
+            for r in radii:
+                pfh = PFHExtractor(
+                    radius=r, feature=self.local, dtype="float64", n_jobs=self.n_jobs
+                ).fit(seg)
+                desc = pfh.transform(seg)
+                if desc.n_rows < self.n_words:
+                    raise ValueError(
+                        f"X has {desc.n_rows} points in all; local descriptors "
+                        f"need at least n_words={self.n_words}."
+                    )
+                bof = BagOfFeaturesEncoder(
+                    self.n_words,
+                    assignment=self.assignment,
+                    max_descriptors=self.max_descriptors,
+                    random_state=rs.randint(2**31 - 1),
+                ).fit(desc)
+                self.local_extractors_.append((pfh, bof))
+                names += [f"{self.local}_r{r:g}_word_{j}" for j in range(self.n_words)]
+                if return_features:
+                    parts.append(bof.transform(desc))
+        if not names:
+            raise ValueError(
+                "SegmentFeatures: every part is switched off; enable at least one "
+                "of shape, height_quantiles, height_bins, n_slices, occupancy, local."
+            )
+        self.feature_names_out_ = np.asarray(names, dtype=object)
+        self.n_features_out_ = len(names)
+        if return_features:
+            return np.hstack(parts)
+        return None
+
+    def _check_radii(self):
+        radii = np.atleast_1d(np.asarray(self.radii, dtype=np.float64))
+        if self.local != "none" and (
+            radii.ndim != 1 or radii.size == 0 or not np.all(radii > 0)
+        ):
+            raise ValueError(
+                f"radii must be a non-empty sequence of positive numbers, got "
+                f"{self.radii!r}."
+            )
+        return [float(r) for r in radii]
+
+    # ------------------------------------------------------- transform
+    def transform(self, X):
+        """Features of each segment.
+
+        Parameters
+        ----------
+        X : SegmentArray or list of (n_points, d) arrays
+
+        Returns
+        -------
+        F : ndarray of shape (n_segments, n_features_out_)
+        """
+        check_is_fitted(self)
+        seg = self._validate_segments(X)
+        parts = [self._global(seg)]
+        for pfh, bof in self.local_extractors_:
+            parts.append(bof.transform(pfh.transform(seg)))
+        return np.hstack(parts)
+
+    def _global(self, seg):
+        xyz = np.ascontiguousarray(seg.points[:, :3], dtype=np.float64)
+        off = np.asarray(seg.offsets, dtype=np.int64)
+        n = len(off) - 1
+        parts = []
+        if self.shape:
+            parts.append(_shape_features(xyz, off, self.with_count))
+        need_z = (
+            self.height_quantiles or self.height_bins or self.n_slices or self.occupancy
+        )
+        if need_z and n:
+            zmin = np.minimum.reduceat(xyz[:, 2], off[:-1])
+            height = np.maximum.reduceat(xyz[:, 2], off[:-1]) - zmin
+            if self.height_quantiles:
+                parts.append(_height_quantiles(xyz[:, 2], zmin, off))
+            if self.height_bins:
+                parts.append(
+                    _height_profile(xyz[:, 2], zmin, height, off, self.height_bins)
+                )
+            if self.n_slices:
+                parts.append(_slice_features(xyz, zmin, height, off, self.n_slices))
+            if self.occupancy:
+                parts.append(_occupancy(xyz, zmin, height, off, float(self.cell_size)))
+        width = len(self._global_names())
+        if not parts or not n:
+            return np.zeros((n, width))
+        return np.hstack(parts)
+
+    def _global_names(self):
+        names = []
+        if self.shape:
+            names += [
+                f"shape_{f}"
+                for f in _SHAPE_FEATURES
+                if self.with_count or f != "log_n_points"
+            ]
+        if self.height_quantiles:
+            names += [f"height_q{round(q * 100):02d}" for q in _QUANTILES]
+        names += [f"height_bin_{i}" for i in range(self.height_bins)]
+        names += [
+            f"slice_{i}_{f}" for i in range(self.n_slices) for f in _SLICE_FEATURES
+        ]
+        if self.occupancy:
+            names += list(_OCCUPANCY_FEATURES)
+        return names
+
+    def get_feature_names_out(self, input_features=None):
+        """Names of the output features.
+
+        Parameters
+        ----------
+        input_features : ignored
+
+        Returns
+        -------
+        names : ndarray of str
+        """
+        check_is_fitted(self)
+        return self.feature_names_out_.copy()
+

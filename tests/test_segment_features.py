@@ -1,0 +1,232 @@
+"""Tests of SegmentFeatures: shapes, names, invariances, errors, parts."""
+
+import numpy as np
+import pytest
+
+from sklearn_mls import GlobalShapeFeatures, SegmentArray, SegmentFeatures
+
+
+@pytest.fixture(scope="module")
+def objects():
+    # small synthetic objects (a car-like box side, a pole, a crown on a
+    # trunk), a few hundred points each: fast even for radius descriptors
+    rng = np.random.default_rng(0)
+    car = rng.uniform([0, 0, 0], [4.2, 0.1, 1.5], size=(300, 3))
+    car[:150, 1] = rng.uniform(0, 1.8, 150)
+    car[:150, 2] = 1.5
+    pole = np.c_[rng.normal(0, 0.05, (200, 2)), rng.uniform(0, 6, 200)]
+    crown = rng.normal(size=(300, 3)) * [1.2, 1.0, 0.9] + [0, 0, 4]
+    trunk = np.c_[rng.normal(0, 0.1, (60, 2)), rng.uniform(0, 3, 60)]
+    tree = np.vstack([crown, trunk])
+    X = SegmentArray.from_list([car, pole, tree, car[::2] + 3.0])
+    return X, np.array(["car", "pole", "tree", "car"])
+
+
+def _rotate_z(X, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return X.with_data(X.points[:, :3] @ R.T)
+
+
+def test_shape_and_names(objects):
+    X, _ = objects
+    est = SegmentFeatures().fit(X)
+    F = est.transform(X)
+    names = est.get_feature_names_out()
+    assert F.shape == (len(X), est.n_features_out_) == (len(X), len(names))
+    assert len(set(names)) == len(names)
+    assert np.all(np.isfinite(F))
+    assert "shape_log_n_points" not in names
+    assert (
+        "shape_log_n_points"
+        in SegmentFeatures(with_count=True).fit(X).get_feature_names_out()
+    )
+    assert "height_q50" in names and "slice_3_offset" in names
+    assert "footprint_area" in names and "height_bin_7" in names
+
+
+def test_fit_transform_equals_fit_then_transform(objects):
+    X, _ = objects
+    est = SegmentFeatures(local="fpfh", radii=(0.3,), n_words=4, random_state=0)
+    np.testing.assert_allclose(est.fit_transform(X), est.fit(X).transform(X))
+
+
+def test_shape_part_reuses_global_shape_features(objects):
+    X, _ = objects
+    only = SegmentFeatures(
+        height_quantiles=False, height_bins=0, n_slices=0, occupancy=False
+    )
+    np.testing.assert_allclose(
+        only.fit_transform(X), GlobalShapeFeatures(with_count=False).fit_transform(X)
+    )
+
+
+@pytest.mark.parametrize(
+    "params, width",
+    [
+        ({"shape": False, "height_bins": 0, "n_slices": 0, "occupancy": False}, 5),
+        (
+            {
+                "shape": False,
+                "height_quantiles": False,
+                "n_slices": 0,
+                "occupancy": False,
+                "height_bins": 6,
+            },
+            6,
+        ),
+        (
+            {
+                "shape": False,
+                "height_quantiles": False,
+                "height_bins": 0,
+                "occupancy": False,
+                "n_slices": 3,
+            },
+            9,
+        ),
+        (
+            {
+                "shape": False,
+                "height_quantiles": False,
+                "height_bins": 0,
+                "n_slices": 0,
+            },
+            5,
+        ),
+    ],
+)
+def test_each_part_on_its_own(objects, params, width):
+    X, _ = objects
+    F = SegmentFeatures(**params).fit_transform(X)
+    assert F.shape == (len(X), width)
+
+
+def test_local_part_on_its_own(objects):
+    X, _ = objects
+    est = SegmentFeatures(
+        shape=False,
+        height_quantiles=False,
+        height_bins=0,
+        n_slices=0,
+        occupancy=False,
+        local="pfh",
+        radii=(0.3, 0.6),
+        n_words=3,
+        random_state=0,
+    )
+    F = est.fit_transform(X)
+    assert F.shape == (len(X), 6)
+    assert est.get_feature_names_out()[0] == "pfh_r0.3_word_0"
+    # soft word shares of each radius sum to 1
+    np.testing.assert_allclose(F[:, :3].sum(axis=1), 1.0)
+    assert len(est.local_extractors_) == 2
+
+
+def test_order_rotation_translation_invariance(objects):
+    X, _ = objects
+    est = SegmentFeatures().fit(X)
+    F = est.transform(X)
+    rng = np.random.default_rng(1)
+    shuffled = SegmentArray.from_list([s[rng.permutation(len(s))] for s in X])
+    np.testing.assert_allclose(est.transform(shuffled), F, rtol=1e-6, atol=1e-9)
+    moved = X.with_data(X.points[:, :3] + [105.3, -42.1, 3.7])
+    np.testing.assert_allclose(est.transform(moved), F, rtol=1e-6, atol=1e-6)
+    for angle in (0.3, np.pi / 2, 2.0):
+        Fr = est.transform(_rotate_z(X, angle))
+        names = est.get_feature_names_out()
+        occ = np.isin(
+            names, ["footprint_area", "volume", "footprint_fill", "volume_fill"]
+        )
+        # exact up to round-off, except occupied-cell counts: points on a
+        # cell boundary may fall on either side after a rotation
+        np.testing.assert_allclose(Fr[:, ~occ], F[:, ~occ], rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(Fr[:, occ], F[:, occ], rtol=0.05)
+
+
+def test_density_robust_occupancy():
+    # a 2 m x 1 m x 1 m box surface sampled at two densities: the footprint
+    # area does not grow with the number of points, the count does
+    rng = np.random.default_rng(0)
+
+    def box(n):
+        p = rng.uniform([0, 0, 0], [2, 1, 1], size=(n, 3))
+        face = rng.integers(0, 3, n)
+        p[np.arange(n), face] = np.where(
+            rng.random(n) < 0.5, 0.0, np.array([2, 1, 1])[face]
+        )
+        return p
+
+    est = SegmentFeatures(with_count=True).fit([box(500)])
+    names = list(est.get_feature_names_out())
+    F = est.transform([box(2000), box(20000)])
+    area = F[:, names.index("footprint_area")]
+    # 2 m2 plus at most one ring of boundary cells (9 x 5 cells of 0.25 m)
+    assert 2.0 <= area[0] <= 45 * 0.25**2 and abs(area[1] - area[0]) < 0.2
+    assert (
+        F[1, names.index("shape_log_n_points")]
+        > F[0, names.index("shape_log_n_points")]
+    )
+
+
+def test_height_quantiles_and_profile():
+    z = np.linspace(0.0, 4.0, 401)
+    pole = np.c_[np.zeros_like(z), np.zeros_like(z), z + 10.0]
+    est = SegmentFeatures(height_bins=4).fit([pole])
+    names = list(est.get_feature_names_out())
+    F = est.transform([pole])[0]
+    np.testing.assert_allclose(F[names.index("height_q50")], 2.0)
+    np.testing.assert_allclose(F[names.index("height_q90")], 3.6)
+    profile = F[[names.index(f"height_bin_{i}") for i in range(4)]]
+    np.testing.assert_allclose(profile.sum(), 1.0)
+    np.testing.assert_allclose(profile, 0.25, atol=0.01)
+
+
+def test_deterministic(objects):
+    X, _ = objects
+    a = SegmentFeatures(local="fpfh", radii=(0.4,), n_words=3, random_state=5)
+    b = SegmentFeatures(local="fpfh", radii=(0.4,), n_words=3, random_state=5)
+    np.testing.assert_array_equal(a.fit_transform(X), b.fit_transform(X))
+
+
+def test_tiny_segments_give_finite_features():
+    X = [np.zeros((1, 3)), np.array([[0, 0, 0], [1, 0, 1.0]]), np.ones((5, 3))]
+    F = SegmentFeatures().fit_transform(X)
+    assert F.shape[0] == 3 and np.all(np.isfinite(F))
+
+
+def test_set_output_pandas(objects):
+    pd = pytest.importorskip("pandas")
+    X, _ = objects
+    est = SegmentFeatures().set_output(transform="pandas").fit(X)
+    df = est.transform(X)
+    assert isinstance(df, pd.DataFrame)
+    assert list(df.columns) == list(est.get_feature_names_out())
+
+
+def test_bad_input_names_the_segment():
+    good = np.zeros((5, 3))
+    bad = np.zeros((5, 3))
+    bad[2, 1] = np.nan
+    with pytest.raises(ValueError, match=r"segment 1"):
+        SegmentFeatures().fit([good, bad])
+    with pytest.raises(ValueError, match=r"segment 1"):
+        SegmentFeatures().fit([good, np.zeros((0, 3))])
+
+
+def test_bad_parameters():
+    X = [np.random.default_rng(0).normal(size=(20, 3))]
+    with pytest.raises(ValueError, match="every part is switched off"):
+        SegmentFeatures(
+            shape=False,
+            height_quantiles=False,
+            height_bins=0,
+            n_slices=0,
+            occupancy=False,
+        ).fit(X)
+    with pytest.raises(ValueError, match="radii"):
+        SegmentFeatures(local="fpfh", radii=(0.2, -1.0)).fit(X)
+    with pytest.raises(ValueError, match="cell_size"):
+        SegmentFeatures(cell_size=0).fit(X)
+    with pytest.raises(ValueError, match="n_words"):
+        SegmentFeatures(local="fpfh", n_words=500).fit(X)
