@@ -7,10 +7,11 @@ Chooses the defaults of :func:`sklearn_mls.pipeline.make_segment_classifier`
 - ``fpfh_bof``: FPFH at radii 0.25 and 0.5 m + soft bag of features (20
   words per radius);
 - ``shape``: :class:`~sklearn_mls.GlobalShapeFeatures`;
-- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (global parts);
+- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (shape, height
+  quantiles, vertical profile);
+- ``seg_all``: ``seg`` + width profile of 4 slices + occupancy;
 - ``seg_count``: ``seg`` with the point count;
-- ``seg_shape_only``: ``seg`` with only the shape part and quantiles;
-- ``seg_fpfh``: ``seg`` + FPFH bag of features (``local="fpfh"``).
+- ``seg_fpfh``: ``seg`` + FPFH bag of features (``local="fpfh"``; full mode).
 
 Classifiers: ``rf`` (random forest, 300 trees), ``et`` (extra trees, 300),
 ``hgb`` (histogram gradient boosting), ``svm`` (standardised RBF SVM, C=10).
@@ -79,7 +80,7 @@ SIM_SHARED = {
     "tree": "tree",
     "bush": "tree",
 }
-FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg", "seg_count", "seg_shape_only")
+FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg", "seg_all", "seg_count")
 LOCAL_FEATURES = ("seg_fpfh",)
 CLASSIFIERS = {
     "rf": lambda: RandomForestClassifier(300, random_state=SEED, n_jobs=1),
@@ -112,10 +113,8 @@ class Featurizer:
             self.global_ = SegmentFeatures().fit_transform(X)
         elif name == "seg_count":
             self.global_ = SegmentFeatures(with_count=True).fit_transform(X)
-        elif name == "seg_shape_only":
-            self.global_ = SegmentFeatures(
-                height_bins=0, n_slices=0, occupancy=False
-            ).fit_transform(X)
+        elif name == "seg_all":
+            self.global_ = SegmentFeatures(n_slices=4, occupancy=True).fit_transform(X)
         self.time_per_object = (time.perf_counter() - t0) / len(X)
 
     def split(self, train, test):
@@ -222,7 +221,7 @@ def _map(X, y, mapping):
 
 # ----------------------------------------------------------- calibration
 def calibration(feats, splits, y, name):
-    """Log-loss and Brier score of RF / ET, raw and calibrated."""
+    """Log-loss and Brier score of RF (raw and calibrated) and ET."""
     rows = []
     fz = feats["seg"]
     classes = np.unique(y[np.concatenate([s[0] for s in splits])])
@@ -236,16 +235,6 @@ def calibration(feats, splits, y, name):
         ),
         "rf+isotonic": lambda: CalibratedClassifierCV(
             RandomForestClassifier(300, random_state=SEED, n_jobs=1),
-            method="isotonic",
-            cv=3,
-        ),
-        "et+sigmoid": lambda: CalibratedClassifierCV(
-            ExtraTreesClassifier(300, random_state=SEED, n_jobs=1),
-            method="sigmoid",
-            cv=3,
-        ),
-        "et+isotonic": lambda: CalibratedClassifierCV(
-            ExtraTreesClassifier(300, random_state=SEED, n_jobs=1),
             method="isotonic",
             cv=3,
         ),

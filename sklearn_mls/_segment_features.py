@@ -153,7 +153,10 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     """Describe each segment by global shape, profiles and local descriptors.
 
     The union of what classifies street objects from mobile lidar, each part
-    switchable and each usable on its own (coordinates in metres, z up):
+    switchable and each usable on its own (coordinates in metres, z up). The
+    defaults (shape, height quantiles, vertical profile) are the measured best
+    on real mobile lidar and in simulated-to-real transfer; the other parts
+    are options:
 
     - ``shape``: the global shape features of
       :class:`~sklearn_mls.GlobalShapeFeatures` (height, principal
@@ -191,10 +194,13 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Include the height quantiles.
     height_bins : int, default=8
         Bins of the vertical profile; 0 leaves it out.
-    n_slices : int, default=4
-        Slices of the width profile; 0 leaves it out.
-    occupancy : bool, default=True
-        Include the occupied-cell measures.
+    n_slices : int, default=0
+        Slices of the width profile; 0 leaves it out (the default: no gain
+        on real objects, and it transfers badly from simulated to real
+        scans, see ``benchmarks/bench_real.py``).
+    occupancy : bool, default=False
+        Include the occupied-cell measures (off by default for the same
+        reason).
     cell_size : float, default=0.25
         Cell edge of the occupancy measures (metres).
     local : {"none", "fpfh", "pfh"}, default="none"
@@ -240,10 +246,12 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     >>> bush = rng.normal(size=(200, 3)) * [0.6, 0.5, 0.4]
     >>> F = SegmentFeatures().fit_transform([pole, bush])
     >>> F.shape
-    (2, 40)
+    (2, 23)
+    >>> SegmentFeatures(n_slices=4, occupancy=True).fit([pole, bush]).n_features_out_
+    40
     >>> SegmentFeatures(local="fpfh", n_words=4, random_state=0).fit(
     ...     [pole, bush]).n_features_out_
-    48
+    31
     """
 
     _segment_translation_invariant = True
@@ -273,8 +281,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         with_count=False,
         height_quantiles=True,
         height_bins=8,
-        n_slices=4,
-        occupancy=True,
+        n_slices=0,
+        occupancy=False,
         cell_size=0.25,
         local="none",
         radii=(0.25, 0.5),

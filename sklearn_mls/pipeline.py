@@ -20,7 +20,7 @@ __all__ = [
 
 #: Feature choices: ``auto`` is :class:`~sklearn_mls.SegmentFeatures`.
 FEATURES = ("auto", "pfh", "shape", "voxnet")
-#: Classifier choices: ``auto`` is the calibrated extra-trees forest.
+#: Classifier choices: ``auto`` is a random forest of 300 trees.
 CLASSIFIERS = ("auto", "rf", "et", "svm", "two-step")
 
 
@@ -33,8 +33,9 @@ def make_feature_steps(
     ----------
     features : {"auto", "pfh", "shape", "voxnet"}, default="auto"
         ``"auto"``: :class:`~sklearn_mls.SegmentFeatures` with its defaults
-        (global shape, height and width profiles, occupancy; the measured
-        best on real mobile lidar). ``"pfh"``: the thesis' exact path, PFH
+        (global shape, height quantiles and vertical profile; the measured
+        best on real mobile lidar and in simulated-to-real transfer, and as
+        fast as ``"shape"``). ``"pfh"``: the thesis' exact path, PFH
         with ``k=6`` neighbours and 5 bins (:class:`~sklearn_mls.PFHExtractor`)
         then a hard bag of features of ``n_words`` words
         (:class:`~sklearn_mls.BagOfFeaturesEncoder`). ``"shape"``:
@@ -106,13 +107,15 @@ def make_classifier(classifier="auto", *, random_state=0, n_jobs=None, groups=No
     Parameters
     ----------
     classifier : {"auto", "rf", "et", "svm", "two-step"}, default="auto"
-        ``"auto"``: 300 extremely randomised trees whose probabilities are
-        calibrated by isotonic regression on 3 internal folds
-        (:class:`~sklearn.calibration.CalibratedClassifierCV`, averaged over
-        the folds); the measured best on real objects with the lowest
-        log-loss. ``"et"``: the same trees uncalibrated. ``"rf"``: a random
-        forest of 200 trees (the former default). ``"svm"``: an RBF SVM
-        (``C=10``) with sigmoid-calibrated probabilities. ``"two-step"``:
+        ``"auto"``: a random forest of 300 trees. Chosen by measurement
+        (``benchmarks/bench_real.py``): as accurate as extra trees, gradient
+        boosting or an SVM on real objects and the best in simulated-to-real
+        transfer; its own probabilities (the trees' mean class shares) had a
+        lower log-loss on real objects than sigmoid or isotonic calibration
+        (:class:`~sklearn.calibration.CalibratedClassifierCV`), so they are
+        used as they are. ``"rf"``: a random forest of 200 trees (the former
+        default). ``"et"``: 300 extremely randomised trees. ``"svm"``: an RBF
+        SVM (``C=10``) with sigmoid-calibrated probabilities. ``"two-step"``:
         :class:`~sklearn_mls.TwoStepHierarchicalClassifier`.
     random_state : int, RandomState instance or None, default=0
         Seed.
@@ -130,22 +133,19 @@ def make_classifier(classifier="auto", *, random_state=0, n_jobs=None, groups=No
     ValueError
         Unknown ``classifier``.
     """
-    if classifier in ("auto", "et"):
-        from sklearn.ensemble import ExtraTreesClassifier
-
-        trees = ExtraTreesClassifier(
-            n_estimators=300, random_state=random_state, n_jobs=n_jobs
-        )
-        if classifier == "et":
-            return trees
-        from sklearn.calibration import CalibratedClassifierCV
-
-        return CalibratedClassifierCV(trees, method="isotonic", cv=3)
-    if classifier == "rf":
+    if classifier in ("auto", "rf"):
         from sklearn.ensemble import RandomForestClassifier
 
         return RandomForestClassifier(
-            n_estimators=200, random_state=random_state, n_jobs=n_jobs
+            n_estimators=300 if classifier == "auto" else 200,
+            random_state=random_state,
+            n_jobs=n_jobs,
+        )
+    if classifier == "et":
+        from sklearn.ensemble import ExtraTreesClassifier
+
+        return ExtraTreesClassifier(
+            n_estimators=300, random_state=random_state, n_jobs=n_jobs
         )
     if classifier == "svm":
         from sklearn.calibration import CalibratedClassifierCV
@@ -215,7 +215,7 @@ def make_segment_classifier(
     ...     6, classes=["car", "pole", "tree"], random_state=0)
     >>> model = make_segment_classifier().fit(X, y)
     >>> [name for name, _ in model.steps]
-    ['segmentfeatures', 'standardscaler', 'calibratedclassifiercv']
+    ['segmentfeatures', 'standardscaler', 'randomforestclassifier']
     >>> model.predict_proba(X[:2]).shape
     (2, 3)
     """

@@ -279,14 +279,14 @@ def test_train_with_label_map_and_two_step(files, tmp_path):
 
 
 def test_train_default_trains_and_predicts(files, tmp_path):
-    # the defaults: SegmentFeatures -> scaler -> calibrated extra trees
+    # the defaults: SegmentFeatures -> scaler -> random forest
     model_path = tmp_path / "default.skmls"
     assert main(["train", str(files["folder"]), "-o", str(model_path), "-q"]) == 0
     model, header = _persist.load_model(model_path)
     assert header["steps"] == [
         "segmentfeatures",
         "standardscaler",
-        "calibratedclassifiercv",
+        "randomforestclassifier",
     ]
     meta = header["metadata"]
     assert meta["features"] == "auto" and meta["classifier"] == "auto"

@@ -1,4 +1,4 @@
-"""Tests of ``sklearn-mls demo`` (simulate, PFH, bag of features, two-step, report)."""
+"""Tests of ``sklearn-mls demo`` (simulate, default features and classifier, report)."""
 
 import csv
 import io
@@ -26,7 +26,7 @@ def test_run_demo_tiny_end_to_end(tmp_path):
     # stage lines with timings, in order
     stages = [line for line in text.splitlines() if line.startswith("[")]
     assert [s[:5] for s in stages] == ["[1/4]", "[2/4]", "[3/4]", "[4/4]"]
-    assert "PFH" in stages[1]
+    assert "SegmentFeatures" in stages[1]
     assert text.count("done in") == 4
     # the per-class report, pooled over 3 folds (n_per_class=3 -> 3 folds)
     pooled = rep.report

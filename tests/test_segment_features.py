@@ -30,7 +30,7 @@ def _rotate_z(X, angle):
 
 def test_shape_and_names(objects):
     X, _ = objects
-    est = SegmentFeatures().fit(X)
+    est = SegmentFeatures(n_slices=4, occupancy=True).fit(X)
     F = est.transform(X)
     names = est.get_feature_names_out()
     assert F.shape == (len(X), est.n_features_out_) == (len(X), len(names))
@@ -91,6 +91,7 @@ def test_shape_part_reuses_global_shape_features(objects):
                 "height_quantiles": False,
                 "height_bins": 0,
                 "n_slices": 0,
+                "occupancy": True,
             },
             5,
         ),
@@ -125,7 +126,7 @@ def test_local_part_on_its_own(objects):
 
 def test_order_rotation_translation_invariance(objects):
     X, _ = objects
-    est = SegmentFeatures().fit(X)
+    est = SegmentFeatures(n_slices=4, occupancy=True).fit(X)
     F = est.transform(X)
     rng = np.random.default_rng(1)
     shuffled = SegmentArray.from_list([s[rng.permutation(len(s))] for s in X])
@@ -157,7 +158,7 @@ def test_density_robust_occupancy():
         )
         return p
 
-    est = SegmentFeatures(with_count=True).fit([box(500)])
+    est = SegmentFeatures(with_count=True, occupancy=True).fit([box(500)])
     names = list(est.get_feature_names_out())
     F = est.transform([box(2000), box(20000)])
     area = F[:, names.index("footprint_area")]
@@ -191,7 +192,7 @@ def test_deterministic(objects):
 
 def test_tiny_segments_give_finite_features():
     X = [np.zeros((1, 3)), np.array([[0, 0, 0], [1, 0, 1.0]]), np.ones((5, 3))]
-    F = SegmentFeatures().fit_transform(X)
+    F = SegmentFeatures(n_slices=3, occupancy=True).fit_transform(X)
     assert F.shape[0] == 3 and np.all(np.isfinite(F))
 
 

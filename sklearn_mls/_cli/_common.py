@@ -217,8 +217,8 @@ def add_model_args(p):
         choices=FEATURES,
         default="auto",
         help=(
-            "auto (default): SegmentFeatures, global shape, height and width "
-            "profiles and occupancy (the measured best on real mobile lidar); "
+            "auto (default): SegmentFeatures, global shape, height quantiles "
+            "and vertical profile (the measured best on real mobile lidar); "
             "pfh: the thesis' Chapter 3 path, PFH k=6 + bag of features; shape: "
             "global shape features only; voxnet: occupancy grids + VoxNet "
             "features (torch)"
@@ -229,9 +229,9 @@ def add_model_args(p):
         choices=CLASSIFIERS,
         default="auto",
         help=(
-            "auto (default): extra trees with isotonic-calibrated probabilities; "
-            "et: extra trees; rf: random forest; svm: RBF SVM; two-step: the "
-            "two-step hierarchical classifier"
+            "auto (default): random forest of 300 trees (the measured best); "
+            "rf: random forest of 200 trees; et: extra trees; svm: RBF SVM; "
+            "two-step: the two-step hierarchical classifier"
         ),
     )
     g.add_argument(

@@ -1,9 +1,11 @@
-"""The work behind ``sklearn-mls demo``: the thesis' Chapter 3 path end to end.
+"""The work behind ``sklearn-mls demo``: the default model end to end.
 
 Simulate labelled Lynx-like street objects (the thesis' five classes), describe
-each object by dense PFH descriptors, encode them as a bag of features and
-classify in two steps (pole-like classes grouped) with 5-fold stratified
-cross-validation; print the per-class report with macro and weighted F1.
+each object with the default features of ``sklearn-mls train``
+(:class:`~sklearn_mls.SegmentFeatures`), classify them with the default
+classifier (:func:`sklearn_mls.pipeline.make_segment_classifier`) in 5-fold
+stratified cross-validation, and print the per-class report with macro and
+weighted F1.
 """
 
 from __future__ import annotations
@@ -97,8 +99,8 @@ def run_demo(
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
-    from .. import BagOfFeaturesEncoder, PFHExtractor, TwoStepHierarchicalClassifier
     from ..metrics import confusion_matrix_report, cross_val_report
+    from ..pipeline import make_classifier, make_feature_steps
 
     n = _DEFAULT_N if n_per_class is None else int(n_per_class)
     if n < 2:
@@ -125,27 +127,21 @@ def run_demo(
     )
     done(t0, f": {len(X)} objects, {X.n_points:,} points")
 
-    what = "PFH (k=6, 125 bins, dense)"
+    # the default features of `sklearn-mls train` (global parts: nothing is
+    # learnt from the labels, so the features are computed once for all folds)
+    (features,) = make_feature_steps("auto", random_state=random_state, n_jobs=n_jobs)
+    what = "SegmentFeatures (shape, height quantiles, vertical profile)"
     t0 = stage(2, f"describing every object: {what}")
-    D = PFHExtractor(k=6, n_bins=5, n_jobs=n_jobs, verbose=1).fit_transform(X)
-    done(t0, f": {D.n_rows:,} descriptors of {D.n_columns} bins")
+    F = features.fit_transform(X)
+    done(t0, f": {F.shape[1]} features per object")
 
-    clf = TwoStepHierarchicalClassifier(
-        groups=POLE_GROUP, random_state=random_state, n_jobs=n_jobs
-    )
-    pipe = make_pipeline(
-        BagOfFeaturesEncoder(n_words=30, random_state=random_state),
-        StandardScaler(),
-        clf,
-    )
-    t0 = stage(
-        3,
-        f"{n_splits}-fold cross-validation of bag of features (30 words) -> "
-        "two-step classifier (pole-like group, random forests)",
-    )
+    clf = make_classifier("auto", random_state=random_state, n_jobs=n_jobs)
+    name = "random forest (the default classifier)"
+    pipe = make_pipeline(StandardScaler(), clf)
+    t0 = stage(3, f"{n_splits}-fold cross-validation of {name}")
     cv = StratifiedKFold(n_splits=n_splits, shuffle=True, random_state=random_state)
     labels = np.asarray(DEMO_CLASSES)
-    report = cross_val_report(pipe, D, y, cv=cv, labels=labels, verbose=1)
+    report = cross_val_report(pipe, F, y, cv=cv, labels=labels, verbose=1)
     pooled = report.report
     y_pred = report.y_pred.astype(str)
     done(t0)
@@ -168,7 +164,7 @@ def run_demo(
         elif path.endswith(".md"):
             text = (
                 f"# sklearn-mls demo: {n} simulated Lynx-like objects per class, "
-                f"{what}, bag of features, two-step classifier, {n_splits}-fold CV\n\n"
+                f"{what}, {name}, {n_splits}-fold CV\n\n"
                 "## Per class (pooled out-of-fold predictions)\n\n"
                 + pooled.to_string("markdown")
                 + f"\nmacro F1 = {pooled.macro_f1:.3f}, weighted F1 = "

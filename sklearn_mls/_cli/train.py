@@ -73,7 +73,7 @@ def run(args):
     prog.step(f"reading labelled segments from {args.data}")
     X, y, info = load_labelled(args.data, args, prog, n_jobs=args.n_jobs)
     classes, counts = check_classes(
-        y, {"two-step": 2, "svm": 3, "auto": 3}.get(args.classifier, 1)
+        y, {"two-step": 2, "svm": 3}.get(args.classifier, 1)
     )
     prog.done(
         f": {len(X)} segments, {X.n_points:,} points; "
