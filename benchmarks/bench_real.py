@@ -36,7 +36,9 @@ A calibration table compares the default classifier's probabilities with and
 without :class:`~sklearn.calibration.CalibratedClassifierCV` (log-loss, Brier
 score) on the real rows.
 
-Run ``python benchmarks/bench_real.py [--quick]``.
+Quick mode: 8 simulated objects per class, vocabularies fitted on 20,000
+descriptors with one k-means start, 50 boosting rounds, no radius FPFH on
+the simulated sets. Run ``python benchmarks/bench_real.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -89,6 +91,8 @@ CLASSIFIERS = {
     "svm": lambda: make_pipeline(StandardScaler(), SVC(C=10.0)),
 }
 RADII = (0.25, 0.5)
+# vocabulary fitting budget (quick mode lowers it)
+BOF = {"max_descriptors": 50_000, "n_init": 3}
 
 
 # -------------------------------------------------------------- features
@@ -126,10 +130,7 @@ class Featurizer:
         t0 = time.perf_counter()
         for d, n_words, assignment in self.local:
             enc = BagOfFeaturesEncoder(
-                n_words,
-                assignment=assignment,
-                max_descriptors=50_000,
-                random_state=SEED,
+                n_words, assignment=assignment, random_state=SEED, **BOF
             ).fit(d[train])
             parts_tr.append(enc.transform(d[train]))
             parts_te.append(enc.transform(d[test]))
@@ -271,6 +272,11 @@ def main(quick: bool = False) -> dict:
     t_start = time.perf_counter()
     names = FEATURES if quick else FEATURES + LOCAL_FEATURES
     n_sim = 8 if quick else 15
+    if quick:
+        BOF.update(max_descriptors=20_000, n_init=1)
+        CLASSIFIERS["hgb"] = lambda: HistGradientBoostingClassifier(
+            max_iter=50, random_state=SEED
+        )
     results = {"machine": info, "quick": quick, "rows": {}, "calibration": []}
 
     Xl, yl = load_lidarnet(DATA / "lidarnet-v1", return_X_y=True)

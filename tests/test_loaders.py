@@ -535,3 +535,50 @@ def test_real_sydney_metadata():
         warnings.simplefilter("error")
         with pytest.raises(FileNotFoundError, match="objects/"):
             load_sydney_urban_objects(SYDNEY_META)
+
+
+# ------------------------------------------------------- detect_object_frame
+def _lidarnet_csv(path, rows):
+    head = (
+        "origin_x,origin_y,origin_z,relative_x,relative_y,relative_z,object,complexity"
+    )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(head + "\n" + "".join(f"{r},car,1\n" for r in rows))
+
+
+def test_detect_object_frame_lidarnet_and_generic(tmp_path):
+    from sklearn_mls.datasets import detect_object_frame, load_object_folder
+
+    root = tmp_path / "ln"
+    # a 10-unit tall column along file y: 2 m tall once converted
+    rows = [f"0,{v},0,0,{v},0" for v in range(11)]
+    _lidarnet_csv(root / "pole" / "pole1.csv", rows)
+    _lidarnet_csv(root / "pole" / "pole2.csv", rows)
+    frame = detect_object_frame(root)
+    assert (frame.layout, frame.up_axis, frame.scale) == ("lidarnet", "y", 0.2)
+    X, _ = load_object_folder(
+        root, up_axis=frame.up_axis, scale=frame.scale, return_X_y=True
+    )
+    np.testing.assert_allclose(np.ptp(X[0][:, 2]), 2.0)
+    np.testing.assert_allclose(np.ptp(X[0][:, :2], axis=0), 0.0)
+    other = tmp_path / "plain"
+    (other / "car").mkdir(parents=True)
+    np.savetxt(other / "car" / "car1.xyz", np.zeros((3, 3)))
+    frame = detect_object_frame(other)
+    assert (frame.layout, frame.up_axis, frame.scale) == ("generic", "z", 1.0)
+    # one file of another layout among LiDARNet files: generic
+    np.savetxt(root / "pole" / "pole0.xyz", np.zeros((3, 3)))
+    assert detect_object_frame(root).layout == "generic"
+    with pytest.raises(FileNotFoundError):
+        detect_object_frame(tmp_path / "missing")
+
+
+def test_load_object_folder_rejects_bad_frame(tmp_path):
+    from sklearn_mls.datasets import load_object_folder
+
+    (tmp_path / "a").mkdir()
+    np.savetxt(tmp_path / "a" / "a1.xyz", np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="up_axis"):
+        load_object_folder(tmp_path, up_axis="w")
+    with pytest.raises(ValueError, match="scale"):
+        load_object_folder(tmp_path, scale=0)
