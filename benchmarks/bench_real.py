@@ -7,11 +7,12 @@ Chooses the defaults of :func:`sklearn_mls.pipeline.make_segment_classifier`
 - ``fpfh_bof``: FPFH at radii 0.25 and 0.5 m + soft bag of features (20
   words per radius);
 - ``shape``: :class:`~sklearn_mls.GlobalShapeFeatures`;
-- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (shape, height
-  quantiles, vertical profile);
-- ``seg_all``: ``seg`` + width profile of 4 slices + occupancy;
-- ``seg_count``: ``seg`` with the point count;
-- ``seg_fpfh``: ``seg`` + FPFH bag of features (``local="fpfh"``; full mode).
+- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (its shape part,
+  without the point count);
+- ``seg_height``: ``seg`` + height quantiles + vertical profile (8 bins);
+- ``seg_all``: ``seg_height`` + width profile of 4 slices + occupancy;
+- ``seg_fpfh``: ``seg`` + FPFH bag of features (``local="fpfh"``; not in
+  ``--quick``).
 
 Classifiers: ``rf`` (random forest, 300 trees), ``et`` (extra trees, 300),
 ``hgb`` (histogram gradient boosting), ``svm`` (standardised RBF SVM, C=10).
@@ -36,9 +37,10 @@ A calibration table compares the default classifier's probabilities with and
 without :class:`~sklearn.calibration.CalibratedClassifierCV` (log-loss, Brier
 score) on the real rows.
 
-Quick mode: 8 simulated objects per class, vocabularies fitted on 20,000
-descriptors with one k-means start, 50 boosting rounds, no radius FPFH on
-the simulated sets. Run ``python benchmarks/bench_real.py [--quick]``.
+Bounded for a shared 2-core machine: 8 simulated objects per class (16
+classes), vocabularies fitted on 20,000 descriptors with one k-means start,
+50 boosting rounds, radius FPFH only on the real sets. ``--quick``: 5
+simulated objects per class, no radius FPFH at all. Run ``python benchmarks/bench_real.py [--quick]``.
 """
 
 from __future__ import annotations
@@ -82,7 +84,7 @@ SIM_SHARED = {
     "tree": "tree",
     "bush": "tree",
 }
-FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg", "seg_all", "seg_count")
+FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg", "seg_height", "seg_all")
 LOCAL_FEATURES = ("seg_fpfh",)
 CLASSIFIERS = {
     "rf": lambda: RandomForestClassifier(300, random_state=SEED, n_jobs=1),
@@ -115,10 +117,14 @@ class Featurizer:
             self.global_ = GlobalShapeFeatures().fit_transform(X)
         elif name in ("seg", "seg_fpfh"):
             self.global_ = SegmentFeatures().fit_transform(X)
-        elif name == "seg_count":
-            self.global_ = SegmentFeatures(with_count=True).fit_transform(X)
+        elif name == "seg_height":
+            self.global_ = SegmentFeatures(
+                height_quantiles=True, height_bins=8
+            ).fit_transform(X)
         elif name == "seg_all":
-            self.global_ = SegmentFeatures(n_slices=4, occupancy=True).fit_transform(X)
+            self.global_ = SegmentFeatures(
+                height_quantiles=True, height_bins=8, n_slices=4, occupancy=True
+            ).fit_transform(X)
         self.time_per_object = (time.perf_counter() - t0) / len(X)
 
     def split(self, train, test):
@@ -270,13 +276,13 @@ def calibration(feats, splits, y, name):
 def main(quick: bool = False) -> dict:
     info = print_machine(machine_info())
     t_start = time.perf_counter()
-    names = FEATURES if quick else FEATURES + LOCAL_FEATURES
-    n_sim = 8 if quick else 15
-    if quick:
-        BOF.update(max_descriptors=20_000, n_init=1)
-        CLASSIFIERS["hgb"] = lambda: HistGradientBoostingClassifier(
-            max_iter=50, random_state=SEED
-        )
+    names = FEATURES[:1] + FEATURES[2:] if quick else FEATURES + LOCAL_FEATURES
+    n_sim = 5 if quick else 8
+    # bounded for a shared 2-core machine (about 10-15 min in full mode)
+    BOF.update(max_descriptors=20_000, n_init=1)
+    CLASSIFIERS["hgb"] = lambda: HistGradientBoostingClassifier(
+        max_iter=50, random_state=SEED
+    )
     results = {"machine": info, "quick": quick, "rows": {}, "calibration": []}
 
     Xl, yl = load_lidarnet(DATA / "lidarnet-v1", return_X_y=True)
@@ -302,11 +308,11 @@ def main(quick: bool = False) -> dict:
     Xs, ys = _map(Xd, yd, DALES_SHARED)
     Xt, yt = _map(Xl, yl, DALES_SHARED)
     f, s, ytr, yte = transfer(Xs, ys, Xt, yt, names)
-    record("dales->lidarnet", f, s, ytr, yte, len(yte))
+    record("dales->lidarnet", f, s, ytr, yte, len(yt))
 
-    # radius descriptors on the dense simulated objects are slow: quick mode
-    # keeps only the kNN-based thesis path among the local ones there
-    sim_names = [n for n in names if not quick or n not in ("fpfh_bof", "seg_fpfh")]
+    # radius descriptors on the dense simulated objects are slow: only the
+    # kNN-based thesis path among the local ones runs there
+    sim_names = [n for n in names if n not in ("fpfh_bof", "seg_fpfh")]
     for sensor in ("lynx", "hdl64e"):
         Xsim, ysim = make_street_objects(n_sim, sensor=sensor, random_state=SEED)
         print(f"== features sim_{sensor}", flush=True)
@@ -319,7 +325,7 @@ def main(quick: bool = False) -> dict:
     )
     Xt, yt = _map(Xl, yl, SIM_SHARED)
     f, s, ytr, yte = transfer(Xsim, ysim, Xt, yt, sim_names)
-    record("sim_hdl64e->lidarnet", f, s, ytr, yte, len(yte))
+    record("sim_hdl64e->lidarnet", f, s, ytr, yte, len(yt))
     splits_sr = s
     results["calibration"] += calibration(f, splits_sr, ytr, "sim_hdl64e->lidarnet")
 
@@ -383,12 +389,15 @@ def plot(results, topic):
         return
 
     exps = list(results["rows"])
-    feats = list(dict.fromkeys(r["features"] for r in results["rows"][exps[0]]))
+    feats = list(dict.fromkeys(r["features"] for e in exps for r in results["rows"][e]))
     fig, ax = plt.subplots(figsize=(11, 4.5))
     width = 0.8 / len(feats)
     for i, f in enumerate(feats):
         vals = [
-            max(r["macro_f1"] for r in results["rows"][e] if r["features"] == f)
+            max(
+                (r["macro_f1"] for r in results["rows"][e] if r["features"] == f),
+                default=np.nan,  # feature set not run on this experiment
+            )
             for e in exps
         ]
         ax.bar(np.arange(len(exps)) + i * width, vals, width, label=f)

@@ -154,8 +154,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
     The union of what classifies street objects from mobile lidar, each part
     switchable and each usable on its own (coordinates in metres, z up). The
-    defaults (shape, height quantiles, vertical profile) are the measured best
-    on real mobile lidar and in simulated-to-real transfer; the other parts
+    default is the global shape part alone: in ``benchmarks/bench_real.py``
+    the other parts gained nothing on real mobile lidar (LiDARNet) and lost
+    in transfer between scanners (airborne DALES to LiDARNet, simulated to
+    real), where the height and width profiles of one viewpoint do not
+    carry over; they help within one airborne or simulated data set and
     are options:
 
     - ``shape``: the global shape features of
@@ -190,17 +193,14 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Include the global shape features.
     with_count : bool, default=False
         Include ``log_n_points`` among the shape features.
-    height_quantiles : bool, default=True
+    height_quantiles : bool, default=False
         Include the height quantiles.
-    height_bins : int, default=8
-        Bins of the vertical profile; 0 leaves it out.
+    height_bins : int, default=0
+        Bins of the vertical profile (e.g. 8); 0 leaves it out.
     n_slices : int, default=0
-        Slices of the width profile; 0 leaves it out (the default: no gain
-        on real objects, and it transfers badly from simulated to real
-        scans, see ``benchmarks/bench_real.py``).
+        Slices of the width profile (e.g. 4); 0 leaves it out.
     occupancy : bool, default=False
-        Include the occupied-cell measures (off by default for the same
-        reason).
+        Include the occupied-cell measures.
     cell_size : float, default=0.25
         Cell edge of the occupancy measures (metres).
     local : {"none", "fpfh", "pfh"}, default="none"
@@ -246,12 +246,13 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     >>> bush = rng.normal(size=(200, 3)) * [0.6, 0.5, 0.4]
     >>> F = SegmentFeatures().fit_transform([pole, bush])
     >>> F.shape
-    (2, 23)
-    >>> SegmentFeatures(n_slices=4, occupancy=True).fit([pole, bush]).n_features_out_
+    (2, 10)
+    >>> SegmentFeatures(height_quantiles=True, height_bins=8, n_slices=4,
+    ...                 occupancy=True).fit([pole, bush]).n_features_out_
     40
     >>> SegmentFeatures(local="fpfh", n_words=4, random_state=0).fit(
     ...     [pole, bush]).n_features_out_
-    31
+    18
     """
 
     _segment_translation_invariant = True
@@ -279,8 +280,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         *,
         shape=True,
         with_count=False,
-        height_quantiles=True,
-        height_bins=8,
+        height_quantiles=False,
+        height_bins=0,
         n_slices=0,
         occupancy=False,
         cell_size=0.25,
@@ -468,4 +469,3 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         """
         check_is_fitted(self)
         return self.feature_names_out_.copy()
-

@@ -30,7 +30,9 @@ def _rotate_z(X, angle):
 
 def test_shape_and_names(objects):
     X, _ = objects
-    est = SegmentFeatures(n_slices=4, occupancy=True).fit(X)
+    est = SegmentFeatures(
+        height_quantiles=True, height_bins=8, n_slices=4, occupancy=True
+    ).fit(X)
     F = est.transform(X)
     names = est.get_feature_names_out()
     assert F.shape == (len(X), est.n_features_out_) == (len(X), len(names))
@@ -53,9 +55,7 @@ def test_fit_transform_equals_fit_then_transform(objects):
 
 def test_shape_part_reuses_global_shape_features(objects):
     X, _ = objects
-    only = SegmentFeatures(
-        height_quantiles=False, height_bins=0, n_slices=0, occupancy=False
-    )
+    only = SegmentFeatures()  # the default: the shape part alone
     np.testing.assert_allclose(
         only.fit_transform(X), GlobalShapeFeatures(with_count=False).fit_transform(X)
     )
@@ -64,7 +64,7 @@ def test_shape_part_reuses_global_shape_features(objects):
 @pytest.mark.parametrize(
     "params, width",
     [
-        ({"shape": False, "height_bins": 0, "n_slices": 0, "occupancy": False}, 5),
+        ({"shape": False, "height_quantiles": True}, 5),
         (
             {
                 "shape": False,
@@ -126,7 +126,9 @@ def test_local_part_on_its_own(objects):
 
 def test_order_rotation_translation_invariance(objects):
     X, _ = objects
-    est = SegmentFeatures(n_slices=4, occupancy=True).fit(X)
+    est = SegmentFeatures(
+        height_quantiles=True, height_bins=8, n_slices=4, occupancy=True
+    ).fit(X)
     F = est.transform(X)
     rng = np.random.default_rng(1)
     shuffled = SegmentArray.from_list([s[rng.permutation(len(s))] for s in X])
@@ -173,7 +175,7 @@ def test_density_robust_occupancy():
 def test_height_quantiles_and_profile():
     z = np.linspace(0.0, 4.0, 401)
     pole = np.c_[np.zeros_like(z), np.zeros_like(z), z + 10.0]
-    est = SegmentFeatures(height_bins=4).fit([pole])
+    est = SegmentFeatures(height_quantiles=True, height_bins=4).fit([pole])
     names = list(est.get_feature_names_out())
     F = est.transform([pole])[0]
     np.testing.assert_allclose(F[names.index("height_q50")], 2.0)
@@ -192,7 +194,9 @@ def test_deterministic(objects):
 
 def test_tiny_segments_give_finite_features():
     X = [np.zeros((1, 3)), np.array([[0, 0, 0], [1, 0, 1.0]]), np.ones((5, 3))]
-    F = SegmentFeatures(n_slices=3, occupancy=True).fit_transform(X)
+    F = SegmentFeatures(
+        height_quantiles=True, height_bins=8, n_slices=3, occupancy=True
+    ).fit_transform(X)
     assert F.shape[0] == 3 and np.all(np.isfinite(F))
 
 

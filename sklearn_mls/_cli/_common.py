@@ -217,8 +217,8 @@ def add_model_args(p):
         choices=FEATURES,
         default="auto",
         help=(
-            "auto (default): SegmentFeatures, global shape, height quantiles "
-            "and vertical profile (the measured best on real mobile lidar); "
+            "auto (default): SegmentFeatures, global shape features (the "
+            "measured best on real mobile lidar, robust across scanners); "
             "pfh: the thesis' Chapter 3 path, PFH k=6 + bag of features; shape: "
             "global shape features only; voxnet: occupancy grids + VoxNet "
             "features (torch)"

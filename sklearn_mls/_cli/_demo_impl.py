@@ -130,7 +130,7 @@ def run_demo(
     # the default features of `sklearn-mls train` (global parts: nothing is
     # learnt from the labels, so the features are computed once for all folds)
     (features,) = make_feature_steps("auto", random_state=random_state, n_jobs=n_jobs)
-    what = "SegmentFeatures (shape, height quantiles, vertical profile)"
+    what = "SegmentFeatures (global shape)"
     t0 = stage(2, f"describing every object: {what}")
     F = features.fit_transform(X)
     done(t0, f": {F.shape[1]} features per object")
