@@ -346,6 +346,21 @@ def markdown(results):
         f"total {results['total_s']:.0f} s. Produced by `benchmarks/bench_real.py`.",
         "",
     ]
+    lines += [
+        "## The default (`seg` + `rf`, what `sklearn-mls train` fits) vs the best",
+        "",
+        "| experiment | default macro-F1 | best | best macro-F1 | best predict "
+        "ms/object |",
+        "|---|---|---|---|---|",
+    ]
+    for exp, rows in results["rows"].items():
+        d = next(r for r in rows if r["features"] == "seg" and r["classifier"] == "rf")
+        b = max(rows, key=lambda r: r["macro_f1"])
+        lines.append(
+            f"| {exp} | {d['macro_f1']:.3f} | {b['features']} + {b['classifier']} "
+            f"| {b['macro_f1']:.3f} | {b['predict_ms_per_object']:.2f} |"
+        )
+    lines.append("")
     for exp, rows in results["rows"].items():
         lines += [
             f"## {exp} ({rows[0]['n_objects']} test objects)",
