@@ -108,12 +108,14 @@ def make_classifier(classifier="auto", *, random_state=0, n_jobs=None, groups=No
     ----------
     classifier : {"auto", "rf", "et", "svm", "two-step"}, default="auto"
         ``"auto"``: a random forest of 300 trees. Chosen by measurement
-        (``benchmarks/bench_real.py``): as accurate as extra trees, gradient
-        boosting or an SVM on real objects and the best in simulated-to-real
-        transfer; its own probabilities (the trees' mean class shares) had a
-        lower log-loss on real objects than sigmoid or isotonic calibration
-        (:class:`~sklearn.calibration.CalibratedClassifierCV`), so they are
-        used as they are. ``"rf"``: a random forest of 200 trees (the former
+        (``benchmarks/bench_real.py``): within noise of extra trees, gradient
+        boosting and an SVM on real objects, and no alternative was better
+        on every real row; its own probabilities (the trees' mean class
+        shares) had a lower log-loss in cross-validation on real objects
+        than sigmoid or isotonic calibration
+        (:class:`~sklearn.calibration.CalibratedClassifierCV`; sigmoid was
+        slightly better in simulated-to-real transfer, isotonic much worse),
+        so they are used as they are. ``"rf"``: a random forest of 200 trees (the former
         default). ``"et"``: 300 extremely randomised trees. ``"svm"``: an RBF
         SVM (``C=10``) with sigmoid-calibrated probabilities. ``"two-step"``:
         :class:`~sklearn_mls.TwoStepHierarchicalClassifier`.
