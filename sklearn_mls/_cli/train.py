@@ -59,7 +59,7 @@ def add_parser(sub):
         default=0.5,
         help="scan input: least share of a segment's points in its class (0.5)",
     )
-    add_unit_arg(p)
+    add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)
     add_common_args(p)
@@ -124,7 +124,15 @@ def _train(args, tmp_output):
 def _argv_of(args):
     """A reconstruction of the arguments (when called as a function)."""
     out = [str(args.data), "-o", str(args.output)]
-    for key in ("features", "classifier", "random_state", "n_jobs", "labels", "unit"):
+    for key in (
+        "features",
+        "classifier",
+        "random_state",
+        "n_jobs",
+        "labels",
+        "unit",
+        "up_axis",
+    ):
         value = getattr(args, key, None)
         if value is not None:
             out += [f"--{key.replace('_', '-')}", str(value)]

@@ -27,6 +27,7 @@ _LAZY = {
     "USER_CLASS_CODES": "._io",
     # object collections
     "load_object_folder": "._loaders",
+    "detect_object_frame": "._loaders",
     "load_lidarnet": "._loaders",
     "load_dales_objects": "._loaders",
     "read_object_file": "._loaders",
