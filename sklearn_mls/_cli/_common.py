@@ -230,6 +230,15 @@ def use_stream(args):
 def add_model_args(p):
     g = p.add_argument_group("model")
     g.add_argument(
+        "--no-open-set",
+        dest="open_set",
+        action="store_false",
+        help=(
+            "force every object into a trained class (default: objects far "
+            "from every training object in feature space get 'unknown')"
+        ),
+    )
+    g.add_argument(
         "--features",
         choices=FEATURES,
         default="auto",
@@ -500,6 +509,44 @@ def _read_labels_csv(path):
     return path
 
 
+def read_object_folder(path, args, progress, label_from="parent"):
+    """Segments (metres, z up) of a folder of object files.
+
+    ``--up-axis`` and ``--unit`` of ``args`` (``auto``:
+    :func:`~sklearn_mls.datasets.detect_object_frame`) set the frame.
+    Returns ``X, y, filenames, info`` (``info`` JSON-able, for a model
+    file's metadata).
+    """
+    from ..datasets import detect_object_frame, load_object_folder
+
+    path = Path(path)
+    frame = detect_object_frame(path)
+    up_axis = getattr(args, "up_axis", "auto")
+    up_axis = frame.up_axis if up_axis in (None, "auto") else up_axis
+    unit = getattr(args, "unit", "auto")
+    unit = frame.scale if unit in (None, "auto") else resolve_unit(unit)
+    try:
+        data = load_object_folder(
+            path,
+            label_from=label_from,
+            up_axis=up_axis,
+            scale=unit,
+            verbose=progress.verbose,
+        )
+    except (ValueError, OSError) as exc:
+        raise CLIError(f"{path}: {exc}") from None
+    if frame.layout != "generic":
+        progress.say(f"      {frame.layout} layout: {up_axis} up, {unit:g} m per unit")
+    info = {
+        "data": str(path),
+        "data_kind": "object folder",
+        "layout": frame.layout,
+        "unit": unit,
+        "up_axis": up_axis,
+    }
+    return data.data, data.target, data.filenames, info
+
+
 def load_labelled(path, args, progress, n_jobs=None):
     """Labelled segments (metres) from a folder of object files or a LAS/LAZ.
 
@@ -512,43 +559,15 @@ def load_labelled(path, args, progress, n_jobs=None):
     if not path.exists():
         raise CLIError(f"no such file or folder: {path}")
     if path.is_dir():
-        from ..datasets import detect_object_frame, load_object_folder
-
         label_from = "parent"
         if getattr(args, "labels", None):
             label_from = _read_labels_csv(args.labels)
-        frame = detect_object_frame(path)
-        up_axis = getattr(args, "up_axis", "auto")
-        up_axis = frame.up_axis if up_axis in (None, "auto") else up_axis
-        unit = getattr(args, "unit", "auto")
-        unit = frame.scale if unit in (None, "auto") else resolve_unit(unit)
-        try:
-            X, y = load_object_folder(
-                path,
-                label_from=label_from,
-                up_axis=up_axis,
-                scale=unit,
-                return_X_y=True,
-                verbose=progress.verbose,
-            )
-        except (ValueError, OSError) as exc:
-            raise CLIError(f"{path}: {exc}") from None
+        X, y, _, info = read_object_folder(path, args, progress, label_from)
         if len(X) == 0:
             raise CLIError(
                 f"{path}: no labelled object files found (expected one sub-folder "
                 "per class, or --labels MAP.csv with file,label rows)"
             )
-        if frame.layout != "generic":
-            progress.say(
-                f"      {frame.layout} layout: {up_axis} up, {unit:g} m per unit"
-            )
-        info = {
-            "data": str(path),
-            "data_kind": "object folder",
-            "layout": frame.layout,
-            "unit": unit,
-            "up_axis": up_axis,
-        }
         return X, np.asarray(y).astype(str), info
     if getattr(args, "up_axis", "auto") not in (None, "auto", "z"):
         raise CLIError(
@@ -650,6 +669,7 @@ def build_model(args, classes, *, final=None):
             epochs=getattr(args, "epochs", 8),
             device=getattr(args, "device", "cpu"),
             final_estimator=final,
+            open_set=getattr(args, "open_set", True),
         )
     except ImportError as exc:  # pragma: no cover - torch is a requirement
         raise CLIError(f"--features {args.features} needs torch: {exc}") from None

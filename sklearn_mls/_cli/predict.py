@@ -43,6 +43,7 @@ from ._common import (
     build_scene_segmenter,
     geometry,
     output_files,
+    read_object_folder,
     read_scan,
     resolve_unit,
     scan_header,
@@ -109,7 +110,7 @@ def add_parser(sub):
             "(default: the model's own rule)"
         ),
     )
-    add_unit_arg(p)
+    add_unit_arg(p, objects=True)
     add_segmentation_args(p)
     add_stream_args(p)
     add_common_args(p, random_state=False)
@@ -183,6 +184,11 @@ def run(args):
         raise CLIError(f"--min-probability must be in [0, 1], got {p}")
     if Path(args.scan).is_dir():
         return _run_folder(args)
+    if args.up_axis not in ("auto", "z"):
+        raise CLIError(
+            f"--up-axis {args.up_axis}: applies to object folders only; LAS/LAZ "
+            "scans are z up"
+        )
     out = Path(args.output)
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"-o {out}: the output must end in .las or .laz")
@@ -213,8 +219,6 @@ def _load_step(args, prog):
 
 def _run_folder(args):
     """``predict OBJECTS/ -o predictions.csv``: one row per object file."""
-    from ..datasets import load_object_folder
-
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise CLIError(
@@ -227,22 +231,15 @@ def _run_folder(args):
     with output_files({"-o": out}, {"INPUT": root, "--model": args.model}) as tmp:
         model, _ = _load_step(args, prog)
         prog.step(f"reading the object files in {root}")
-        try:
-            data = load_object_folder(
-                root, label_from=lambda path: "", verbose=prog.verbose
-            )
-        except (ValueError, OSError) as exc:
-            raise CLIError(f"{root}: {exc}") from None
-        if len(data.data) == 0:
+        X, _, filenames, _ = read_object_folder(
+            root, args, prog, label_from=lambda path: ""
+        )
+        if len(X) == 0:
             raise CLIError(f"{root}: no object files found")
-        X = data.data
-        unit = resolve_unit(args.unit)
-        if unit != 1.0:
-            X = X.with_data(X.points * unit)
         prog.done(f": {len(X)} objects, {X.n_points:,} points")
         prog.step(f"classifying {len(X)} objects")
         labels, probs, rules = classify(model, X, args.min_probability)
-        files = [Path(f).resolve().relative_to(root.resolve()) for f in data.filenames]
+        files = [Path(f).resolve().relative_to(root.resolve()) for f in filenames]
         with open(tmp["-o"], "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(("file", "class", "probability", "rule"))
