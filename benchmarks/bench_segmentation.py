@@ -33,7 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from _common import best_time, print_machine, save_results  # noqa: E402
 
 from sklearn_mls import ConnectedComponentSegmenter, SceneSegmenter  # noqa: E402
-from sklearn_mls._ccl import canonical_labels, radius_components  # noqa: E402
+from sklearn_mls._components import canonical_labels, radius_components  # noqa: E402
 
 
 def load_scene(length, seed):

@@ -25,8 +25,8 @@ _LAZY = {
     "CDANClassifier": ".deep",
     "MultiClassTrAdaBoostClassifier": "._tradaboost",
     "OpenSetClassifier": "._open_set",
-    "GroundFilter": "._scene",
-    "ConnectedComponentSegmenter": "._scene",
+    "GroundFilter": "._ground",
+    "ConnectedComponentSegmenter": "._components",
     "SceneSegmenter": "._scene",
 }
 

@@ -1,19 +1,37 @@
-"""Raster kernels of the ground filter (a simple morphological filter, SMRF).
+"""Ground filter (a simple morphological filter, SMRF): estimator and kernels.
 
-Private helpers behind :class:`sklearn_mls.GroundFilter`. All lengths here
-are in the coordinates' own unit; the estimator converts its metric
-parameters with its ``unit`` parameter.
+:class:`GroundFilter` is an unsupervised binary *point classifier*: ``fit``
+learns a terrain model (a raster DTM), ``predict`` labels points 1 (ground)
+or 0 (other) by their height above it, ``fit_predict`` does both on one
+scan. It mirrors scikit-learn's outlier detectors (``fit`` / ``predict`` /
+``fit_predict``) but with 1/0 labels, so it does not claim ``OutlierMixin``
+(whose checks require -1/1). :func:`fit_predict_buckets` is its out-of-core
+fit, over points spilled to disk in buckets.
+
+All lengths in the raster kernels are in the coordinates' own unit; the
+estimator converts its metric parameters with its ``unit`` parameter.
 """
 
 from __future__ import annotations
 
+from numbers import Integral, Real
+
 import numpy as np
+from joblib import Parallel, delayed
 from scipy import ndimage
 from scipy.spatial import cKDTree
+from sklearn.base import BaseEstimator
+from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ._jit import njit
+from .utils._precision import warn_if_float32_too_coarse
+from .utils._progress import progress
+from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._spatial import POINT_DTYPES, check_scan_points
 
 __all__ = [
+    "GroundFilter",
+    "fit_predict_buckets",
     "cell_index",
     "progressive_opening",
     "fill_surface",
@@ -251,10 +269,6 @@ def fit_tiles(cells, z, shape, tile, cell, kw, *, only=None, n_jobs=None, verbos
     covering cells ``tx * tile - 1 ... (tx + 1) * tile`` (and likewise in y).
     ``only``: build just these tiles (the others' points serve as context).
     """
-    from joblib import Parallel, delayed
-
-    from .utils._progress import progress
-
     n_cells = np.array([shape[1], shape[0]])
     margin = terrain_margin(cell, kw["max_window"])
     tij = cells // tile
@@ -344,3 +358,423 @@ def terrain_at(tiles, tile, grid):
         cj = np.clip(np.floor(gy).astype(np.int64), 0, ny - 1)
         tight[sel] = objects[cj, ci]
     return height, slope, tight
+
+
+_OBJECT_HEIGHT = 0.5  # metres: a cell holding points this high holds an object
+_MAX_CELLS = 30_000_000  # ~240 MB per raster; the filter holds a few
+_AUTO_MAX_CELLS = 4_000_000  # tile_size="auto": one raster up to this size
+_AUTO_TILE_CELLS = 500  # tile edge of tile_size="auto" beyond it
+
+
+class GroundFilter(BaseEstimator):
+    """Label ground points of a scan with a simple morphological filter (SMRF).
+
+    The filter follows Pingel, Clarke & McBride (2013, "An improved simple
+    morphological filter for the terrain classification of airborne LIDAR
+    data"): the lowest point of every ``cell_size`` cell forms a minimum
+    surface; empty cells are filled from their neighbours; the surface is
+    opened (grey-scale erosion then dilation) with windows growing one cell at
+    a time up to ``max_window``, and a cell whose height drops by more than
+    ``slope`` times the window radius in one step stands *on* the terrain
+    (car, wall, trunk, canopy) rather than being it. The remaining cells give
+    the terrain model (voids linearly interpolated from their rims); a point
+    is ground when it lies within ``threshold + slope_scaling * local slope``
+    of that surface.
+
+    Why this filter for streets: an opening with a flat window preserves any
+    plane, so a sloped street is never cut, and it only shaves convex bumps
+    (a cambered road's crown, a few centimetres) by far less than the slope
+    threshold of the windows that reach them; a curb is a 0.1-0.2 m step
+    between two terrain plateaus wider than the first window, so neither the
+    road nor the raised sidewalk is flagged, while the final comparison
+    against an interpolated — not planar — terrain follows the camber, the
+    grade and the curb line. A single plane (RANSAC) cannot follow camber,
+    grade changes or curbs; a cloth simulation needs rigidity tuning per slope
+    and iterates per point; the progressive morphological filter (Zhang 2003)
+    is SMRF with a coarser window schedule. The windows are squares, so every
+    opening is separable and linear in the raster size.
+
+    Parameters
+    ----------
+    cell_size : float, default=0.5
+        Raster cell edge, in metres.
+    slope : float, default=0.15
+        Terrain slope (rise over run) the opening tolerates; raise it for
+        steep terrain.
+    max_window : float, default=16.0
+        Largest opening radius, in metres: should exceed half the width of the
+        largest object standing on the ground (buildings in airborne scans,
+        buses in street scans).
+    threshold : float, default=0.2
+        Largest height above (or below) the terrain of a ground point, in
+        metres, on flat terrain.
+    slope_scaling : float, default=1.25
+        Extra height allowance per unit of local terrain slope (metres per
+        rise-over-run), for steep or rough ground.
+    object_threshold : float or None, default=0.05
+        In cells that also hold points more than 0.5 m above the terrain
+        (the foot of a wall, a wheel, a pole), the largest height of a ground
+        point, in metres: the lowest centimetres of an object are not ground.
+        ``None`` applies ``threshold`` everywhere.
+    low_outlier : float or None, default=1.0
+        Cells whose lowest point lies more than this many metres below all
+        eight neighbours are treated as noise (multipath, low outliers) when
+        building the terrain; ``None`` keeps every cell.
+    unit : float, default=1.0
+        Length of one coordinate unit in metres: 1.0 for metres, 0.3048 for
+        (international) feet. All metric parameters are converted with it.
+    tile_size : float, "auto" or None, default="auto"
+        Build the terrain in square tiles of this edge (metres), each with
+        ``2 * max_window`` of context from its neighbours, and only where the
+        scan has points: a survey corridor kilometres long fills a sliver of
+        its bounding box, whose single raster would not fit in memory.
+        ``"auto"`` uses one raster while the bounding box needs at most
+        4 million cells (1 km² at 0.5 m) and tiles of 500 cells beyond;
+        ``None`` always uses one raster (and refuses one over 30 million
+        cells). On dense street scans tiles give the labels of one raster
+        (tested); on sparse airborne data the masked opening can reach past
+        the context, and a few labels differ (137 of Autzen's 110,000).
+    n_jobs : int or None, default=None
+        Parallel jobs over tiles (joblib; ``None`` means 1 unless in a
+        :func:`joblib.parallel_config` context, whose backend is used).
+    verbose : int, default=0
+        Progress bar over tiles.
+
+    Notes
+    -----
+    Columns after the third are ignored. Two columns are read as a vertical
+    profile (distance along the profile, height): the terrain is then 1-D.
+
+    Attributes
+    ----------
+    labels_ : ndarray of int64, shape (n_points,)
+        1 for ground, 0 for other points of the training scan.
+    surface_ : ndarray of shape (n_rows, n_columns) or None
+        Terrain model (height per cell centre, coordinate units); ``None``
+        when tiled (see ``tiles_``).
+    slope_ : ndarray of shape (n_rows, n_columns) or None
+        Terrain slope per cell; ``None`` when tiled.
+    object_cells_ : ndarray of bool, shape (n_rows, n_columns) or None
+        Cells that also hold object points; ``None`` when tiled.
+    tiles_ : dict or None
+        When tiled: ``(tx, ty) -> (surface, slope, object_cells)`` for every
+        tile holding points, each raster covering cells ``tx * tile_cells_ - 1``
+        to ``(tx + 1) * tile_cells_`` from ``origin_`` (likewise in y);
+        ``None`` for one raster.
+    tile_cells_ : int or None
+        Tile edge in cells, ``None`` for one raster.
+    origin_ : ndarray of shape (2,)
+        x, y of the raster's lower-left corner.
+    cell_ : float
+        Cell edge in coordinate units.
+    n_features_in_ : int
+
+    See Also
+    --------
+    ConnectedComponentSegmenter, SceneSegmenter
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls import GroundFilter
+    >>> rng = np.random.default_rng(0)
+    >>> xy, z = rng.uniform(0, 20, (4000, 2)), rng.normal(0, 0.01, 4000)
+    >>> road = np.column_stack([xy, z])
+    >>> box = rng.uniform([8, 8, 0.3], [10, 10, 1.8], (500, 3))
+    >>> labels = GroundFilter().fit_predict(np.vstack([road, box]))
+    >>> labels[:4000].mean() > 0.99, labels[4000:].mean() < 0.01
+    (np.True_, np.True_)
+    """
+
+    _parameter_constraints = {
+        "cell_size": [Interval(Real, 0, None, closed="neither")],
+        "slope": [Interval(Real, 0, None, closed="left")],
+        "max_window": [Interval(Real, 0, None, closed="neither")],
+        "threshold": [Interval(Real, 0, None, closed="left")],
+        "slope_scaling": [Interval(Real, 0, None, closed="left")],
+        "object_threshold": [Interval(Real, 0, None, closed="left"), None],
+        "low_outlier": [Interval(Real, 0, None, closed="neither"), None],
+        "unit": [Interval(Real, 0, None, closed="neither")],
+        "tile_size": [
+            Interval(Real, 0, None, closed="neither"),
+            StrOptions({"auto"}),
+            None,
+        ],
+        "n_jobs": [Integral, None],
+        "verbose": ["verbose"],
+    }
+
+    def __init__(
+        self,
+        *,
+        cell_size=0.5,
+        slope=0.15,
+        max_window=16.0,
+        threshold=0.2,
+        slope_scaling=1.25,
+        object_threshold=0.05,
+        low_outlier=1.0,
+        unit=1.0,
+        tile_size="auto",
+        n_jobs=None,
+        verbose=0,
+    ):
+        self.cell_size = cell_size
+        self.slope = slope
+        self.max_window = max_window
+        self.threshold = threshold
+        self.slope_scaling = slope_scaling
+        self.object_threshold = object_threshold
+        self.low_outlier = low_outlier
+        self.unit = unit
+        self.tile_size = tile_size
+        self.n_jobs = n_jobs
+        self.verbose = verbose
+
+    @_fit_context(prefer_skip_nested_validation=True)
+    def fit(self, X, y=None):
+        """Learn the terrain model of the scan ``X``.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_points, d), d >= 2
+            Points as rows, columns x, y, z first (two columns: a vertical
+            profile, distance along it and height).
+        y : None
+            Ignored.
+
+        Returns
+        -------
+        self
+        """
+        X = check_scan_points(self, validate_data(self, X, dtype=POINT_DTYPES))
+        self._warn_precision(X, stacklevel=5)  # under fit's _fit_context
+        xy, z = _xy_z(X)
+        shape, tile, kw = self._start_fit(xy.min(axis=0), xy.max(axis=0))
+        cells = cell_index(xy, self.origin_, self.cell_, shape)
+        if tile is None:
+            self.surface_, self.slope_, self.object_cells_ = fit_terrain(
+                *cells, z, shape, self.cell_, **kw
+            )
+        else:
+            self.tiles_ = fit_tiles(
+                np.column_stack(cells),
+                z,
+                shape,
+                tile,
+                self.cell_,
+                kw,
+                n_jobs=self.n_jobs,
+                verbose=self.verbose,
+            )
+        self.labels_ = self._predict(xy, z)
+        return self
+
+    def _start_fit(self, lo, hi):
+        """Set the layout of a scan spanning ``lo``-``hi`` in x-y (``origin_``,
+        ``cell_``, ``tile_cells_``; the terrain attributes ``None``); return
+        the raster shape, the tile edge in cells and the terrain keywords."""
+        cell, shape, tile = self._layout(lo, hi)
+        self.origin_ = lo
+        self.cell_ = cell
+        self.tile_cells_ = tile
+        self.surface_ = self.slope_ = self.object_cells_ = self.tiles_ = None
+        return shape, tile, self._terrain_kwargs()
+
+    def _layout(self, lo, hi):
+        """Cell edge (coordinate units), raster shape ``(ny, nx)`` and tile
+        edge in cells (``None``: one raster) for a scan spanning ``lo``-``hi``
+        in x-y."""
+        unit = float(self.unit)
+        cell = float(self.cell_size) / unit
+        nx, ny = (int(v) for v in np.floor((hi - lo) / cell) + 1)
+        if self.tile_size == "auto":
+            tile = _AUTO_TILE_CELLS if nx * ny > _AUTO_MAX_CELLS else None
+        elif self.tile_size is None:
+            tile = None
+        else:
+            tile = max(1, int(round(float(self.tile_size) / unit / cell)))
+        if tile is None and nx * ny > _MAX_CELLS:
+            raise ValueError(
+                f"GroundFilter: the scan's extent needs a {nx} x {ny} raster at "
+                f"cell_size={self.cell_size} m (more than {_MAX_CELLS} cells); "
+                "raise cell_size, check `unit` (coordinates in feet need "
+                "unit=0.3048), or set tile_size (e.g. 'auto')."
+            )
+        return cell, (ny, nx), tile
+
+    def _warn_precision(self, X, stacklevel=4):
+        sizes = [("cell_size", self.cell_size), ("threshold", self.threshold)]
+        name, size = min((p for p in sizes if p[1] > 0), key=lambda p: p[1])
+        warn_if_float32_too_coarse(
+            X,
+            float(size) / float(self.unit),
+            estimator=type(self).__name__,
+            what=f"{name}={size} m",
+            stacklevel=stacklevel,
+        )
+
+    def _terrain_kwargs(self):
+        """Keyword arguments of :func:`fit_terrain`, in coordinate units."""
+        unit = float(self.unit)
+        return {
+            "slope": float(self.slope),
+            "max_window": float(self.max_window) / unit,
+            "low_outlier": None
+            if self.low_outlier is None
+            else float(self.low_outlier) / unit,
+            "object_height": None
+            if self.object_threshold is None
+            else _OBJECT_HEIGHT / unit,
+        }
+
+    def _terrain(self, xy):
+        """Terrain height, slope and object-cell flag under each point."""
+        if self.tiles_ is not None:
+            grid = (np.asarray(xy, dtype=np.float64) - self.origin_) / self.cell_
+            return terrain_at(self.tiles_, self.tile_cells_, grid)
+        height = sample_surface(self.surface_, self.origin_, self.cell_, xy)
+        slope = sample_surface(self.slope_, self.origin_, self.cell_, xy)
+        ix, iy = cell_index(xy, self.origin_, self.cell_, self.surface_.shape)
+        return height, slope, self.object_cells_[iy, ix]
+
+    def _predict(self, xy, z):
+        terrain, s, tight = self._terrain(xy)
+        h = z - terrain
+        allowed = (self.threshold + self.slope_scaling * s) / self.unit
+        if self.object_threshold is not None:
+            allowed = np.where(
+                tight, np.minimum(allowed, self.object_threshold / self.unit), allowed
+            )
+        return (np.abs(h) <= allowed).astype(np.int64)
+
+    def predict(self, X):
+        """Label points of ``X`` 1 (ground) or 0 (other) against the fitted terrain.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_points, d)
+
+        Returns
+        -------
+        labels : ndarray of int64, shape (n_points,)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=POINT_DTYPES, reset=False)
+        self._warn_precision(X)
+        return self._predict(*_xy_z(X))
+
+    def fit_predict(self, X, y=None):
+        """Fit the terrain to ``X`` and label its points (1 ground, 0 other).
+
+        Parameters
+        ----------
+        X : array-like of shape (n_points, d)
+        y : None
+            Ignored.
+
+        Returns
+        -------
+        labels : ndarray of int64, shape (n_points,)
+        """
+        return self.fit(X).labels_.copy()
+
+    def height_above_ground(self, X):
+        """Height of each point above the fitted terrain, in coordinate units.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_points, d)
+
+        Returns
+        -------
+        height : ndarray of shape (n_points,)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=POINT_DTYPES, reset=False)
+        self._warn_precision(X)
+        xy, z = _xy_z(X)
+        return z - self._terrain(xy)[0]
+
+
+def _xy_z(X):
+    """Horizontal coordinates and height; two columns are a profile (s, z)."""
+    if X.shape[1] == 2:
+        xy = np.zeros((X.shape[0], 2))
+        xy[:, 0] = X[:, 0]
+        return xy, np.asarray(X[:, 1], dtype=np.float64)
+    return np.asarray(X[:, :2], dtype=np.float64), np.asarray(X[:, 2], dtype=np.float64)
+
+
+def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, verbose=0):
+    """Fit ``ground_filter`` to points held in buckets and label them, out of core.
+
+    The layout is the one :meth:`GroundFilter.fit` chooses for the whole scan:
+    one raster, whose lowest / highest-point rasters are accumulated bucket by
+    bucket, or tiles, each built from the buckets around it with the context
+    of :func:`fit_tiles`; so the labels are those of ``fit_predict`` on the
+    scan in memory.
+
+    Parameters
+    ----------
+    ground_filter : GroundFilter
+        Fitted in place (its parameters are validated; ``labels_`` and
+        ``n_features_in_`` are not set).
+    buckets : object
+        The scan's points: ``counts`` (a mapping whose keys are the buckets),
+        ``read(key)`` (points ``(n, 3)`` and their indices in the scan),
+        ``bounds(key)`` (x-y corners of a bucket) and ``load(lo, hi)`` (the
+        points in an x-y box, with their indices).
+    lo, hi : ndarrays of shape (3,)
+        Lower and upper corners of the whole scan.
+    out : ndarray of bool, shape (n_points,)
+        Receives the ground flag of every point, by scan index.
+    verbose : int, default=0
+        Progress bars.
+    """
+    gf = ground_filter
+    gf._validate_params()
+    origin = lo[:2]
+    shape, tile, kw = gf._start_fit(origin, hi[:2])
+    cell = gf.cell_
+    keys = sorted(buckets.counts)
+    if tile is None:
+        zmin = np.full(shape, np.inf)
+        zmax = np.full(shape, -np.inf)
+        for key in progress(keys, verbose=verbose, desc="ground raster"):
+            xyz, _ = buckets.read(key)
+            ix, iy = cell_index(xyz[:, :2], origin, cell, shape)
+            lo_z, hi_z = height_rasters(ix, iy, xyz[:, 2], shape)
+            np.minimum(zmin, lo_z, out=zmin)
+            np.maximum(zmax, hi_z, out=zmax)
+        gf.surface_, gf.slope_, gf.object_cells_ = terrain_from_rasters(
+            zmin, zmax, cell, **kw
+        )
+        del zmin, zmax
+        for key in progress(keys, verbose=verbose, desc="ground"):
+            xyz, idx = buckets.read(key)
+            out[idx] = gf._predict(xyz[:, :2], xyz[:, 2]) == 1
+        return
+    margin = terrain_margin(cell, kw["max_window"])
+    # the tiles holding points: those the non-empty buckets overlap
+    tiles = set()
+    for key in keys:
+        b_lo, b_hi = buckets.bounds(key)
+        t0 = np.floor((np.maximum(b_lo, origin) - origin) / cell / tile).astype(int)
+        t1 = np.floor((np.minimum(b_hi, hi[:2]) - origin) / cell / tile).astype(int)
+        tiles.update(
+            (tx, ty) for tx in range(t0[0], t1[0] + 1) for ty in range(t0[1], t1[1] + 1)
+        )
+    for tx, ty in progress(sorted(tiles), verbose=verbose, desc="ground tiles"):
+        start = origin + np.array([tx, ty]) * tile * cell
+        xyz, idx = buckets.load(
+            start - (margin + 1) * cell, start + (tile + margin + 1) * cell
+        )
+        if not idx.size:
+            continue
+        cells = np.column_stack(cell_index(xyz[:, :2], origin, cell, shape))
+        core = np.all(cells // tile == (tx, ty), axis=1)
+        if not core.any():
+            continue
+        gf.tiles_ = fit_tiles(cells, xyz[:, 2], shape, tile, cell, kw, only=[(tx, ty)])
+        out[idx[core]] = gf._predict(xyz[core, :2], xyz[core, 2]) == 1

@@ -11,17 +11,20 @@ whole scan in memory, while holding only a few tiles of points at a time:
    whose lowest / highest-point rasters are accumulated bucket by bucket, or
    tiles (beyond 4 million cells with ``tile_size="auto"``), each filtered
    with its context from the buckets around it, with the cells and context
-   of :meth:`GroundFilter.fit` — then every point labelled;
+   of :meth:`GroundFilter.fit` — then every point labelled
+   (:func:`~sklearn_mls._ground.fit_predict_buckets`);
 3. *components*: each bucket's non-ground points are cut into radius-graph
    components; the points within the link distance of a bucket border (a
    thin strip) are kept in memory and, linked exactly, say which bucket
-   components join (as :func:`_ccl.tiled_radius_components` does). With the
+   components join (as
+   :func:`~sklearn_mls._components.tiled_radius_components` does). With the
    refinement on, the same is done at ``refine_distance``: a component at
    the tighter distance never crosses one at ``max_distance``, so the parts
    an oversized component splits into are those components, restricted to it;
 4. *rules*: sizes, extents and first appearances of the components, merged
-   from per-bucket statistics, apply ``min_points``, the refinement and the
-   removal rules, and number segments by first appearance in the file;
+   from per-bucket statistics, go through the segmenter's rules
+   (:func:`~sklearn_mls._components.segment_rules`, as in its ``fit``),
+   numbering segments by first appearance in the file;
 5. *write*: the scan is read again in file order; each chunk is written to
    the output LAS/LAZ with ground class and ``segment_id``, and its segment
    points are scattered into a disk-backed array saved as ``segments.npz``.
@@ -39,7 +42,13 @@ from pathlib import Path
 import numpy as np
 from sklearn.base import clone
 
-from . import _ccl, _ground
+from ._components import (
+    component_stats,
+    join_components,
+    radius_components,
+    segment_rules,
+)
+from ._ground import fit_predict_buckets
 from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
 from .utils._progress import progress
@@ -109,26 +118,6 @@ class _Buckets:
 
 
 @njit(cache=True, nogil=True)
-def _local_stats(labels, xyz, index, k):
-    """Count, x-y box and first file index of each of ``k`` local components."""
-    count = np.zeros(k, dtype=np.int64)
-    lo = np.full((k, 2), np.inf)
-    hi = np.full((k, 2), -np.inf)
-    first = np.full(k, np.iinfo(np.int64).max, dtype=np.int64)
-    for i in range(labels.shape[0]):
-        c = labels[i]
-        count[c] += 1
-        for j in range(2):
-            if xyz[i, j] < lo[c, j]:
-                lo[c, j] = xyz[i, j]
-            if xyz[i, j] > hi[c, j]:
-                hi[c, j] = xyz[i, j]
-        if index[i] < first[c]:
-            first[c] = index[i]
-    return count, lo, hi, first
-
-
-@njit(cache=True, nogil=True)
 def _positions(seg, offsets):
     """Slot of each point of a chunk in the segment-ordered output (file order
     within a segment); ``offsets`` advances as slots are taken."""
@@ -160,9 +149,9 @@ class _Components:
         self.strip_xyz, self.strip_comp = [], []
 
     def add(self, xyz, index, lo, hi):
-        labels, k = _ccl.radius_components(xyz, self.radius)
+        labels, k = radius_components(xyz, self.radius)
         self.comp[index] = labels + self.n
-        self.stats.append(_local_stats(labels, xyz, index, k))
+        self.stats.append(component_stats(labels, xyz, k, index))
         eps = self.radius + 1e-9 * max(float(np.max(hi - lo)), 1.0) + 1e-12
         near = np.any((xyz[:, :2] - lo <= eps) | (hi - xyz[:, :2] <= eps), axis=1)
         self.strip_xyz.append(xyz[near])
@@ -176,8 +165,8 @@ class _Components:
             return
         xyz = np.concatenate(self.strip_xyz)
         comp = np.concatenate(self.strip_comp)
-        labels, _ = _ccl.radius_components(xyz, self.radius)
-        self.root = _ccl.join_components(comp, labels, self.n)
+        labels, _ = radius_components(xyz, self.radius)
+        self.root = join_components(comp, labels, self.n)
         count = np.concatenate([s[0] for s in self.stats])
         lo = np.concatenate([s[1] for s in self.stats])
         hi = np.concatenate([s[2] for s in self.stats])
@@ -309,7 +298,9 @@ def _segment(
         raise ValueError(f"{path}: the scan has no points")
     ground = _disk_array(work / "ground.npy", (n,), bool)
     if not isinstance(ground_filter, str):
-        _ground_pass(clone(ground_filter), buckets, lo, hi, ground, verbose)
+        fit_predict_buckets(
+            clone(ground_filter), buckets, lo, hi, ground, verbose=verbose
+        )
     # ------------------------------------------------------- components
     comps = [_Components(float(seg.max_distance) / unit, n, work, "comp")]
     if seg.refine:
@@ -324,7 +315,7 @@ def _segment(
             c.add(xyz[rest], idx[rest], b_lo, b_hi)
     for c in comps:
         c.finish()
-    rank, over, n_seg = _rules(seg, comps, unit)
+    rank, over, n_seg = _rules(seg, comps)
     # ------------------------------------------------------------ write
     return _write(
         path, out_scan, out_segments, header, attributes, chunk_size,
@@ -332,68 +323,14 @@ def _segment(
     )  # fmt: skip
 
 
-def _ground_pass(gf, buckets, lo, hi, ground, verbose):
-    """Ground labels, bucket by bucket, with the layout ``gf.fit`` would choose
-    for the whole scan: one raster (its height rasters accumulated over the
-    buckets) or tiles (each built from the buckets around it)."""
-    gf._validate_params()
-    origin = lo[:2]
-    cell, shape, tile = gf._layout(origin, hi[:2])
-    kw = gf._terrain_kwargs()
-    gf.origin_, gf.cell_, gf.tile_cells_ = origin, cell, tile
-    gf.surface_ = gf.slope_ = gf.object_cells_ = gf.tiles_ = None
-    keys = sorted(buckets.counts)
-    if tile is None:
-        zmin = np.full(shape, np.inf)
-        zmax = np.full(shape, -np.inf)
-        for key in progress(keys, verbose=verbose, desc="ground raster"):
-            xyz, _ = buckets.read(key)
-            ix, iy = _ground.cell_index(xyz[:, :2], origin, cell, shape)
-            lo_z, hi_z = _ground.height_rasters(ix, iy, xyz[:, 2], shape)
-            np.minimum(zmin, lo_z, out=zmin)
-            np.maximum(zmax, hi_z, out=zmax)
-        gf.surface_, gf.slope_, gf.object_cells_ = _ground.terrain_from_rasters(
-            zmin, zmax, cell, **kw
-        )
-        del zmin, zmax
-        for key in progress(keys, verbose=verbose, desc="ground"):
-            xyz, idx = buckets.read(key)
-            ground[idx] = gf._predict(xyz[:, :2], xyz[:, 2]) == 1
-        return
-    margin = _ground.terrain_margin(cell, kw["max_window"])
-    # the tiles holding points: those the non-empty buckets overlap
-    tiles = set()
-    for key in keys:
-        b_lo, b_hi = buckets.bounds(key)
-        t0 = np.floor((np.maximum(b_lo, origin) - origin) / cell / tile).astype(int)
-        t1 = np.floor((np.minimum(b_hi, hi[:2]) - origin) / cell / tile).astype(int)
-        tiles.update(
-            (tx, ty) for tx in range(t0[0], t1[0] + 1) for ty in range(t0[1], t1[1] + 1)
-        )
-    for tx, ty in progress(sorted(tiles), verbose=verbose, desc="ground tiles"):
-        start = origin + np.array([tx, ty]) * tile * cell
-        xyz, idx = buckets.load(
-            start - (margin + 1) * cell, start + (tile + margin + 1) * cell
-        )
-        if not idx.size:
-            continue
-        cells = np.column_stack(_ground.cell_index(xyz[:, :2], origin, cell, shape))
-        core = np.all(cells // tile == (tx, ty), axis=1)
-        if not core.any():
-            continue
-        gf.tiles_ = _ground.fit_tiles(
-            cells, xyz[:, 2], shape, tile, cell, kw, only=[(tx, ty)]
-        )
-        ground[idx[core]] = gf._predict(xyz[core, :2], xyz[core, 2]) == 1
-
-
-def _rules(seg, comps, unit):
+def _rules(seg, comps):
     """Final segment of each component id, numbered by first appearance.
 
     Returns ``rank`` (for the coarse components, ids ``0 .. n1 - 1``, and
     the refined ones, ``n1 + id``: the segment number or -1), ``over`` (the
     coarse components whose points take their refined part) and the number
-    of segments.
+    of segments; the rules are :func:`segment_rules`, applied to the
+    components' roots (the ids left after joining across buckets).
     """
     coarse = comps[0]
     n1 = coarse.n
@@ -401,43 +338,22 @@ def _rules(seg, comps, unit):
     over = np.zeros(n1, dtype=bool)
     if n1 == 0:
         return final, over, 0
-    keep = coarse.count >= seg.min_points
-    alive = np.zeros(final.size, dtype=bool)
-    width = np.zeros(final.size)
-    count = np.zeros(final.size)
-    first = np.zeros(final.size, dtype=np.int64)
     roots = np.unique(coarse.root)
+    stats = (coarse.count[roots], coarse.width[roots], coarse.first[roots])
+    fine = froots = None
     if seg.refine:
-        over[roots] = keep[roots] & (coarse.width[roots] > seg.refine_extent / unit)
-        fine = comps[1]
-        froots = np.unique(fine.root) if fine.n else np.empty(0, dtype=np.int64)
-        ok = froots[fine.count[froots] >= seg.refine_min_points]
+        part = comps[1]
+        froots = np.unique(part.root) if part.n else np.empty(0, dtype=np.int64)
         # a refined part lies inside one coarse component (a link at the
-        # refined distance is a link at max_distance); it is a segment when
-        # that component is oversized
-        if ok.size:
-            ok = ok[over[_coarse_of_first(coarse, fine, ok)]]
-        alive[n1 + ok] = True
-        width[n1 + ok], count[n1 + ok], first[n1 + ok] = (
-            fine.width[ok],
-            fine.count[ok],
-            fine.first[ok],
-        )
-    plain = roots[keep[roots] & ~over[roots]]
-    alive[plain] = True
-    width[plain], count[plain], first[plain] = (
-        coarse.width[plain],
-        coarse.count[plain],
-        coarse.first[plain],
-    )
-    if seg.max_extent is not None:
-        alive &= ~(width > seg.max_extent / unit)
-    if seg.max_points is not None:
-        alive &= ~(count > seg.max_points)
-    ids = np.flatnonzero(alive)
-    ids = ids[np.argsort(first[ids], kind="stable")]
-    final[ids] = np.arange(ids.size)
-    return final, over, int(ids.size)
+        # refined distance is a link at max_distance)
+        parent = np.searchsorted(roots, _coarse_of_first(coarse, part, froots))
+        fine = (part.count[froots], part.width[froots], part.first[froots], parent)
+    rank, fine_rank, refined, n_seg = segment_rules(seg, stats, fine)
+    final[roots] = rank
+    over[roots] = refined
+    if froots is not None:
+        final[n1 + froots] = fine_rank
+    return final, over, n_seg
 
 
 def _coarse_of_first(coarse, fine, parts):

@@ -18,7 +18,7 @@ from sklearn_mls import (
     SceneSegmenter,
     SegmentArray,
 )
-from sklearn_mls._ccl import (
+from sklearn_mls._components import (
     canonical_labels,
     radius_components,
     tiled_radius_components,

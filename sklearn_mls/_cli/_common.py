@@ -427,7 +427,7 @@ def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0, density=None):
     ``xyz_m`` to choose the preset. Returns the segmenter and the name of
     the preset used.
     """
-    from .._scene import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
+    from .. import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
 
     preset = getattr(args, "preset", "auto")
     if preset == "auto":

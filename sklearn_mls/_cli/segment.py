@@ -131,7 +131,7 @@ def _write(path, points, ground, labels, attrs, header):
 
 
 def _estimators(args, quiet):
-    from .._scene import ConnectedComponentSegmenter, GroundFilter
+    from .. import ConnectedComponentSegmenter, GroundFilter
 
     ground_filter = (
         "passthrough"

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["morton_codes", "morton_order"]
+__all__ = ["POINT_DTYPES", "check_scan_points", "morton_codes", "morton_order"]
+
+POINT_DTYPES = [np.float64, np.float32]  # dtypes a scan is validated to
 
 _BITS = 21  # 3 * 21 = 63 bits fit an unsigned 64-bit key
 _MAX_CELL = (1 << _BITS) - 1
@@ -157,3 +159,14 @@ def morton_order(points, cell=None, origin=None):
     codes = morton_codes(points, cell=cell, origin=origin)
     # introsort: deterministic, and ~3x faster than a stable sort on uint64
     return np.argsort(codes).astype(np.int64, copy=False)
+
+
+def check_scan_points(estimator, X):
+    """Refuse one-column input: a scan is x, y (, z, ...) per row."""
+    if X.shape[1] < 2:
+        raise ValueError(
+            f"{type(estimator).__name__}: X has 1 column (1 feature(s)); points "
+            "need x, y, z columns (two columns: x-y points, or a profile for "
+            "GroundFilter)."
+        )
+    return X

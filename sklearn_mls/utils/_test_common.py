@@ -9,7 +9,7 @@ their defaults and must pass everything.
 
 from sklearn.linear_model import LogisticRegression
 
-from .._scene import ConnectedComponentSegmenter
+from .._components import ConnectedComponentSegmenter
 
 TEST_PARAMS = {
     # issue 4 (helper: ground filter + segmenter): the checks' data are a few
