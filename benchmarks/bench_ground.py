@@ -279,7 +279,7 @@ def corridor_rows(quick):
 def main(quick: bool = False) -> dict:
     info = print_machine()
     rows = []
-    from sklearn_mls._scene_synth import synthetic_street
+    from tests._street_fixture import synthetic_street
 
     b = synthetic_street(60.0 if quick else 100.0, density=300.0, random_state=0)
     rows.append(

@@ -51,7 +51,7 @@ def load_scene(length, seed):
             "make_street_scene",
         )
     except (ImportError, AttributeError, NotImplementedError):
-        from sklearn_mls._scene_synth import synthetic_street
+        from tests._street_fixture import synthetic_street
 
         b = synthetic_street(length, density=300.0, random_state=seed)
         labels = np.where(
@@ -233,7 +233,7 @@ import numpy as np
 sys.path.insert(0, {root!r}); sys.path.insert(0, {bench!r})
 from _common import peak_rss_gib
 from sklearn_mls import ConnectedComponentSegmenter
-from sklearn_mls._scene_synth import synthetic_street
+from tests._street_fixture import synthetic_street
 n = {n}
 b = synthetic_street(100.0, density=400.0, random_state=0)
 block = b.points[~b.ground]

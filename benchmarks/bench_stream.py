@@ -41,8 +41,8 @@ print(json.dumps(dict(rc=rc, seconds=time.perf_counter() - t0, peak_rss_gib=peak
 def make_scan(path, n_points):
     """Whole streets end to end (at least ``n_points`` points), written chunk
     by chunk; returns the point count."""
-    from sklearn_mls._scene_synth import synthetic_street
     from sklearn_mls.datasets import LasWriter
+    from tests._street_fixture import synthetic_street
 
     street = synthetic_street(100.0, density=400.0, random_state=0).points
     rng = np.random.default_rng(0)

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _street_fixture import synthetic_street
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -23,7 +24,6 @@ from sklearn_mls._components import (
     radius_components,
     tiled_radius_components,
 )
-from sklearn_mls._scene_synth import synthetic_street
 from sklearn_mls.exceptions import PrecisionWarning
 from sklearn_mls.utils._test_common import EXPECTED_FAILED_CHECKS, TEST_PARAMS
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from _street_fixture import synthetic_street
 
 from sklearn_mls import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
 from sklearn_mls._scene_stream import segment_las
-from sklearn_mls._scene_synth import synthetic_street
 
 laspy = pytest.importorskip("laspy")
 ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
