@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import os
 import sys
+import types
 
 import numba
 from numba.core.caching import (
@@ -38,7 +39,7 @@ from numba.core.caching import (
 )
 from numba.core.dispatcher import Dispatcher
 
-__all__ = ["njit", "user_cache_dir", "cache_root"]
+__all__ = ["njit", "parallel_kernel", "user_cache_dir", "cache_root"]
 
 
 def user_cache_dir():
@@ -154,3 +155,40 @@ def njit(*args, cache=False, **options):
         return dispatcher
 
     return decorate
+
+
+PARALLEL_BLOCK = 512  # rows per parallel task of a parallel_kernel's loops
+# below this many rows a kernel runs its serial build: waking the thread
+# pool costs more than it saves (tens of ms on a loaded machine)
+PARALLEL_MIN_ROWS = 20_000
+
+
+class parallel_kernel:
+    """A kernel compiled twice by :func:`njit`: parallel (prange) and serial.
+
+    Used as a decorator. Calls go to the serial build when the first argument
+    has fewer than ``PARALLEL_MIN_ROWS`` rows or numba runs one thread. Both
+    builds are cached on disk (distinct names, so their cache entries do not
+    collide).
+    """
+
+    def __init__(self, py):
+        self.py_func = py
+        self.parallel = njit(parallel=True, cache=True)(py)
+        ser = types.FunctionType(
+            py.__code__,
+            py.__globals__,
+            py.__name__ + "_serial",
+            py.__defaults__,
+            py.__closure__,
+        )
+        ser.__qualname__ = py.__qualname__ + "_serial"
+        ser.__module__ = py.__module__
+        self.serial = njit(cache=True)(ser)
+        self.__doc__ = py.__doc__
+        self.__name__ = py.__name__
+
+    def __call__(self, *args):
+        if args[0].shape[0] >= PARALLEL_MIN_ROWS and numba.get_num_threads() > 1:
+            return self.parallel(*args)
+        return self.serial(*args)

@@ -12,8 +12,9 @@ import numbers
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import _pfh_kernels as _k
 from ._segments import SegmentArray, check_segments
+from .utils import _spatial_kernels as _k
+from .utils._spatial import n_threads, numba_threads
 
 __all__ = ["estimate_normals"]
 
@@ -25,47 +26,6 @@ _ORIENT = {
 }
 _QUERY_CHUNK = 1 << 18  # query rows per cKDTree call (bounds temporaries)
 NORMAL_COLUMNS = ("nx", "ny", "nz")
-
-
-# ------------------------------------------------------------------ threads
-def _resolve_threads(n_jobs):
-    """Thread count for numba and cKDTree from a joblib-style ``n_jobs``.
-
-    ``None`` uses every core numba sees (like scikit-learn's OpenMP-based
-    estimators); ``-1`` all cores, ``-2`` all but one, ...; a positive int
-    that many threads.
-    """
-    import numba
-
-    cap = numba.config.NUMBA_NUM_THREADS
-    if n_jobs is None:
-        return cap
-    n_jobs = int(n_jobs)
-    if n_jobs == 0:
-        raise ValueError("n_jobs == 0 has no meaning; use None, -1 or a positive int.")
-    if n_jobs < 0:
-        n_jobs = max(1, cap + 1 + n_jobs)
-    return min(n_jobs, cap)
-
-
-class _threads:
-    """Context manager setting numba's thread count, restored on exit."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def __enter__(self):
-        import numba
-
-        self.old = numba.get_num_threads()
-        numba.set_num_threads(self.n)
-        return self
-
-    def __exit__(self, *exc):
-        import numba
-
-        numba.set_num_threads(self.old)
-        return False
 
 
 # -------------------------------------------------------------- the blocks
@@ -311,8 +271,9 @@ def estimate_normals(
         Segments are processed in consecutive blocks of about this many
         points (a single larger segment is one block): memory stays linear.
     n_jobs : int, default=None
-        Threads for the neighbour search and the kernels. ``None``: all
-        cores numba sees; ``-1`` all cores; a positive int that many.
+        Threads for the neighbour search and the kernels. ``None``: 1 unless
+        in a :func:`joblib.parallel_config` context; ``-1`` all cores; a
+        positive int that many (:func:`~sklearn_mls.utils._spatial.n_threads`).
 
     Returns
     -------
@@ -337,10 +298,10 @@ def estimate_normals(
     if orient not in _ORIENT:
         raise ValueError(f"orient must be 'outward', 'up' or None, got {orient!r}.")
     vp = _check_viewpoint(viewpoint, len(X))
-    workers = _resolve_threads(n_jobs)
+    workers = n_threads(n_jobs)
     normals = np.empty((X.n_points, 3))
     curvature = np.empty(X.n_points) if return_curvature else None
-    with _threads(workers):
+    with numba_threads(workers):
         for s0, s1 in _iter_blocks(X.offsets, chunk_size):
             lo, hi = int(X.offsets[s0]), int(X.offsets[s1])
             block = _SortedBlock(

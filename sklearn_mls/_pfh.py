@@ -9,19 +9,14 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from . import _pfh_kernels as _k
-from ._normals import (
-    NORMAL_COLUMNS,
-    _check_viewpoint,
-    _iter_blocks,
-    _resolve_threads,
-    _SortedBlock,
-    _threads,
-)
+from ._normals import NORMAL_COLUMNS, _check_viewpoint, _iter_blocks, _SortedBlock
 from ._segments import RaggedArray
 from .base import SegmentInputMixin
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._spatial import n_threads, numba_threads
+from .utils._spatial_kernels import voxel_keypoints
 
 __all__ = ["PFHExtractor"]
 
@@ -113,9 +108,10 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Segments are processed in blocks of about this many points (whole
         segments); ``None`` means ``2**21``. Bounds the temporaries.
     n_jobs : int, default=None
-        Threads of the neighbour search and the kernels. ``None``: all
-        cores numba sees (as scikit-learn's OpenMP estimators); ``-1`` all
-        cores; a positive int that many. The output does not depend on it.
+        Threads of the neighbour search and the kernels. ``None``: 1 unless
+        in a :func:`joblib.parallel_config` context; ``-1`` all cores; a
+        positive int that many (:func:`~sklearn_mls.utils._spatial.n_threads`).
+        The output does not depend on it.
     verbose : int, default=0
         Progress bar over the blocks.
 
@@ -146,10 +142,13 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
     temporaries stay linear and bounded; :meth:`iter_transform` never holds
     more than one block's descriptors.
 
-    Rows of a segment's descriptor set are in a canonical spatial (Morton)
-    order, not the input point order, so the output is invariant to the
-    order of points up to exact kNN ties; :meth:`iter_transform` with
-    ``return_indices=True`` gives the point each row belongs to. Descriptors
+    Row ``i`` of a segment's descriptor set belongs to its point ``i`` (with
+    ``keypoints``, the keypoints in input point order), as in PCL and
+    Open3D; :meth:`iter_transform` with ``return_indices=True`` gives the
+    point each row belongs to. Neighbourhoods are searched in a canonical
+    spatial (Morton) order, so each point's descriptor does not depend on
+    the order of the points (up to exact kNN ties): permuting a segment's
+    points permutes its rows. Descriptors
     are invariant to translation and, with estimated ``"outward"`` normals,
     to rotation (keypoint voxels are axis-aligned, so keypoint selection is
     not rotation invariant).
@@ -170,6 +169,7 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
     _segment_min_points = 3
     _segment_below_min = "handled"
     _segment_order_invariant = True
+    _segment_rows_follow_points = True  # row order: the points' (or keypoints')
     _segment_translation_invariant = True
     _segment_rtol = 1e-6
 
@@ -358,10 +358,10 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
     def _iter(self, X, chunk_size, out):
         self._warn_precision(X)
-        threads = _resolve_threads(self.n_jobs)
+        threads = n_threads(self.n_jobs)
         ncols = self._normal_cols(X)
         blocks = list(_iter_blocks(X.offsets, chunk_size))
-        with _threads(threads):
+        with numba_threads(threads):
             for s0, s1 in progress(blocks, verbose=self.verbose, desc="PFH"):
                 lo, hi = int(X.offsets[s0]), int(X.offsets[s1])
                 pts = X.points[lo:hi]
@@ -377,7 +377,7 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 )
 
     def _block(self, pts, off, ncols, threads, target):
-        """Descriptors of one block of segments (rows in Morton order)."""
+        """Descriptors of one block of segments (rows in input point order)."""
         block = _SortedBlock(pts, off, workers=threads)
         radius = None if self.radius is None else float(self.radius)
         nk = self.normal_k
@@ -401,17 +401,22 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
             vp = None if self.viewpoint is None else np.asarray(self.viewpoint, float)
             nrm, _ = block.normals(kn, self.orient, vp)
             block.nbr, block.ptr = saved
+        # rows are computed in the sorted order (neighbours close in memory)
+        # and written at ``dest``: the input order of their points
         if self.keypoints is None:
             rows = np.arange(block.n, dtype=np.int64)
+            dest = block.perm
         else:
             self._check_keypoint_grid(block)
             rows = np.flatnonzero(
-                _k.voxel_keypoints(block.xyz, block.offsets, float(self.keypoints))
+                voxel_keypoints(block.xyz, block.offsets, float(self.keypoints))
             )
+            dest = np.empty(rows.size, dtype=np.int64)
+            dest[np.argsort(block.perm[rows], kind="stable")] = np.arange(rows.size)
         nb = self.n_bins_
         dtype = np.dtype(self.dtype)
         if target is not None and self.keypoints is None:
-            res = target  # dense rows are the sorted rows: write in place
+            res = target  # dense rows: written in place, in input order
         else:
             res = np.empty((rows.size, self.n_features_out_), dtype=dtype)
         bc, bs = _k.theta_boundaries(nb)
@@ -425,6 +430,7 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 block.seg,
                 block.offsets,
                 rows,
+                dest,
                 nb,
                 _k.PCL_D_PI,
                 bc,
@@ -454,6 +460,7 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 block.seg,
                 block.offsets,
                 rows,
+                dest,
                 nb,
                 res,
             )
@@ -461,7 +468,8 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
         counts = np.bincount(seg_of_row, minlength=block.n_seg)
         block_off = np.zeros(block.n_seg + 1, dtype=np.int64)
         np.cumsum(counts, out=block_off[1:])
-        indices = block.perm[rows] - block.offsets[seg_of_row]
+        indices = np.empty(rows.size, dtype=np.int64)
+        indices[dest] = block.perm[rows] - block.offsets[seg_of_row]
         block.release()
         return res, indices, block_off
 

@@ -19,7 +19,6 @@ Both expose the *grid source* protocol used by the deep data loaders
 from __future__ import annotations
 
 import numbers
-from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -29,6 +28,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _voxel_kernels as _k
 from .base import SegmentInputMixin
 from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._spatial import n_threads, numba_threads
 
 __all__ = [
     "LazyVoxelGrids",
@@ -58,29 +58,6 @@ def _cos_sin(angles):
         a[np.abs(a - 1.0) < 1e-12] = 1.0
         a[np.abs(a + 1.0) < 1e-12] = -1.0
     return np.ascontiguousarray(c), np.ascontiguousarray(s)
-
-
-def _n_threads(n_jobs):
-    import numba
-
-    mx = numba.config.NUMBA_NUM_THREADS
-    if n_jobs is None or n_jobs == -1:
-        return mx
-    if n_jobs < 0:
-        return max(1, mx + 1 + n_jobs)
-    return max(1, min(int(n_jobs), mx))
-
-
-@contextmanager
-def _numba_threads(n_jobs):
-    import numba
-
-    old = numba.get_num_threads()
-    numba.set_num_threads(_n_threads(n_jobs))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(old)
 
 
 @dataclass(frozen=True)
@@ -144,7 +121,7 @@ class VoxelGridSpec:
         cen = _CENTERING[self.centering]
         clip = self.out_of_grid == "clip"
         pts = segments.points
-        with _numba_threads(self.n_jobs):
+        with numba_threads(n_threads(self.n_jobs)):
             if self.occupancy == "free_space":
                 cols = np.asarray(self.sensor_columns, dtype=np.int64)
                 _k.voxelize_free_space(
@@ -430,8 +407,9 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         :class:`LazyVoxelGrids`; ``"auto"``: lazy when ``n_rotations > 1``,
         else dense. ``n_rotations > 1`` needs "auto" or "lazy".
     n_jobs : int, default=None
-        Threads of the kernel; ``None`` or -1 use all of numba's threads
-        (like scikit-learn's OpenMP-based estimators).
+        Threads of the kernel. ``None``: 1 unless in a
+        :func:`joblib.parallel_config` context; ``-1`` all cores; a positive
+        int that many; 0 raises (:func:`~sklearn_mls.utils._spatial.n_threads`).
 
     Attributes
     ----------

@@ -286,10 +286,20 @@ def test_invariance_order_translation_rotation(feature):
     X = SegmentArray.from_list(segs)
     est = PFHExtractor(k=7, feature=feature).fit(X)
     base = est.transform(X)
-    # point order: identical output (rows are in a canonical spatial order)
+    # rows in input point order: row i of a segment is its point i
+    for s, rows in enumerate(_per_point(est, X)):
+        np.testing.assert_array_equal(base[s], rows)
+    # point order: permuting a segment's points permutes its rows, so the
+    # multiset of rows per segment is the same (each descriptor is exact)
     perm = [rng.permutation(len(s)) for s in segs]
     Xp = SegmentArray.from_list([s[p] for s, p in zip(segs, perm)])
-    np.testing.assert_array_equal(est.transform(Xp).data, base.data)
+    got = est.transform(Xp)
+    for s, p in enumerate(perm):
+        np.testing.assert_array_equal(got[s], base[s][p])
+        a, b = base[s], got[s]
+        np.testing.assert_array_equal(
+            a[np.lexsort(a.T[::-1])], b[np.lexsort(b.T[::-1])]
+        )
     # translation, far from the origin
     Xt = SegmentArray.from_list([s + rng.uniform(-1e4, 1e4, 3) for s in segs])
     np.testing.assert_allclose(est.transform(Xt).data, base.data, atol=1e-4)

@@ -13,26 +13,26 @@ reference in the tests.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
-__all__ = ["POINT_DTYPES", "check_scan_points", "morton_codes", "morton_order"]
+from ._morton import spread_bits
+
+__all__ = [
+    "POINT_DTYPES",
+    "check_scan_points",
+    "morton_codes",
+    "morton_order",
+    "n_threads",
+    "numba_threads",
+]
 
 POINT_DTYPES = [np.float64, np.float32]  # dtypes a scan is validated to
 
 _BITS = 21  # 3 * 21 = 63 bits fit an unsigned 64-bit key
 _MAX_CELL = (1 << _BITS) - 1
 _NUMBA_MIN_POINTS = 500_000
-
-
-def _part1by2(v):
-    """Spread the low 21 bits of ``v`` (uint64) so that two zeros follow each."""
-    v = v & np.uint64(0x1FFFFF)
-    v = (v | (v << np.uint64(32))) & np.uint64(0x1F00000000FFFF)
-    v = (v | (v << np.uint64(16))) & np.uint64(0x1F0000FF0000FF)
-    v = (v | (v << np.uint64(8))) & np.uint64(0x100F00F00F00F00F)
-    v = (v | (v << np.uint64(4))) & np.uint64(0x10C30C30C30C30C3)
-    v = (v | (v << np.uint64(2))) & np.uint64(0x1249249249249249)
-    return v
 
 
 _KERNEL = []
@@ -54,7 +54,7 @@ def _codes_numpy(xyz, lo, cell):
     for axis in range(3):
         q = np.floor((xyz[:, axis] - lo[axis]) / cell)
         np.clip(q, 0, _MAX_CELL, out=q)
-        codes |= _part1by2(q.astype(np.uint64)) << np.uint64(axis)
+        codes |= spread_bits(q.astype(np.uint64)) << np.uint64(axis)
     return codes
 
 
@@ -170,3 +170,49 @@ def check_scan_points(estimator, X):
             "GroundFilter)."
         )
     return X
+
+
+def n_threads(n_jobs):
+    """Threads of the compiled kernels and scipy's workers for ``n_jobs``.
+
+    The one ``n_jobs`` rule of the estimators that run threads themselves,
+    scikit-learn's and joblib's convention: ``None`` means 1 unless inside a
+    :func:`joblib.parallel_config` context that sets ``n_jobs``; ``-1`` all
+    cores, ``-2`` all but one, ...; a positive int that many; ``0`` raises.
+    The count is capped at the threads numba can run.
+
+    Parameters
+    ----------
+    n_jobs : int or None
+
+    Returns
+    -------
+    threads : int
+        At least 1.
+
+    Examples
+    --------
+    >>> from sklearn_mls.utils._spatial import n_threads
+    >>> n_threads(None), n_threads(1)
+    (1, 1)
+    """
+    import numba
+    from joblib import effective_n_jobs
+
+    if n_jobs is not None and int(n_jobs) == 0:
+        raise ValueError("n_jobs == 0 has no meaning; use None, -1 or a positive int.")
+    n = effective_n_jobs(None if n_jobs is None else int(n_jobs))
+    return max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))
+
+
+@contextmanager
+def numba_threads(threads):
+    """Run numba's parallel kernels on ``threads`` threads, restored on exit."""
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(int(threads))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)

@@ -320,21 +320,38 @@ def check_segment_bad_input(name, estimator_orig):
             )
 
 
-def _permute_within(X, rng):
+def _within_order(X, rng):
+    """A random permutation of the points that keeps each in its segment."""
     keys = rng.random(X.n_points) + X.segment_ids()
-    order = np.argsort(keys, kind="stable")
-    return SegmentArray(X.points[order], X.offsets, X.columns)
+    return np.argsort(keys, kind="stable")
+
+
+def _sorted_rows(output):
+    """Each segment's rows of a ragged output in lexicographic order."""
+    data, off = np.asarray(output.data), output.offsets
+    order = np.concatenate(
+        [a + np.lexsort(data[a:b].T[::-1]) for a, b in zip(off[:-1], off[1:])]
+        or [np.zeros(0, dtype=np.int64)]
+    )
+    return RaggedArray(data[order], off, output.columns)
 
 
 def check_segment_order_invariance(name, estimator_orig):
+    """Same output for points permuted within their segments; for an
+    estimator whose output rows follow the input points
+    (``_segment_rows_follow_points``), the same multiset of rows per
+    segment."""
     if not getattr(estimator_orig, "_segment_order_invariant", True):
         return
     X, y = make_check_segments()
     est = _fit(_seeded(estimator_orig), X, y)
-    Xp = _permute_within(X, np.random.default_rng(1))
-    _assert_outputs_same(
-        _outputs(est, X), _outputs(est, Xp), _rtol(est), f"{name} point order"
-    )
+    order = _within_order(X, np.random.default_rng(1))
+    Xp = SegmentArray(X.points[order], X.offsets, X.columns)
+    got, expected = _outputs(est, Xp), _outputs(est, X)
+    if getattr(estimator_orig, "_segment_rows_follow_points", False):
+        got = {m: _sorted_rows(v) for m, v in got.items()}
+        expected = {m: _sorted_rows(v) for m, v in expected.items()}
+    _assert_outputs_same(expected, got, _rtol(est), f"{name} point order")
 
 
 def check_segment_translation_invariance(name, estimator_orig):
