@@ -1,4 +1,4 @@
-"""Occupancy grids of segments: :class:`VoxelGridTransformer` (DESIGN §1).
+"""Occupancy grids of segments: :class:`VoxelGridTransformer`.
 
 The grids feed :class:`~sklearn_mls.VoxNetFeaturizer` and
 :class:`~sklearn_mls.CDANClassifier`. Besides a dense float32 array the

@@ -1,14 +1,22 @@
-"""Spatial ordering of points (DESIGN §6: sort once, keep the order).
+"""Spatial helpers: Morton order of points, scan validation, the n_jobs rule.
 
-Per-point stages (neighbour search, voxelisation, PFH) run 2-4x faster on
-spatially sorted points than on the same points in acquisition or random
-order, because neighbours then sit close together in memory. This module
+Points are sorted spatially once and kept in that order: per-point stages
+(neighbour search, voxelisation, PFH) run 2-4x faster on spatially sorted
+points than on the same points in acquisition or random order, because
+neighbours then sit close together in memory. This module
 gives the Morton (Z-order) key of each point and the permutation that sorts
 by it. The key is computed by a compiled numba loop (one pass over the
 points); a vectorised NumPy version of the same bit interleaving is the
 fallback when numba is unavailable, the path for inputs under 500,000
 points (where numba's one-off load costs more than it saves), and the
-reference in the tests.
+reference in the tests; both use the one bit interleaving,
+:func:`~sklearn_mls.utils._morton.spread_bits`. The compiled kernels of the
+segment stages (Morton keys per segment, grid k nearest neighbours, PCA
+normals, voxel keypoints) are in :mod:`sklearn_mls.utils._spatial_kernels`.
+
+:func:`check_scan_points` refuses a one-column scan; :func:`n_threads` is the
+one rule by which the estimators that run threads themselves map their
+``n_jobs`` to a thread count (:func:`numba_threads` applies it).
 """
 
 from __future__ import annotations

@@ -12,21 +12,21 @@ from sklearn.linear_model import LogisticRegression
 from .._components import ConnectedComponentSegmenter
 
 TEST_PARAMS = {
-    # issue 4 (helper: ground filter + segmenter): the checks' data are a few
-    # dozen standardised points, so link at 1.0 and keep every component
+    # the checks' data are a few dozen standardised points, so link at 1.0
+    # and keep every component
     "ConnectedComponentSegmenter": {"max_distance": 1.0, "min_points": 1},
     "SceneSegmenter": {
         "segmenter": ConnectedComponentSegmenter(max_distance=1.0, min_points=1)
     },
-    # issue 5 (helper: BoF + two-step)
+    # a small vocabulary: the checks' data sets have few descriptors
     "BagOfFeaturesEncoder": {"n_words": 8},
     "TwoStepHierarchicalClassifier": {
         "coarse_estimator": LogisticRegression(),
         "fine_estimator": LogisticRegression(),
         "cv": 3,
     },
-    # issue 6 (helper: voxel grids + VoxNet): a small, fast net that still
-    # learns check_classifiers_train's blobs (padded to a 12^3 grid)
+    # small grids, and a small, fast net that still learns
+    # check_classifiers_train's blobs (padded to a 12^3 grid)
     "VoxelGridTransformer": {"grid_size": 8, "resolution": 0.5},
     "VoxNetFeaturizer": {
         "max_epochs": 15,
@@ -37,9 +37,9 @@ TEST_PARAMS = {
         "random_state": 0,
         "n_threads": 1,
     },
-    # issue 7 (helper: TrAdaBoost): few rounds keep the checks fast
+    # few boosting rounds keep the checks fast
     "MultiClassTrAdaBoostClassifier": {"n_estimators": 5},
-    # issue 8 (helper: CDAN): tabular input through the small MLP feature
+    # tabular input through the small MLP feature
     # module; without sample_domain it trains as a plain classifier
     "CDANClassifier": {
         "module": "mlp",
@@ -52,7 +52,6 @@ TEST_PARAMS = {
 }
 
 EXPECTED_FAILED_CHECKS = {
-    # issue 8
     "CDANClassifier": {
         "check_no_attributes_set_in_init": (
             "skorch's NeuralNet.__init__ (the base class) sets history_, "
@@ -65,7 +64,6 @@ EXPECTED_FAILED_CHECKS = {
             "float64 would only pretend a precision that is not there)."
         ),
     },
-    # issue 6
     "VoxNetFeaturizer": {
         "check_no_attributes_set_in_init": (
             "skorch's NeuralNet.__init__ (the base class) sets history_, "
