@@ -81,6 +81,18 @@ def _find(parent, i):
     return root
 
 
+@njit(cache=True, inline="always")
+def _gap2(v, lo, hi):
+    """Squared distance from ``v`` to the interval ``[lo, hi]`` (0 inside)."""
+    t = lo - v
+    if t > 0.0:
+        return t * t
+    t = v - hi
+    if t > 0.0:
+        return t * t
+    return 0.0
+
+
 @njit(cache=True, nogil=True)
 def _cells_linked(xyz, s0, e0, s1, e1, lo, hi, r2):
     """Whether some point of cell 0 is within sqrt(r2) of some point of cell 1.
@@ -92,25 +104,9 @@ def _cells_linked(xyz, s0, e0, s1, e1, lo, hi, r2):
         xa = xyz[a, 0]
         ya = xyz[a, 1]
         za = xyz[a, 2]
-        g = 0.0
-        t = lo[0] - xa
-        if t > 0.0:
-            g += t * t
-        t = xa - hi[0]
-        if t > 0.0:
-            g += t * t
-        t = lo[1] - ya
-        if t > 0.0:
-            g += t * t
-        t = ya - hi[1]
-        if t > 0.0:
-            g += t * t
-        t = lo[2] - za
-        if t > 0.0:
-            g += t * t
-        t = za - hi[2]
-        if t > 0.0:
-            g += t * t
+        g = _gap2(xa, lo[0], hi[0])
+        g += _gap2(ya, lo[1], hi[1])
+        g += _gap2(za, lo[2], hi[2])
         if g > r2:
             continue
         for b in range(s1, e1):

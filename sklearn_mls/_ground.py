@@ -659,10 +659,7 @@ class GroundFilter(BaseEstimator):
         -------
         labels : ndarray of int64, shape (n_points,)
         """
-        check_is_fitted(self)
-        X = validate_data(self, X, dtype=POINT_DTYPES, reset=False)
-        self._warn_precision(X)
-        return self._predict(*_xy_z(X))
+        return self._predict(*self._fitted_points(X))
 
     def fit_predict(self, X, y=None):
         """Fit the terrain to ``X`` and label its points (1 ground, 0 other).
@@ -690,11 +687,15 @@ class GroundFilter(BaseEstimator):
         -------
         height : ndarray of shape (n_points,)
         """
+        xy, z = self._fitted_points(X)
+        return z - self._terrain(xy)[0]
+
+    def _fitted_points(self, X):
+        """x-y and heights of the points ``X`` given to a fitted filter."""
         check_is_fitted(self)
         X = validate_data(self, X, dtype=POINT_DTYPES, reset=False)
-        self._warn_precision(X)
-        xy, z = _xy_z(X)
-        return z - self._terrain(xy)[0]
+        self._warn_precision(X, stacklevel=5)  # the caller of predict & co
+        return _xy_z(X)
 
 
 def _xy_z(X):

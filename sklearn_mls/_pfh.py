@@ -420,50 +420,13 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
         else:
             res = np.empty((rows.size, self.n_features_out_), dtype=dtype)
         bc, bs = _k.theta_boundaries(nb)
+        hood = (block.nbr, block.ptr, kmax, block.seg, block.offsets)
+        angles = (_k.PCL_D_PI, bc, bs)
         if self.feature == "pfh":
-            _k.pfh_kernel(
-                block.xyz,
-                nrm,
-                block.nbr,
-                block.ptr,
-                kmax,
-                block.seg,
-                block.offsets,
-                rows,
-                dest,
-                nb,
-                _k.PCL_D_PI,
-                bc,
-                bs,
-                res,
-            )
+            _k.pfh_kernel(block.xyz, nrm, *hood, rows, dest, nb, *angles, res)
         else:
-            spfh = _k.spfh_kernel(
-                block.xyz,
-                nrm,
-                block.nbr,
-                block.ptr,
-                kmax,
-                block.seg,
-                block.offsets,
-                nb,
-                _k.PCL_D_PI,
-                bc,
-                bs,
-            )
-            _k.fpfh_kernel(
-                block.xyz,
-                spfh,
-                block.nbr,
-                block.ptr,
-                kmax,
-                block.seg,
-                block.offsets,
-                rows,
-                dest,
-                nb,
-                res,
-            )
+            spfh = _k.spfh_kernel(block.xyz, nrm, *hood, nb, *angles)
+            _k.fpfh_kernel(block.xyz, spfh, *hood, rows, dest, nb, res)
         seg_of_row = block.seg[rows]
         counts = np.bincount(seg_of_row, minlength=block.n_seg)
         block_off = np.zeros(block.n_seg + 1, dtype=np.int64)

@@ -20,6 +20,17 @@ from ._jit import njit
 from ._jit import parallel_kernel as _parallel
 from .utils._spatial_kernels import collect_neighbours
 
+
+@njit(cache=True)
+def _longest(ptr, rows):
+    """Longest CSR neighbourhood among ``rows`` (at least 1)."""
+    maxlen = 1
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        maxlen = max(maxlen, ptr[i + 1] - ptr[i])
+    return maxlen
+
+
 # PCL's d_pi_ is the float32 value of 1 / (2 pi); PCL bins theta with it
 PCL_D_PI = float(np.float32(1.0 / (2.0 * np.pi)))
 # |cos| differences below this count as a tie in the source choice
@@ -153,10 +164,7 @@ def pfh_kernel(
     n_rows = rows.shape[0]
     nf = nb * nb * nb
     n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
-    maxlen = 1
-    for r in range(n_rows):
-        i = rows[r]
-        maxlen = max(maxlen, ptr[i + 1] - ptr[i])
+    maxlen = _longest(ptr, rows)
     for b in prange(n_blocks):
         ids = np.empty(maxlen, dtype=np.int64)
         hist = np.zeros(nf)
@@ -228,10 +236,7 @@ def fpfh_kernel(xyz, spfh, nbr, ptr, kmax, seg, offsets, rows, dest, nb, out):
     n_rows = rows.shape[0]
     nf = 3 * nb
     n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
-    maxlen = 1
-    for r in range(n_rows):
-        i = rows[r]
-        maxlen = max(maxlen, ptr[i + 1] - ptr[i])
+    maxlen = _longest(ptr, rows)
     for b in prange(n_blocks):
         ids = np.empty(maxlen, dtype=np.int64)
         hist = np.zeros(nf)
