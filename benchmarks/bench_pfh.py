@@ -94,11 +94,12 @@ def street_cloud(n_points, random_state=0):
 
 # -------------------------------------------------------------- variants
 def _ours(X, feature="pfh", k=6):
-    return PFHExtractor(k=k, feature=feature).fit(X[:1]).transform(X)
+    # n_jobs=-1: every core (the default, None, is one thread)
+    return PFHExtractor(k=k, feature=feature, n_jobs=-1).fit(X[:1]).transform(X)
 
 
 def _ours_streamed(X, chunk=200_000):
-    est = PFHExtractor(k=6).fit(X[:1])
+    est = PFHExtractor(k=6, n_jobs=-1).fit(X[:1])
     total = 0.0
     for _, d in est.iter_transform(X, chunk_size=chunk):
         total += float(d.data[:, 0].sum())  # consume, then drop the chunk

@@ -70,7 +70,8 @@ def main(quick: bool = False) -> dict:
     repeat = 3 if quick else 5
     xyz = SegmentArray(seg.points[:, :3].copy(), seg.offsets)
 
-    vt = VoxelGridTransformer(32, 0.2).fit(xyz)
+    # n_jobs=-1: all threads (the default, None, is one thread)
+    vt = VoxelGridTransformer(32, 0.2, n_jobs=-1).fit(xyz)
     vt.transform(xyz[:2])  # compile outside the timing
     ours = vt.transform(xyz)
     loop = voxelize_numpy_loop(xyz.points, xyz.offsets, 32, 0.2)
@@ -119,15 +120,20 @@ def main(quick: bool = False) -> dict:
         ("output='sparse'", dict(output="sparse")),
     ]
     for label, kw in modes:
-        v = VoxelGridTransformer(32, **{"resolution": 0.2, **kw}).fit(xyz[:2])
+        v = VoxelGridTransformer(32, **{"resolution": 0.2, "n_jobs": -1, **kw})
+        v.fit(xyz[:2])
         v.transform(xyz[:2])
         add(f"sklearn_mls numba, {label}", lambda v=v: v.transform(xyz))
-    lazy = VoxelGridTransformer(32, 0.2, n_rotations=18).fit_transform(xyz)
+    lazy = VoxelGridTransformer(32, 0.2, n_rotations=18, n_jobs=-1).fit_transform(xyz)
     idx = np.arange(len(xyz))
     lazy.batch(idx[:2], 1)
     add("sklearn_mls numba, rotated copy (k=5 of 18)", lambda: lazy.batch(idx, 5))
     fs = VoxelGridTransformer(
-        32, 0.2, occupancy="free_space", sensor_position_columns=[3, 4, 5]
+        32,
+        0.2,
+        occupancy="free_space",
+        sensor_position_columns=[3, 4, 5],
+        n_jobs=-1,
     ).fit(seg[:2])
     fs.transform(seg[:2])
     add("sklearn_mls numba, free_space (ray casting)", lambda: fs.transform(seg))
