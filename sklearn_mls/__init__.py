@@ -28,8 +28,8 @@ _LAZY = {
     "OpenSetClassifier": "._open_set",
     "classify_segments": "._open_set",
     "DomainAdaptiveClassifier": "._domain_adaptive",
-    "GroundFilter": "._scene",
-    "ConnectedComponentSegmenter": "._scene",
+    "GroundFilter": "._ground",
+    "ConnectedComponentSegmenter": "._components",
     "SceneSegmenter": "._scene",
 }
 
