@@ -624,6 +624,25 @@ def load_labelled(path, args, progress, n_jobs=None):
     return X, np.asarray(y).astype(str), info
 
 
+def load_unlabelled(path, args, progress, n_jobs=None):
+    """Unlabelled segments (metres): an object folder's files, or a scan's
+    segments (ground filter + connected components, as ``predict`` cuts it)."""
+    path = Path(path)
+    if not path.exists():
+        raise CLIError(f"no such file or folder: {path}")
+    if path.is_dir():
+        X, _, _, _ = read_object_folder(path, args, progress, lambda p: "")
+        if len(X) == 0:
+            raise CLIError(f"{path}: no object files found")
+        return X
+    scan = read_scan(path)
+    unit = resolve_unit(getattr(args, "unit", "auto"), scan.header)
+    segments, *_ = segment_scan(args, scan.points * unit, progress, n_jobs)
+    if len(segments) == 0:
+        raise CLIError(f"{path}: no segment found in the scan")
+    return segments
+
+
 # ------------------------------------------------------------------ models
 def _parse_groups(text, classes):
     if not text:

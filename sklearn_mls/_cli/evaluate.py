@@ -1,19 +1,22 @@
 """``sklearn-mls evaluate DATA [--source SRC]``: cross-validated per-class report.
 
 Without ``--source``: stratified K-fold cross-validation of the chosen
-features and classifier on DATA. With ``--source``: transfer learning with
-:class:`~sklearn_mls.MultiClassTrAdaBoostClassifier` — every source sample is
-in every training set, only DATA (the target) is folded, and only target
-samples are scored (the thesis' protocol,
+features and classifier on DATA. With ``--source`` (or ``evaluate SOURCE
+--target TARGET``): transfer learning with ``--method`` (default ``auto``,
+:class:`~sklearn_mls.DomainAdaptiveClassifier`) — every source sample is in
+every training set, only the target is folded, and only target samples are
+scored (the thesis' protocol,
 :class:`~sklearn_mls.model_selection.StratifiedTargetKFold`).
 """
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
 
+from ..pipeline import TRANSFER_METHODS
 from . import CLIError
 from ._common import (
     EXIT_CODES,
@@ -38,9 +41,10 @@ def add_parser(sub):
             "Cross-validate a model on labelled data (a folder of object files "
             "or a classified LAS/LAZ, as for 'train') and print per-class "
             "precision, recall and F1 with macro and weighted F1, per fold and "
-            "pooled, and the confusion matrix. With --source, evaluate transfer "
-            "learning (multiclass TrAdaBoost): the source data is always in "
-            "training, only DATA (the target) is folded and scored."
+            "pooled, and the confusion matrix. With --source (or DATA as the "
+            "source and --target), evaluate transfer learning (--method): the "
+            "source data is always in training, only the target is folded and "
+            "scored."
         ),
         epilog=EXIT_CODES,
         formatter_class=HelpFormatter,
@@ -51,6 +55,19 @@ def add_parser(sub):
         default=None,
         metavar="SRC_DATA",
         help="labelled source data (object folder or LAS/LAZ) for transfer",
+    )
+    p.add_argument(
+        "--target",
+        default=None,
+        metavar="TARGET",
+        help="labelled target data: then DATA is the source (as in 'train "
+        "SOURCE --target TARGET'); the same as DATA=TARGET --source SOURCE",
+    )
+    p.add_argument(
+        "--method",
+        choices=TRANSFER_METHODS,
+        default="auto",
+        help="transfer method (as for train; tradaboost uses --n-estimators)",
     )
     p.add_argument("--labels", default=None, metavar="MAP.csv", help="as for train")
     p.add_argument("--min-purity", type=float, default=0.5, help="as for train")
@@ -108,6 +125,14 @@ def _report_text(rep, y_true, labels, fmt, title):
 def run(args):
     if args.n_splits < 2:
         raise CLIError(f"--n-splits must be at least 2, got {args.n_splits}")
+    if args.target is not None:
+        if args.source is not None:
+            raise CLIError("give --target (DATA is the source) or --source, not both")
+        if args.labels is not None:
+            raise CLIError("--labels applies to DATA without --target")
+        args = argparse.Namespace(
+            **{**vars(args), "data": args.target, "source": args.data, "target": None}
+        )
     inputs = {"DATA": args.data, "--source": args.source, "--labels": args.labels}
     with output_files({"-o": args.output}, inputs) as tmp:
         return _evaluate(args, tmp.get("-o"))
@@ -136,6 +161,7 @@ def _evaluate(args, tmp_output):
     if transfer:
         from .. import MultiClassTrAdaBoostClassifier
         from ..model_selection import StratifiedTargetKFold
+        from ..pipeline import make_transfer_classifier
 
         prog.step(f"reading labelled source data {args.source}")
         Xs, ys, _ = load_labelled(args.source, args, prog, n_jobs=args.n_jobs)
@@ -155,10 +181,23 @@ def _evaluate(args, tmp_output):
         )
         y = np.concatenate([ys, yt])
         sd = np.r_[np.ones(len(ys), np.int64), -np.ones(len(yt), np.int64)]
-        final = MultiClassTrAdaBoostClassifier(
-            n_estimators=args.n_estimators, random_state=args.random_state
-        )
-        model = build_model(args, classes, final=final)
+        if args.method == "tradaboost":
+            final = MultiClassTrAdaBoostClassifier(
+                n_estimators=args.n_estimators, random_state=args.random_state
+            )
+            model = build_model(args, classes, final=final)
+            what = f"multiclass TrAdaBoost ({args.n_estimators} rounds)"
+        else:
+            model = make_transfer_classifier(
+                args.method,
+                args.features,
+                random_state=args.random_state,
+                n_jobs=args.n_jobs,
+                n_words=args.n_words,
+                epochs=args.epochs,
+                device=args.device,
+            )
+            what = f"transfer method {args.method}"
         cv = StratifiedTargetKFold(
             n_splits, shuffle=True, random_state=args.random_state
         )
@@ -166,8 +205,7 @@ def _evaluate(args, tmp_output):
         split_params = {"sample_domain": sd}
         title = (
             f"sklearn-mls evaluate: transfer {args.source} -> {args.data}, "
-            f"{args.features} features, multiclass TrAdaBoost "
-            f"({args.n_estimators} rounds), {n_splits} target folds"
+            f"{args.features} features, {what}, {n_splits} target folds"
         )
     else:
         X, y = Xt, yt

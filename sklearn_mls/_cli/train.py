@@ -5,13 +5,23 @@ DATA is a folder of labelled object files (one sub-folder per class, or
 carry classes: the scan is segmented (ground filter + connected components)
 and each segment takes the majority class of its points; segments that are
 mostly ground or unclassified are skipped.
+
+``train SOURCE --target TARGET [--unlabelled SCAN_OR_FOLDER] [--method M]``
+fits :func:`~sklearn_mls.pipeline.make_transfer_classifier` on labelled
+source and target segments (and unlabelled target segments); the model file
+records the method chosen and every candidate's cross-validated score, which
+``sklearn-mls info`` shows.
 """
 
 from __future__ import annotations
 
+import argparse
 import shlex
 import sys
 
+import numpy as np
+
+from ..pipeline import TRANSFER_METHODS
 from . import CLIError
 from ._common import (
     EXIT_CODES,
@@ -24,6 +34,7 @@ from ._common import (
     build_model,
     check_classes,
     load_labelled,
+    load_unlabelled,
     output_files,
 )
 
@@ -59,6 +70,33 @@ def add_parser(sub):
         default=0.5,
         help="scan input: least share of a segment's points in its class (0.5)",
     )
+    g = p.add_argument_group(
+        "transfer learning",
+        "with --target, DATA is the labelled source (another sensor, city or the "
+        "simulator) and TARGET a few labelled objects of the scans to classify; "
+        "the model predicts the classes of both",
+    )
+    g.add_argument(
+        "--target",
+        default=None,
+        metavar="TARGET",
+        help="labelled target data: object folder or classified LAS/LAZ",
+    )
+    g.add_argument(
+        "--unlabelled",
+        default=None,
+        metavar="SCAN_OR_FOLDER",
+        help="unlabelled target data (a LAS/LAZ scan, segmented, or an object "
+        "folder) used by self-training",
+    )
+    g.add_argument(
+        "--method",
+        choices=TRANSFER_METHODS,
+        default="auto",
+        help="auto (default): choose by cross-validation on TARGET among "
+        "target-only, pooled (tuned source weight), feature alignment, CORAL, "
+        "TrAdaBoost and self-training; or one method",
+    )
     add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)
@@ -71,14 +109,126 @@ def run(args):
     if not 0 <= args.min_purity <= 1:
         raise CLIError(f"--min-purity must be in [0, 1], got {args.min_purity}")
     inputs = {"DATA": args.data, "--labels": args.labels}
-    with output_files({"-o": args.output}, inputs) as tmp:
-        X, classes, elapsed = _train(args, tmp["-o"])
+    if args.target is None:
+        if args.unlabelled is not None or args.method != "auto":
+            raise CLIError("--unlabelled and --method need --target")
+        with output_files({"-o": args.output}, inputs) as tmp:
+            X, classes, elapsed = _train(args, tmp["-o"])
+        what = f"{args.features} + {args.classifier}"
+    else:
+        inputs.update({"--target": args.target, "--unlabelled": args.unlabelled})
+        with output_files({"-o": args.output}, inputs) as tmp:
+            X, classes, elapsed, method = _train_transfer(args, tmp["-o"])
+        what = f"{args.features} + transfer ({method})"
     print(
-        f"trained {args.features} + {args.classifier} on {len(X)} segments of "
-        f"{len(classes)} classes ({', '.join(classes)}) in {elapsed:.1f} s "
-        f"-> {args.output}"
+        f"trained {what} on {len(X)} segments of {len(classes)} classes "
+        f"({', '.join(classes)}) in {elapsed:.1f} s -> {args.output}"
     )
     return 0
+
+
+def _train_transfer(args, tmp_output):
+    """``train SOURCE --target TARGET``: fit a transfer model, save it."""
+    import sklearn
+
+    from .._domain import UNLABELED_STR
+    from .._persist import save_model
+    from .._segments import SegmentArray
+    from ..pipeline import make_transfer_classifier
+
+    prog = Progress(5, args.quiet)
+    parts, domains, labels = [], [], []
+    # --labels maps the files of DATA (the source) only
+    target_args = argparse.Namespace(**{**vars(args), "labels": None})
+    for name, path, domain, a in (
+        ("source", args.data, 1, args),
+        ("target", args.target, -1, target_args),
+    ):
+        prog.step(f"reading labelled {name} segments from {path}")
+        X, y, info = load_labelled(path, a, prog, n_jobs=args.n_jobs)
+        classes, counts = check_classes(y, 1, f"{name} data")
+        prog.done(
+            f": {len(X)} segments; "
+            + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
+        )
+        parts.append(X)
+        labels.append(y)
+        domains.append(np.full(len(X), domain))
+        if domain == 1:
+            source_info = info
+    prog.step(f"reading unlabelled target segments from {args.unlabelled}")
+    if args.unlabelled is not None:
+        Xu = load_unlabelled(args.unlabelled, target_args, prog, args.n_jobs)
+        parts.append(Xu)
+        labels.append(np.full(len(Xu), UNLABELED_STR))
+        domains.append(np.full(len(Xu), -1))
+        prog.done(f": {len(Xu)} segments")
+    else:
+        prog.done(": none given")
+    X = SegmentArray.concatenate([SegmentArray(p.points, p.offsets) for p in parts])
+    y = np.concatenate(labels).astype(object)
+    sample_domain = np.concatenate(domains).astype(int)
+    labelled = y != UNLABELED_STR
+    classes, counts = np.unique(y[labelled].astype(str), return_counts=True)
+    try:
+        model = make_transfer_classifier(
+            args.method,
+            args.features,
+            random_state=args.random_state,
+            n_jobs=args.n_jobs,
+            n_words=getattr(args, "n_words", 50),
+            epochs=getattr(args, "epochs", 8),
+            device=getattr(args, "device", "cpu"),
+        )
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
+    prog.step("fitting " + " -> ".join(name for name, _ in model.steps))
+    try:
+        with sklearn.config_context(enable_metadata_routing=True):
+            model.fit(X, y, sample_domain=sample_domain)
+    except ValueError as exc:
+        raise CLIError(f"training failed: {exc}") from None
+    prog.done()
+    transfer = transfer_summary(model[-1], args.method)
+    prog.say(f"      method: {transfer['transfer_method']}")
+    prog.step(f"writing {args.output}")
+    metadata = dict(
+        source_info,
+        target=str(args.target),
+        unlabelled=None if args.unlabelled is None else str(args.unlabelled),
+        n_segments=int(len(X)),
+        n_points=int(X.n_points),
+        class_counts={str(c): int(n) for c, n in zip(classes, counts)},
+        features=args.features,
+        random_state=args.random_state,
+        command_line=_command_line(args),
+        **transfer,
+    )
+    save_model(model, tmp_output, metadata=metadata)
+    prog.done()
+    return X, classes, prog.elapsed, transfer["transfer_method"]
+
+
+def transfer_summary(final, method):
+    """The chosen method and every candidate's score, for the model file."""
+    out = {"transfer_method": method}
+    results = getattr(final, "cv_results_", None)
+    if results is None:
+        return out
+    out["transfer_method"] = f"{final.best_method_} {final.best_params_ or ''}".strip()
+    out["transfer_candidates"] = [
+        f"{m} {p or ''}: {s:.3f}".replace(" :", ":")
+        for m, p, s in zip(
+            results["method"], results["params"], results["mean_test_score"]
+        )
+    ]
+    return out
+
+
+def _command_line(args):
+    if sys.argv and sys.argv[0].endswith(("sklearn-mls", "__main__.py")):
+        return shlex.join(["sklearn-mls", *sys.argv[1:]])
+    return "sklearn-mls train " + shlex.join(_argv_of(args))
 
 
 def _train(args, tmp_output):
@@ -112,9 +262,7 @@ def _train(args, tmp_output):
         features=args.features,
         classifier=args.classifier,
         random_state=args.random_state,
-        command_line=shlex.join(["sklearn-mls", *sys.argv[1:]])
-        if sys.argv and sys.argv[0].endswith(("sklearn-mls", "__main__.py"))
-        else "sklearn-mls train " + shlex.join(_argv_of(args)),
+        command_line=_command_line(args),
     )
     save_model(model, tmp_output, metadata=metadata)
     prog.done()
