@@ -24,6 +24,7 @@ _LAZY = {
     "PointCloudFileError": "._io",
     "ASPRS_CLASSES": "._io",
     "USER_CLASS_CODES": "._io",
+    "point_class_indices": "._las_classes",
     # object collections (issue 4)
     "load_object_folder": "._loaders",
     "load_lidarnet": "._loaders",

@@ -408,6 +408,61 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
             start += n
 
 
+_BLOCK = 1 << 16  # points per block of the coordinate quantisation
+
+
+def _fill_record(rec, pts, values):
+    """Fill a zeroed laspy point record in place, as laspy's setters would.
+
+    ``pts`` (real-world, already range-checked) become ``X, Y, Z`` with
+    laspy's arithmetic, ``round((x - offset) / scale)``, block by block in
+    one reused buffer (laspy's setter re-checks the range and makes three
+    full-size temporaries per axis). Whole fields in ``values`` are cast
+    straight into the record; unsigned bit fields (return number, flags,
+    ...) are OR-ed together per byte, then stored in one pass over the
+    record; signed bit fields and scaled extra dimensions go through laspy's
+    own setter. ``None`` values are skipped.
+    """
+    arr = rec.array
+    if pts is not None:
+        buf = np.empty(min(len(pts), _BLOCK))
+        for axis, dim in enumerate("XYZ"):
+            off, scale, field = rec.offsets[axis], rec.scales[axis], arr[dim]
+            for a in range(0, len(pts), _BLOCK):
+                b = min(a + _BLOCK, len(pts))
+                out = buf[: b - a]
+                np.subtract(pts[a:b, axis], off, out=out)
+                np.divide(out, scale, out=out)
+                np.round(out, out=out)
+                field[a:b] = out
+    packed = {}  # address of a bit-field byte -> (its view, OR of sub-fields)
+    for name, value in values.items():
+        if value is None:
+            continue
+        view = rec[name]
+        if type(view) is np.ndarray:
+            view[...] = value
+            continue
+        value = np.asarray(value)
+        mask = getattr(view, "bit_mask", None)
+        if (
+            mask is None
+            or value.dtype.kind not in "ub"
+            or value.shape != arr.shape
+            or (value.size and value.max() > view.max_value_allowed)
+        ):
+            rec[name] = value  # laspy's setter (and its OverflowError)
+            continue
+        parent = view.array
+        key = parent.__array_interface__["data"][0]
+        if key not in packed:
+            packed[key] = (parent, np.zeros(parent.shape, parent.dtype))
+        acc = packed[key][1]
+        acc |= value.astype(parent.dtype) << parent.dtype.type(view.lsb)
+    for parent, acc in packed.values():
+        np.bitwise_or(parent, acc, out=parent)
+
+
 _RGB = ("red", "green", "blue")
 _RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
 
@@ -566,8 +621,9 @@ class LasWriter:
             raise ValueError("integer classification codes must lie in 0..255.")
         return cls.astype(np.uint8)
 
-    def _scale_offset(self, pts):
-        """Resolved scale and offset: given, else ``like``'s, else defaults."""
+    def _scale_offset(self, bounds):
+        """Resolved scale and offset: given, else ``like``'s, else defaults
+        (``bounds``: the first chunk's per-axis ``(min, max)``, or ``None``)."""
         tmpl = self._template
         scale = self.scale
         if scale is None:
@@ -579,7 +635,7 @@ class LasWriter:
         if offset is None and tmpl is not None:
             offset = tmpl.offsets
         if offset is None:
-            offset = np.floor(pts.min(axis=0)) if len(pts) else np.zeros(3)
+            offset = np.floor(bounds[0]) if bounds is not None else np.zeros(3)
         offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (3,)).copy()
         return scale, offset
 
@@ -601,9 +657,9 @@ class LasWriter:
         has_rgb = any(k in attributes for k in _RGB)
         self._layout = LasLayout(self._template, pf, max_code, has_rgb, self.path)
 
-    def _open(self, pts, has_seg, fields, new):
+    def _open(self, bounds, has_seg, fields, new):
         laspy = _laspy()
-        scale, offset = self._scale_offset(pts)
+        scale, offset = self._scale_offset(bounds)
         extra = []
         if has_seg:
             extra.append(("segment_id", np.dtype(np.int32), "segment index (-1: none)"))
@@ -669,7 +725,10 @@ class LasWriter:
             )
         pts = pts[:, :3]
         n = pts.shape[0]
-        if n and not np.all(np.isfinite(pts)):
+        # one min/max pass serves the finiteness, range and offset checks
+        # (NaN and inf reach the extremes)
+        bounds = (pts.min(axis=0), pts.max(axis=0)) if n else None
+        if n and not (np.isfinite(bounds[0]).all() and np.isfinite(bounds[1]).all()):
             bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
             raise ValueError(f"points has non-finite coordinates (first at row {bad}).")
         attributes = dict(attributes or {})
@@ -697,8 +756,8 @@ class LasWriter:
             codes = self._codes(classification, n)
             self._start(pts, codes, attributes)
             fields, extra = self._layout.split_attributes(attributes)
-            self._check_range(pts)
-            self._open(pts, seg is not None, fields, extra)
+            self._check_range(bounds)
+            self._open(bounds, seg is not None, fields, extra)
             self._schema = (seg is not None, tuple(sorted(attributes)))
         else:
             if (seg is not None, tuple(sorted(attributes))) != self._schema:
@@ -710,31 +769,25 @@ class LasWriter:
             if self._header.point_format.id < 6 and codes.size and codes.max() > 31:
                 raise ValueError("codes above 31 need point format >= 6.")
             fields, extra = self._layout.split_attributes(attributes)
-            self._check_range(pts)
+            self._check_range(bounds)
         if n == 0:
             return
         laspy = _laspy()
         rec = laspy.ScaleAwarePointRecord.zeros(n, header=self._header)
-        rec.x, rec.y, rec.z = pts[:, 0], pts[:, 1], pts[:, 2]
-        rec.classification = codes
-        if seg is not None:
-            rec.segment_id = seg.astype(np.int32)
-        for k, v in {**fields, **extra}.items():
-            rec[k] = np.asarray(v)
+        values = {"classification": codes, "segment_id": seg, **fields, **extra}
+        _fill_record(rec, pts, values)
         self._writer.write_points(rec)
         self.n_points_ += n
 
-    def _check_range(self, pts):
-        if not len(pts):
+    def _check_range(self, bounds):
+        """``bounds``: the per-axis ``(min, max)`` of the chunk, or ``None``."""
+        if bounds is None:
             return
         if self._writer is not None:
             scale, offset = self._header.scales, self._header.offsets
         else:
-            scale, offset = self._scale_offset(pts)
-        # the extremes per axis decide it (no (n, 3) temporaries)
-        span = np.maximum(
-            np.abs(pts.min(axis=0) - offset), np.abs(pts.max(axis=0) - offset)
-        )
+            scale, offset = self._scale_offset(bounds)
+        span = np.maximum(np.abs(bounds[0] - offset), np.abs(bounds[1] - offset))
         if (span / scale).max() >= 2**31 - 1:
             raise ValueError(
                 f"coordinates span too far for scale {np.asarray(scale).tolist()} "
@@ -749,7 +802,7 @@ class LasWriter:
                 self._setup_classes(None)
             empty = np.zeros((0, 3))
             self._start(empty, np.zeros(0, dtype=np.uint8), {})
-            self._open(empty, False, {}, {})
+            self._open(None, False, {}, {})
         if not getattr(self, "_closed", False):
             self._writer.close()
             self._closed = True

@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 
-__all__ = ["ASPRS_CLASSES", "USER_CLASS_CODES", "class_codes"]
+__all__ = ["ASPRS_CLASSES", "USER_CLASS_CODES", "class_codes", "point_class_indices"]
 
 
 # ASPRS LAS 1.4 R15 standard point classes (table 17).
@@ -95,32 +95,115 @@ _CLASS_VLR_USER_ID = "sklearn_mls"
 _CLASS_VLR_RECORD_ID = 1
 
 
+def _next_unset(inv, start):
+    """First index >= ``start`` with ``inv < 0`` (growing windows: the next
+    new label is usually near), or ``None``."""
+    step = 1 << 16
+    while start < inv.size:
+        window = inv[start : start + step] < 0
+        if window.any():
+            return start + int(window.argmax())
+        start += step
+        step *= 2
+    return None
+
+
 def _factorize_labels(labels, max_distinct=32):
     """``(sorted distinct labels, inverse)`` of a str array, exact.
 
     A scan has few classes: one vectorised comparison per distinct label
     (up to ``max_distinct``) is several times faster than ``np.unique``'s
-    string sort on millions of points; more labels fall back to it.
+    string sort on millions of points; more labels fall back to it. An
+    object array of str is compared as it is (no conversion of every
+    element to a fixed-width string); any other element falls back to
+    ``str()`` of every element.
     """
-    arr = np.asarray(labels)
-    if arr.dtype.kind != "U":
+    arr = np.asarray(labels).reshape(-1)
+    if arr.dtype.kind not in "UO":
         arr = arr.astype(str)
-    arr = arr.reshape(-1)
-    inv = np.full(arr.size, -1, dtype=np.int64)
+    inv = np.full(arr.size, -1, dtype=np.intp)
     found, nxt = [], 0 if arr.size else None
     while nxt is not None:
-        if len(found) >= max_distinct:
+        lab = arr[nxt]
+        if len(found) >= max_distinct or not isinstance(lab, str):
+            if arr.dtype.kind == "O":
+                return _factorize_labels(arr.astype(str), max_distinct)
             uniq, inverse = np.unique(arr, return_inverse=True)
             return uniq, inverse.reshape(-1)
-        inv[arr == arr[nxt]] = len(found)
-        found.append(arr[nxt])
-        rest = np.flatnonzero(inv[nxt:] < 0)
-        nxt = nxt + int(rest[0]) if rest.size else None
-    found = np.asarray(found, dtype=arr.dtype)
+        inv[arr == lab] = len(found)
+        found.append(str(lab))
+        nxt = _next_unset(inv, nxt)
+    found = np.asarray(found, dtype=str)
     order = np.argsort(found)
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     return found[order], rank[inv]
+
+
+def point_class_indices(ground, index, labels):
+    """Per-point classes of a segmented scan as ``(names, indices)``.
+
+    The class of a point is its segment's label (``index >= 0``), else
+    ``"ground"`` where ``ground`` is set, else ``"unclassified"``. Instead of
+    one str object per point, this returns the sorted distinct classes
+    present and an integer index into them per point: pass both to
+    :func:`~sklearn_mls.datasets.write_las` as ``classification=indices,
+    class_names=names`` and the file holds the same bytes as when written
+    from the per-point labels, without their cost on millions of points.
+
+    Parameters
+    ----------
+    ground : array-like of bool, shape (n_points,)
+        Ground flag of each point.
+    index : array-like of int, shape (n_points,)
+        Segment of each point (-1: none).
+    labels : array-like of str, shape (n_segments,)
+        Class label of each segment.
+
+    Returns
+    -------
+    names : list of str
+        The classes present, sorted.
+    indices : ndarray of int16, shape (n_points,)
+        Index into ``names`` of each point's class.
+
+    Examples
+    --------
+    >>> from sklearn_mls.datasets import point_class_indices
+    >>> names, idx = point_class_indices([True, False, False], [-1, 0, -1], ["car"])
+    >>> names, idx.tolist()
+    (['car', 'ground', 'unclassified'], [1, 0, 2])
+    """
+    ground = np.asarray(ground, dtype=bool).reshape(-1)
+    index = np.asarray(index).reshape(-1)
+    labels = np.asarray(labels, dtype=object).reshape(-1)
+    if ground.shape != index.shape:
+        raise ValueError(
+            f"ground and index must have the same length, got {ground.shape[0]} "
+            f"and {index.shape[0]}."
+        )
+    if index.size and int(index.max()) >= len(labels):
+        raise ValueError(
+            f"index holds segment {int(index.max())}, but there are only "
+            f"{len(labels)} labels."
+        )
+    inside = index >= 0
+    seg = index[inside]
+    used = np.bincount(seg, minlength=len(labels)) > 0
+    present = {str(lab) for lab in labels[used].tolist()}
+    outside = ~inside
+    if np.any(ground & outside):
+        present.add("ground")
+    if np.any(outside & ~ground):
+        present.add("unclassified")
+    names = sorted(present)
+    pos = {name: i for i, name in enumerate(names)}
+    seg_index = np.array([pos.get(str(lab), 0) for lab in labels.tolist()])
+    indices = np.where(ground, pos.get("ground", 0), pos.get("unclassified", 0)).astype(
+        np.int16
+    )
+    indices[inside] = seg_index[seg] if len(labels) else 0
+    return names, indices
 
 
 def _norm_label(label):
