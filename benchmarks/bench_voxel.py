@@ -114,7 +114,7 @@ def main(quick: bool = False) -> dict:
         lambda: vt.spec_.voxelize(xyz),
     )
     modes = [
-        ("density", dict(occupancy="density")),
+        ("density", dict(occupancy="density", dtype="float32")),
         ("resolution='fit', centroid", dict(resolution="fit", centering="centroid")),
         ("output='sparse'", dict(output="sparse")),
     ]
@@ -127,7 +127,11 @@ def main(quick: bool = False) -> dict:
     lazy.batch(idx[:2], 1)
     add("sklearn_mls numba, rotated copy (k=5 of 18)", lambda: lazy.batch(idx, 5))
     fs = VoxelGridTransformer(
-        32, 0.2, occupancy="free_space", sensor_position_columns=[3, 4, 5]
+        32,
+        0.2,
+        occupancy="free_space",
+        sensor_position_columns=[3, 4, 5],
+        dtype="float32",
     ).fit(seg[:2])
     fs.transform(seg[:2])
     add("sklearn_mls numba, free_space (ray casting)", lambda: fs.transform(seg))

@@ -1,8 +1,11 @@
 """Occupancy grids of segments: :class:`VoxelGridTransformer` (DESIGN §1).
 
 The grids feed :class:`~sklearn_mls.VoxNetFeaturizer` and
-:class:`~sklearn_mls.CDANClassifier`. Besides a dense float32 array the
-transformer can return two compact containers that are voxelised lazily:
+:class:`~sklearn_mls.CDANClassifier`. Besides a dense array the transformer
+can return two compact containers that are voxelised lazily.
+Dense hit grids are uint8 by default (a quarter of float32's memory); the
+deep data loaders convert them to float32 per batch.
+
 
 * :class:`SparseVoxelGrids`: the occupied voxels only (flat index + value per
   voxel); ``toarray()`` or a batch of indices gives dense grids.
@@ -99,6 +102,7 @@ class VoxelGridSpec:
     out_of_grid: str = "drop"
     n_rotations: int = 1
     n_jobs: int | None = None
+    dtype: str = "float32"
 
     @property
     def grid_shape(self):
@@ -109,7 +113,7 @@ class VoxelGridSpec:
     def angles(self):
         return rotation_angles(self.n_rotations)
 
-    def voxelize(self, segments, indices=None, rotations=0, out=None):
+    def voxelize(self, segments, indices=None, rotations=0, out=None, dtype=None):
         """Dense grids of ``segments[indices]``, each rotated.
 
         Parameters
@@ -120,12 +124,14 @@ class VoxelGridSpec:
         rotations : int or array-like of int, default=0
             Rotation index per task (``k`` means the angle
             ``2 pi k / n_rotations`` about z); a scalar applies to all.
-        out : ndarray of float32, shape (m, 1, G, G, G), default=None
+        out : ndarray, shape (m, 1, G, G, G), default=None
             Zero-filled output buffer to reuse.
+        dtype : {"uint8", "float32"}, default=None
+            dtype of a new output (``None``: the spec's ``dtype``).
 
         Returns
         -------
-        ndarray of float32, shape (m, 1, G, G, G)
+        ndarray of the spec's ``dtype`` (or ``out``'s), shape (m, 1, G, G, G)
         """
         if indices is None:
             indices = np.arange(len(segments), dtype=np.int64)
@@ -136,7 +142,8 @@ class VoxelGridSpec:
         c, s = _cos_sin(2.0 * np.pi * rot / self.n_rotations)
         g = self.grid_size
         if out is None:
-            out = np.zeros((m, 1, g, g, g), dtype=np.float32)
+            dt = np.dtype(self.dtype if dtype is None else dtype)
+            out = np.zeros((m, 1, g, g, g), dtype=dt)
         if m == 0:
             return out
         fit = isinstance(self.resolution, str)
@@ -284,7 +291,7 @@ class LazyVoxelGrids(_GridContainer):
         overrides the kernel's threads (the deep loaders use 1, leaving the
         cores to torch)."""
         spec = self.spec if n_jobs is None else replace(self.spec, n_jobs=n_jobs)
-        return spec.voxelize(self.segments, indices, rotations)
+        return spec.voxelize(self.segments, indices, rotations, dtype=np.float32)
 
     def _take(self, idx):
         return LazyVoxelGrids(self.segments[idx], self.spec)
@@ -425,10 +432,18 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         per batch: ``n_rotations > 1`` makes ``transform`` return a
         :class:`LazyVoxelGrids` whose samples are the unrotated grids.
     output : {"auto", "dense", "sparse", "lazy"}, default="auto"
-        ``"dense"``: float32 ndarray; ``"sparse"``: :class:`SparseVoxelGrids`
+        ``"dense"``: an ndarray of ``dtype``; ``"sparse"``: :class:`SparseVoxelGrids`
         (built chunk by chunk, memory ~ occupied voxels); ``"lazy"``:
         :class:`LazyVoxelGrids`; ``"auto"``: lazy when ``n_rotations > 1``,
         else dense. ``n_rotations > 1`` needs "auto" or "lazy".
+    dtype : {"uint8", "float32"}, default="uint8"
+        dtype of dense grids (``output="dense"``): ``"uint8"`` holds the 0/1
+        hit grids exactly in a quarter of float32's memory (32 KiB a 32^3
+        grid instead of 128 KiB) and needs ``occupancy="hit"``; ``"float32"``
+        for the ``"density"`` and ``"free_space"`` values. The deep
+        estimators convert grids to float32 per batch, so both dtypes give
+        them the same input. The lazy and sparse containers always give
+        float32 batches.
     n_jobs : int, default=None
         Threads of the kernel; ``None`` or -1 use all of numba's threads
         (like scikit-learn's OpenMP-based estimators).
@@ -455,7 +470,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
     >>> segs = [rng.uniform(0, 2, size=(100, 3)) for _ in range(4)]
     >>> grids = VoxelGridTransformer(grid_size=16).fit_transform(segs)
     >>> grids.shape, grids.dtype
-    ((4, 1, 16, 16, 16), dtype('float32'))
+    ((4, 1, 16, 16, 16), dtype('uint8'))
     """
 
     _segment_min_points = 1
@@ -476,6 +491,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "n_rotations": [Interval(numbers.Integral, 1, None, closed="left")],
         "output": [StrOptions({"auto", "dense", "sparse", "lazy"})],
         "n_jobs": [numbers.Integral, None],
+        "dtype": [StrOptions({"uint8", "float32"})],
     }
 
     def __init__(
@@ -490,6 +506,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         n_rotations=1,
         output="auto",
         n_jobs=None,
+        dtype="uint8",
     ):
         self.grid_size = grid_size
         self.resolution = resolution
@@ -500,6 +517,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         self.n_rotations = n_rotations
         self.output = output
         self.n_jobs = n_jobs
+        self.dtype = dtype
 
     def _resolve_sensor_columns(self, seg):
         cols = self.sensor_position_columns
@@ -548,6 +566,11 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 f"n_rotations={self.n_rotations} needs output='lazy' or 'auto' "
                 f"(rotated copies are made per batch), got output={self.output!r}."
             )
+        if self.dtype == "uint8" and self.occupancy != "hit":
+            raise ValueError(
+                f"dtype='uint8' holds 0/1 hit grids only; occupancy="
+                f"{self.occupancy!r} needs dtype='float32'."
+            )
         self.n_columns_in_ = seg.n_columns
         self.spec_ = VoxelGridSpec(
             grid_size=int(self.grid_size),
@@ -560,6 +583,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
             out_of_grid=self.out_of_grid,
             n_rotations=int(self.n_rotations),
             n_jobs=self.n_jobs,
+            dtype=self.dtype,
         )
         self.angles_ = self.spec_.angles
         return self
@@ -573,7 +597,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        grids : ndarray of float32 (n, 1, G, G, G), SparseVoxelGrids or
+        grids : ndarray of ``dtype`` (n, 1, G, G, G), SparseVoxelGrids or
             LazyVoxelGrids (see ``output``).
         """
         check_is_fitted(self)

@@ -462,3 +462,16 @@ def test_lazy_grids_rotation_augmentation_and_voting():
         VoxelGridTransformer(grid_size=12, resolution=0.25).fit_transform(segs)
     )
     assert_allclose(net.predict_proba(dense), p0, atol=1e-6)
+
+
+def test_uint8_grids_give_the_float32_results():
+    X, y, d = _grids()
+    y_fit = np.where(d < 0, -1, y)
+    kw = dict(max_epochs=2, discriminator_hidden=32, random_state=0, batch_size=16)
+    X8 = X.astype(np.uint8)
+    a = CDANClassifier(**kw).fit(X8, y_fit, sample_domain=d)
+    b = CDANClassifier(**kw).fit(X, y_fit, sample_domain=d)
+    assert_array_equal(a.predict_proba(X8), b.predict_proba(X))
+    assert_array_equal(a.transform(X8), b.transform(X))
+    assert_array_equal(a.domain_proba(X8), b.domain_proba(X))
+    assert X8.dtype == np.uint8  # the input is not converted in place

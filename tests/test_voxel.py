@@ -43,7 +43,7 @@ def _occupied(grid):
 def test_known_point_lands_in_known_voxel(centering, expected):
     seg = [np.array([[0.0, 0.0, 0.0], [1.0, 0.5, 2.1]])]
     grids = VoxelGridTransformer(16, 0.2, centering=centering).fit_transform(seg)
-    assert grids.shape == (1, 1, 16, 16, 16) and grids.dtype == np.float32
+    assert grids.shape == (1, 1, 16, 16, 16) and grids.dtype == np.uint8
     assert _occupied(grids[0]) == expected
     assert grids.sum() == 2
 
@@ -108,7 +108,9 @@ def test_rotation_is_exact_not_grid_resampled():
 
 def test_density_and_fit_resolution():
     p = np.array([[0.0, 0, 0], [0.01, 0, 0], [0.02, 0, 0], [1.0, 0.1, 0.2]])
-    d = VoxelGridTransformer(8, 0.2, occupancy="density").fit_transform([p])
+    d = VoxelGridTransformer(
+        8, 0.2, occupancy="density", dtype="float32"
+    ).fit_transform([p])
     assert d.max() == 1.0
     np.testing.assert_allclose(sorted(d[d > 0]), [1 / 3, 1.0])
     f = VoxelGridTransformer(8, "fit", centering="bbox").fit_transform([p])
@@ -125,6 +127,7 @@ def test_free_space_rays():
         centering="bbox",
         occupancy="free_space",
         sensor_position_columns=[3, 4, 5],
+        dtype="float32",
     )
     g = vt.fit_transform([p])[0, 0]
     np.testing.assert_allclose(g[8, 8, 8], 1 / 3)  # 1 hit, prior Beta(1, 1)
@@ -137,10 +140,14 @@ def test_free_space_rays():
 
 def test_free_space_needs_sensor_columns():
     with pytest.raises(ValueError, match="sensor_position_columns"):
-        VoxelGridTransformer(occupancy="free_space").fit(_random_segments(2))
+        VoxelGridTransformer(occupancy="free_space", dtype="float32").fit(
+            _random_segments(2)
+        )
     with pytest.raises(ValueError, match="'sx'"):
         VoxelGridTransformer(
-            occupancy="free_space", sensor_position_columns=["sx", "y", "z"]
+            occupancy="free_space",
+            sensor_position_columns=["sx", "y", "z"],
+            dtype="float32",
         ).fit(_random_segments(2))
 
 
@@ -244,3 +251,20 @@ def test_real_lidarnet_objects_voxelise():
     assert np.all(occupied > 0)
     # bottom centring: every object touches layer 0
     assert np.all(grids[:, 0, :, :, 0].reshape(len(X), -1).max(1) == 1)
+
+
+def test_dtype_uint8_default_and_float32():
+    segs = _random_segments(5)
+    g8 = VoxelGridTransformer(16, 0.2).fit_transform(segs)
+    g32 = VoxelGridTransformer(16, 0.2, dtype="float32").fit_transform(segs)
+    assert g8.dtype == np.uint8 and g32.dtype == np.float32
+    assert g8.nbytes * 4 == g32.nbytes
+    np.testing.assert_array_equal(g8, g32)
+    # the containers' batches stay float32 (what the deep loaders take)
+    lazy = VoxelGridTransformer(16, 0.2, output="lazy").fit_transform(segs)
+    sparse = VoxelGridTransformer(16, 0.2, output="sparse").fit_transform(segs)
+    assert lazy.toarray().dtype == np.float32 and sparse.toarray().dtype == np.float32
+    np.testing.assert_array_equal(lazy.toarray(), g32)
+    np.testing.assert_array_equal(sparse.toarray(), g32)
+    with pytest.raises(ValueError, match="dtype='float32'"):
+        VoxelGridTransformer(8, 0.2, occupancy="density").fit(segs)

@@ -9,6 +9,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("skorch")
 
+from numpy.testing import assert_array_equal  # noqa: E402
 from sklearn.base import clone  # noqa: E402
 from sklearn.model_selection import GridSearchCV  # noqa: E402
 from sklearn.pipeline import make_pipeline  # noqa: E402
@@ -325,3 +326,16 @@ def test_sparse_input_and_thread_setting(objects):
     b = VoxNetFeaturizer(**FAST).fit(dense, y)
     np.testing.assert_allclose(a.predict_proba(sp), b.predict_proba(dense), rtol=1e-5)
     assert torch.get_num_threads() == 2
+
+
+def test_uint8_grids_give_the_float32_results(objects):
+    segs, y = objects
+    g8 = VoxelGridTransformer(G, 0.2).fit_transform(segs)
+    g32 = VoxelGridTransformer(G, 0.2, dtype="float32").fit_transform(segs)
+    assert g8.dtype == np.uint8 and g32.dtype == np.float32
+    assert_array_equal(g8, g32)
+    a = VoxNetFeaturizer(**FAST).fit(g8, y)
+    b = VoxNetFeaturizer(**FAST).fit(g32, y)
+    assert_array_equal(a.predict_proba(g8), b.predict_proba(g32))
+    assert_array_equal(a.transform(g8), b.transform(g32))
+    assert_array_equal(a.predict(g32), b.predict(g8))

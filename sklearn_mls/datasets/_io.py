@@ -197,10 +197,14 @@ def _check_las_size(path, header):
 
 
 def _points_of(pts, header):
-    x = np.asarray(pts.X, dtype=np.float64) * header.scales[0] + header.offsets[0]
-    y = np.asarray(pts.Y, dtype=np.float64) * header.scales[1] + header.offsets[1]
-    z = np.asarray(pts.Z, dtype=np.float64) * header.scales[2] + header.offsets[2]
-    return np.column_stack([x, y, z])
+    """Scaled ``(n, 3)`` float64 coordinates, filled column by column (no
+    per-axis float temporaries, no stacking copy)."""
+    out = np.empty((len(pts), 3))
+    for axis, dim in enumerate("XYZ"):
+        col = out[:, axis]
+        np.multiply(pts.array[dim], header.scales[axis], out=col)
+        col += header.offsets[axis]
+    return out
 
 
 def _class_names(info, attrs):

@@ -435,9 +435,11 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
         if not is_nd and not hasattr(X, "shape"):
             arr = np.asarray(X) if not isinstance(X, (list, tuple)) else None
             is_nd = arr is not None and arr.ndim > 2
+        # compact uint8 grids (VoxelGridTransformer's default) stay uint8:
+        # DomainDataset gives float32 samples, batch by batch
         Xc = check_array(
             X,
-            dtype=np.float32,
+            dtype=(np.float32, np.uint8) if is_nd else np.float32,
             allow_nd=is_nd,
             ensure_min_samples=1,
             input_name="X",

@@ -142,7 +142,8 @@ def as_grid_source(X, *, min_grid=MIN_GRID, validate=True):
         raise ValueError(
             f"X must be a numeric array of voxel grids, got dtype {X.dtype}."
         )
-    if validate and X.size and not np.isfinite(X).all():
+    inexact = np.issubdtype(X.dtype, np.inexact)
+    if validate and inexact and X.size and not np.isfinite(X).all():
         raise ValueError("X contains NaN or infinity; voxel grids must be finite.")
     if X.ndim == 5:
         return DenseGrids(X, X.shape[1:])

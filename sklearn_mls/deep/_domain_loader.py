@@ -31,7 +31,8 @@ class DomainDataset(Dataset):
     Parameters
     ----------
     X : ndarray (n, ...) or grid source
-        float32 samples (voxel grids ``(n, 1, G, G, G)`` or rows ``(n, d)``),
+        Samples (voxel grids ``(n, 1, G, G, G)`` or rows ``(n, d)``; given
+        as float32 tensors, from any numeric dtype such as uint8 grids),
         or a lazy / sparse container of :class:`~sklearn_mls.VoxelGridTransformer`,
         voxelised per batch (with rotation augmentation) by
         :class:`~sklearn_mls.deep._data.VoxelDataset`.
@@ -89,6 +90,8 @@ class DomainDataset(Dataset):
         if self.voxel is not None:
             return self.voxel[i]
         x = self.X[i]
+        if x.dtype != np.float32:  # compact (uint8) grids: float32 per sample
+            x = x.astype(np.float32)
         if self.target is None:
             return x, torch.zeros(2, dtype=torch.int64)
         return x, self.target[i]
