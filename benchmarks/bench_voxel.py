@@ -57,6 +57,43 @@ def best_times(func, repeat):
     return wall, cpu
 
 
+_MEMORY_CHILD = r"""
+import json, sys, time
+sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
+import numpy as np
+from _common import peak_rss_gib
+from sklearn_mls import SegmentArray, VoxelGridTransformer
+n, m = {n!r}, 30
+rng = np.random.default_rng(0)
+pts = rng.uniform(0, 2, (n * m, 3)) + np.repeat(rng.uniform(-50, 50, (n, 3)), m, 0)
+seg = SegmentArray(pts, np.arange(n + 1) * m)
+before = peak_rss_gib()
+t0 = time.perf_counter()
+grids = VoxelGridTransformer(32, 0.2, dtype={dtype!r}).fit_transform(seg)
+print(json.dumps(dict(seconds=time.perf_counter() - t0, nbytes=grids.nbytes,
+                      dtype=str(grids.dtype), peak_rss_gib=peak_rss_gib(),
+                      rss_before_gib=before)))
+"""
+
+
+def grid_memory(n, dtype):
+    """Dense 32^3 grids of ``n`` small segments in a child process: the
+    output's bytes and the child's peak resident memory (``VmHWM``)."""
+    import json
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    code = _MEMORY_CHILD.format(
+        bench=str(here), root=str(here.parent), n=n, dtype=dtype
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(res.stderr[-3000:])
+    row = json.loads(res.stdout.strip().splitlines()[-1])
+    row.update(n_grids=n)
+    return row
+
+
 def main(quick: bool = False) -> dict:
     info = print_machine()
     import os
@@ -109,6 +146,9 @@ def main(quick: bool = False) -> dict:
         lambda: VoxelGridTransformer(32, 0.2, n_jobs=1).fit(xyz[:1]).transform(xyz),
     )
     add("sklearn_mls numba, all threads (hit)", lambda: vt.transform(xyz))
+    v32 = VoxelGridTransformer(32, 0.2, dtype="float32").fit(xyz[:2])
+    v32.transform(xyz[:2])
+    add("sklearn_mls numba, hit, dtype='float32'", lambda: v32.transform(xyz))
     add(
         "  of which: kernel alone (no input validation)",
         lambda: vt.spec_.voxelize(xyz),
@@ -136,6 +176,16 @@ def main(quick: bool = False) -> dict:
     fs.transform(seg[:2])
     add("sklearn_mls numba, free_space (ray casting)", lambda: fs.transform(seg))
 
+    # memory of dense default (uint8) grids: 100,000 of them, and 10,000 in
+    # both dtypes (100,000 float32 grids would need 13 GB)
+    memory = [
+        grid_memory(100_000, "uint8"),
+        grid_memory(10_000, "uint8"),
+        grid_memory(10_000, "float32"),
+    ]
+    for r in memory:
+        print(r)
+
     by = {r["method"]: r["seconds"] for r in rows}
     main_t = by["sklearn_mls numba, all threads (hit)"]
     ratios = {
@@ -157,6 +207,7 @@ def main(quick: bool = False) -> dict:
         "ratios": ratios,
         "numba_hit_Mpts_per_s": mpts,
         "target_Mpts_per_s": 50.0,
+        "grid_memory": memory,
     }
     md = [
         "# Voxelisation speed (VoxelGridTransformer)",
@@ -184,6 +235,21 @@ def main(quick: bool = False) -> dict:
         f"{ratios['vs_numpy_loop']:.1f}x the per-object NumPy loop, "
         f"{ratios['vs_numpy_vectorised']:.1f}x the vectorised NumPy peer "
         "(outputs checked identical).",
+        "",
+    ]
+    md += [
+        "## Memory of dense grids (32^3, one child process each)",
+        "",
+        "| grids | dtype | output GB | peak RSS GiB | seconds |",
+        "|---:|---|---:|---:|---:|",
+        *[
+            f"| {r['n_grids']:,} | {r['dtype']} | {r['nbytes'] / 1e9:.2f} | "
+            f"{r['peak_rss_gib']:.2f} | {r['seconds']:.1f} |"
+            for r in memory
+        ],
+        "",
+        "Peak RSS includes the interpreter, the libraries and the 30-point "
+        "segments (72 MB per 100,000).",
         "",
     ]
     save_results("voxel_quick" if quick else "voxel", results, "\n".join(md))
