@@ -115,6 +115,13 @@ def write_layouts(tmp):
                     p, scan.points, lab_u, seg, attributes=attrs, like=scan.header
                 )
             out[p.name] = p
+        # ASPRS codes only: the input's format 1 is kept (5-bit class field)
+        scan = read_las(made[1], attributes="all")
+        attrs = {k: scan.attributes[k] for k in carried_dimensions(scan.header)}
+        asprs = np.array(["ground", "building", "tree"])[rng.integers(0, 3, n)]
+        p = tmp / f"asprs1{suffix}"
+        write_las(p, scan.points, asprs, seg, attributes=attrs, like=scan.header)
+        out[p.name] = p
         p = tmp / f"chunks{suffix}"
         scan = read_las(made[7], attributes="all")
         attrs = {k: scan.attributes[k] for k in carried_dimensions(scan.header)}
@@ -147,10 +154,12 @@ def digest(path):
 
 
 _DIGESTS = {
+    "asprs1.las": "98df48f3ad0d299f43e5c4033e8cb06b8636cf36c3cd226d0d023bb20812a80c",
+    "asprs1.laz": "61052aa7c8edbe166b037e3fc80dc35e544496ba683f86ab5100a5720e1a3272",
     "chunks.las": "3d866237d72bf31290885aa3e923c816a08e90890c2ebc5bf4deead239b57934",
     "chunks.laz": "53e0096d17acb51a06842f7657f5f7c210e59ba6bc2e2ddc938f3434a76312cd",
     "codes.las": "0eaf1fbcb44129acecbf761a25713ed8c41480d5e69919f74ad28c7a46234dc7",
-    "codes.laz": "e2f685011d74faa922063e5877a04d5401d45e090ccc7a03bb9dbc49bbbee67e",
+    "codes.laz": "ccf9c732fa86d3821308d072f59b478502a938fdbbc415bc8482355974028ef1",
     "like1.las": "fbfbba950c1d97683c4dedf7069859e047c850fe6e2d46161a52de7a3469e4a3",
     "like1.laz": "76af5e427ff7fb46d3541a0a3557db2b0546b94b465db2fdbf0551792188f60b",
     "like3.las": "51632849186b5e108d4908121ea72aa55d10e87a688a7f75639107556f45387b",
@@ -160,7 +169,7 @@ _DIGESTS = {
     "names.las": "7243006448b0efc1af869fe4065273005471dae40ee3d72f20425c4b407f5f81",
     "names.laz": "595a4b289d5d7952315e6775c48573aef0fbf82a1392d74f1927989158f6ea40",
     "plain.las": "b38dbda110b18809a97fbe18ba2bad16e32a78b12736a3f038639d0fc3fdc9c4",
-    "plain.laz": "3623115d888499b44ef22a73f6020415d6e0646a5652ad7dbaa2986a8d516fc1",
+    "plain.laz": "137c05ececc05bb98d54f567f35592e79ac936eb6d11595d59beeaa17736f406",
 }
 
 
