@@ -229,3 +229,28 @@ def test_factorize_object_labels_matches_unique_of_str(values):
     ref_uniq, ref_inv = np.unique(values.astype(str), return_inverse=True)
     assert uniq.tolist() == ref_uniq.tolist()
     assert np.array_equal(inv, ref_inv.reshape(-1))
+
+
+def test_read_las_dimensions_equal_laspy(tmp_path):
+    import laspy
+
+    from sklearn_mls.datasets import iter_las_chunks, read_las
+
+    _, made = _inputs(tmp_path)
+    for src in made.values():
+        las = laspy.read(src)
+        scan = read_las(src, attributes="all")
+        assert sorted(scan.attributes) == sorted(
+            d for d in las.point_format.dimension_names if d not in "XYZ"
+        )
+        for name, values in scan.attributes.items():
+            ref = np.array(las.points[name])
+            assert values.dtype == ref.dtype
+            np.testing.assert_array_equal(values, ref, err_msg=name)
+        xyz = np.column_stack([las.x, las.y, las.z])
+        np.testing.assert_array_equal(scan.points, xyz)
+        chunks = list(iter_las_chunks(src, 123, attributes="all"))
+        np.testing.assert_array_equal(np.vstack([c.points for c in chunks]), xyz)
+        for name, values in scan.attributes.items():
+            joined = np.concatenate([c.attributes[name] for c in chunks])
+            np.testing.assert_array_equal(joined, values, err_msg=name)

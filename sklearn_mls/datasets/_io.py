@@ -207,6 +207,25 @@ def _points_of(pts, header):
     return out
 
 
+def _dimension_arrays(pts, names):
+    """``{name: array}`` of the dimensions ``names`` of a laspy record, as
+    ``np.array(pts[name])`` gives them; the bit fields sharing a byte are
+    unpacked from one contiguous copy of it (not one strided pass each)."""
+    out, packed = {}, {}
+    for name in names:
+        view = pts[name]
+        mask = getattr(view, "bit_mask", None)
+        if mask is None:
+            out[name] = np.array(view)
+            continue
+        parent = view.array
+        key = parent.__array_interface__["data"][0]
+        if key not in packed:
+            packed[key] = np.ascontiguousarray(parent)
+        out[name] = (packed[key] & mask) >> view.lsb
+    return out
+
+
 def _class_names(info, attrs):
     names = {}
     if "classification" in attrs:
@@ -298,7 +317,7 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
             f"{header.point_count}",
         )
     points = _points_of(pts, header)
-    attrs = {a: np.array(pts[a]) for a in names}
+    attrs = _dimension_arrays(pts, names)
     order = None
     if sort == "morton" and len(points):
         order = morton_order(points, cell=sort_cell)
@@ -403,7 +422,7 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
                 )
             yield Bunch(
                 points=_points_of(pts, header),
-                attributes={a: np.array(pts[a]) for a in names},
+                attributes=_dimension_arrays(pts, names),
                 start=start,
                 stop=start + n,
                 header=info,
