@@ -750,7 +750,13 @@ class LasWriter:
         n = pts.shape[0]
         # one min/max pass serves the finiteness, range and offset checks
         # (NaN and inf reach the extremes)
-        bounds = (pts.min(axis=0), pts.max(axis=0)) if n else None
+        bounds = None
+        if n:  # per column: several times faster than reducing over axis 0
+            cols = [pts[:, i] for i in range(3)]
+            bounds = (
+                np.array([c.min() for c in cols]),
+                np.array([c.max() for c in cols]),
+            )
         if n and not (np.isfinite(bounds[0]).all() and np.isfinite(bounds[1]).all()):
             bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
             raise ValueError(f"points has non-finite coordinates (first at row {bad}).")
