@@ -308,7 +308,7 @@ def test_bad_input_errors(grids):
     with pytest.raises(ValueError, match="requires y"):
         VoxNetFeaturizer(**FAST).fit(X, None)
     with pytest.raises(ValueError, match="NaN"):
-        VoxNetFeaturizer(**FAST).fit(np.full_like(X, np.nan), y)
+        VoxNetFeaturizer(**FAST).fit(np.full(X.shape, np.nan, np.float32), y)
     net = VoxNetFeaturizer(**FAST).fit(X, y)
     with pytest.raises(ValueError, match="grids of shape"):
         net.predict(np.zeros((2, 1, 14, 14, 14), np.float32))
