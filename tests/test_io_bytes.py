@@ -212,6 +212,36 @@ def test_point_class_indices_edge_cases():
         point_class_indices([False], [3], ["car"])
     with pytest.raises(ValueError, match="same length"):
         point_class_indices([False, True], [0], ["car"])
+    names, idx = point_class_indices(
+        [True, False], [-1, 0], ["car"], ["x", "car", "ground"]
+    )
+    assert names == ["x", "car", "ground"] and idx.tolist() == [2, 1]
+    with pytest.raises(ValueError, match="lacks the classes \\['ground'\\]"):
+        point_class_indices([True, False], [-1, 0], ["car"], ["car"])
+
+
+def test_point_class_indices_chunks_write_the_same_file(tmp_path):
+    from sklearn_mls.datasets import LasWriter, point_class_indices
+
+    rng = np.random.default_rng(1)
+    n = 3000
+    xyz = rng.uniform(0, 50, (n, 3))
+    labels = np.array(["tree", "car", "pole"], dtype=object)
+    index = rng.integers(-1, len(labels), n)
+    ground = rng.random(n) < 0.5
+    per_point = np.where(ground, "ground", "unclassified").astype(object)
+    per_point[index >= 0] = labels[index[index >= 0]]
+    present = sorted(set(per_point.tolist()))
+    a, b = tmp_path / "a.laz", tmp_path / "b.laz"
+    parts = [(0, 1000), (1000, 2500), (2500, n)]
+    with LasWriter(a, labels=present) as w:
+        for i, j in parts:
+            w.write(xyz[i:j], per_point[i:j], index[i:j])
+    with LasWriter(b, class_names=present) as w:
+        for i, j in parts:
+            _, idx = point_class_indices(ground[i:j], index[i:j], labels, present)
+            w.write(xyz[i:j], idx, index[i:j])
+    assert digest(a) == digest(b)
 
 
 @pytest.mark.parametrize(

@@ -140,7 +140,7 @@ def _factorize_labels(labels, max_distinct=32):
     return found[order], rank[inv]
 
 
-def point_class_indices(ground, index, labels):
+def point_class_indices(ground, index, labels, names=None):
     """Per-point classes of a segmented scan as ``(names, indices)``.
 
     The class of a point is its segment's label (``index >= 0``), else
@@ -159,11 +159,16 @@ def point_class_indices(ground, index, labels):
         Segment of each point (-1: none).
     labels : array-like of str, shape (n_segments,)
         Class label of each segment.
+    names : sequence of str, default=None
+        The classes to index into, e.g. every class of a scan written chunk
+        by chunk (:class:`~sklearn_mls.datasets.LasWriter` with
+        ``class_names=names``); ``None``: the sorted classes present. A class
+        present but not in ``names`` raises ``ValueError``.
 
     Returns
     -------
     names : list of str
-        The classes present, sorted.
+        The classes present, sorted (or the ``names`` given).
     indices : ndarray of int16, shape (n_points,)
         Index into ``names`` of each point's class.
 
@@ -196,7 +201,12 @@ def point_class_indices(ground, index, labels):
         present.add("ground")
     if np.any(outside & ~ground):
         present.add("unclassified")
-    names = sorted(present)
+    if names is None:
+        names = sorted(present)
+    names = [str(name) for name in names]
+    missing = sorted(present.difference(names))
+    if missing:
+        raise ValueError(f"names lacks the classes {missing} of these points.")
     pos = {name: i for i, name in enumerate(names)}
     seg_index = np.array([pos.get(str(lab), 0) for lab in labels.tolist()])
     indices = np.where(ground, pos.get("ground", 0), pos.get("unclassified", 0)).astype(
