@@ -27,6 +27,8 @@ from sklearn_mls.exceptions import LasFormatWarning
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
 AUTZEN = DATA / "las" / "autzen_trim.laz"
 CLASSES = ["car", "tree", "pole", "pedestrian", "traffic_sign"]
+# what predict may answer: a trained class, or "unknown" from the open-set rule
+ANSWERS = {*CLASSES, "unknown"}
 
 
 @pytest.fixture(scope="module")
@@ -108,9 +110,9 @@ def test_predict_scene_end_to_end(files, tmp_path, capsys):
     names = res.class_names
     # every point has a class: ground (2), unclassified (1) or a model class
     point_labels = np.array([names[int(c)] for c in cls])
-    assert set(point_labels) <= {"ground", "unclassified", *CLASSES}
+    assert set(point_labels) <= {"ground", "unclassified", *ANSWERS}
     assert np.all(point_labels[seg < 0] != "car")  # objects only inside segments
-    assert set(point_labels[seg >= 0]) <= set(CLASSES)
+    assert set(point_labels[seg >= 0]) <= ANSWERS
     # the ground filter finds most of the simulated ground
     assert np.mean(point_labels[scene.ground] == "ground") > 0.9
     # per-object CSV: one row per segment, consistent with the LAS
@@ -134,7 +136,8 @@ def test_predict_scene_end_to_end(files, tmp_path, capsys):
         i = int(r["id"])
         mask = seg == i
         assert int(r["n_points"]) == mask.sum()
-        assert r["class"] in CLASSES
+        assert r["class"] in ANSWERS
+        assert (r["class"] == "unknown") == (r["rule"] != "classifier")
         assert set(point_labels[mask]) == {r["class"]}
         assert 0 < float(r["probability"]) <= 1
         np.testing.assert_allclose(
@@ -305,7 +308,7 @@ def test_train_with_label_map_and_two_step(files, tmp_path):
     assert rc == 0
     model, header = _persist.load_model(model_path)
     assert header["classes"] == ["car", "pole", "tree"]
-    assert model.steps[-1][1].groups_ == {"vertical": ["pole", "tree"]}
+    assert model.steps[-1][1].estimator_.groups_ == {"vertical": ["pole", "tree"]}
     bad = [
         "train",
         str(flat),
@@ -324,15 +327,16 @@ def test_train_with_label_map_and_two_step(files, tmp_path):
 
 
 def test_train_default_trains_and_predicts(files, tmp_path):
-    # the defaults: SegmentFeatures -> scaler -> random forest
+    # the defaults: SegmentFeatures -> scaler -> open-set random forest
     model_path = tmp_path / "default.skmls"
     assert main(["train", str(files["folder"]), "-o", str(model_path), "-q"]) == 0
     model, header = _persist.load_model(model_path)
     assert header["steps"] == [
         "segmentfeatures",
         "standardscaler",
-        "randomforestclassifier",
+        "opensetclassifier",
     ]
+    assert type(model[-1].estimator_).__name__ == "RandomForestClassifier"
     meta = header["metadata"]
     assert meta["features"] == "auto" and meta["classifier"] == "auto"
     assert meta["up_axis"] == "z" and meta["unit"] == 1.0
@@ -527,6 +531,8 @@ def test_evaluate_transfer_scores_target_only(files, tmp_path, capsys):
             "shape",
             "--n-splits",
             "5",
+            "--method",
+            "tradaboost",
             "--n-estimators",
             "10",
             "-o",
@@ -663,7 +669,7 @@ def test_predict_autzen_airborne_feet(files, tmp_path):
     names = np.array(
         [res.class_names[int(c)] for c in res.attributes["classification"]]
     )
-    assert set(names[seg >= 0]) <= set(CLASSES)
+    assert set(names[seg >= 0]) <= ANSWERS
     # the ground found agrees with the file's ground labels where it says ground
     file_ground = src.attributes["classification"] == 2
     assert np.mean(names[file_ground] == "ground") > 0.8

@@ -35,8 +35,11 @@ def test_default_model_fits_and_predicts():
     assert [n for n, _ in model.steps] == [
         "segmentfeatures",
         "standardscaler",
-        "randomforestclassifier",
+        "opensetclassifier",
     ]
+    assert type(model[-1].estimator).__name__ == "RandomForestClassifier"
+    plain = make_segment_classifier(open_set=False)
+    assert plain.steps[-1][0] == "randomforestclassifier"
     model.fit(X, y)
     assert (model.predict(X) == y).all()
     proba = model.predict_proba(X)
@@ -59,7 +62,7 @@ def test_feature_choices(features, first):
     model = make_segment_classifier(features, "rf")
     names = [n for n, _ in model.steps]
     assert names[: len(first)] == first
-    assert names[len(first) :] == ["standardscaler", "randomforestclassifier"]
+    assert names[len(first) :] == ["standardscaler", "opensetclassifier"]
 
 
 def test_pfh_is_the_thesis_path():

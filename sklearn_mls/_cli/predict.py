@@ -139,15 +139,6 @@ def _set_n_jobs(model, n_jobs):
         model.set_params(**new)
 
 
-def point_classes(ground, index, labels):
-    """Class of every point: its segment's, else ground or unclassified."""
-    per_point = np.where(ground, "ground", "unclassified").astype(object)
-    inside = index >= 0
-    if len(labels):
-        per_point[inside] = labels[index[inside]]
-    return per_point
-
-
 def classify(model, segments, min_probability=None):
     """Class, probability and deciding rule of each segment
     (:func:`~sklearn_mls.classify_segments`), with ``--min-probability``."""
@@ -258,7 +249,7 @@ def _run_folder(args):
 def _run_memory(args, model, paths, prog):
     """``predict`` in memory; writes the temporaries ``paths[2:]``."""
     from .._segments import SegmentArray
-    from ..datasets import carried_dimensions, write_las
+    from ..datasets import carried_dimensions, point_class_indices, write_las
 
     out, csv_path, tmp_out, tmp_csv = paths
     prog.step(f"reading and segmenting {args.scan}")
@@ -278,13 +269,14 @@ def _run_memory(args, model, paths, prog):
     prog.done()
 
     prog.step(f"writing {out} and {csv_path}")
-    per_point = point_classes(ground, index, labels)
+    names, per_point = point_class_indices(ground, index, labels)
     # every input dimension, in the input's point format (see write_las like=)
     attrs = {k: scan.attributes[k] for k in carried_dimensions(scan.header)}
     write_las(
         tmp_out,
         scan.points,
         classification=per_point,
+        class_names=names,
         segment_id=index,
         attributes=attrs,
         like=scan.header,
@@ -334,6 +326,7 @@ def _run_streamed(args, model, paths, prog):
     the in-memory run; nothing is written where the scan is read."""
     from .._scene_stream import segment_las
     from .._segments import SegmentArray
+    from ..datasets import point_class_indices
     from ..datasets._io import LasWriter, carried_dimensions, iter_las_chunks
     from ..utils._atomic import OutputGroup
 
@@ -378,7 +371,8 @@ def _run_streamed(args, model, paths, prog):
         if counts["points"] - counts["ground_points"] - counts["segment_points"]:
             present.add("unclassified")
         keep = carried_dimensions(header)
-        with LasWriter(tmp_out, labels=sorted(present), like=header) as writer:
+        names = sorted(present)
+        with LasWriter(tmp_out, class_names=names, like=header) as writer:
             chunks = zip(
                 iter_las_chunks(args.scan, args.chunk_size, attributes=keep),
                 iter_las_chunks(
@@ -390,7 +384,7 @@ def _run_streamed(args, model, paths, prog):
             for chunk, seg in chunks:
                 index = seg.attributes["segment_id"].astype(np.int64)
                 ground = seg.attributes["classification"] == 2
-                per_point = point_classes(ground, index, labels)
+                _, per_point = point_class_indices(ground, index, labels, names)
                 writer.write(
                     chunk.points, per_point, segment_id=index,
                     attributes=chunk.attributes,

@@ -25,6 +25,7 @@ _LAZY = {
     "PointCloudFileError": "._io",
     "ASPRS_CLASSES": "._io",
     "USER_CLASS_CODES": "._io",
+    "point_class_indices": "._las_classes",
     # object collections
     "load_object_folder": "._loaders",
     "detect_object_frame": "._loaders",
