@@ -38,3 +38,11 @@ def test_clutter_user_errors(tmp_path, capsys, monkeypatch):
     assert "--n-other" in capsys.readouterr().err
     assert main([*args, "--classes", "other", "--no-clutter"]) == 2
     assert "clutter" in capsys.readouterr().err
+
+
+def test_clutter_outnumbers_each_class_by_default(tmp_path):
+    out = tmp_path / "objects"
+    args = ["simulate", "objects", "-o", str(out), "--n-per-class", "1"]
+    assert main([*args, "--classes", "car,other", "--format", "npy", "-q"]) == 0
+    _, y = _classes(out)
+    assert np.sum(y == "car") == 1 and np.sum(y == "other") == 5

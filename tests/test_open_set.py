@@ -135,3 +135,41 @@ def test_classify_segments_plain_models():
     assert np.isnan(proba).all() and set(rule) == {"classifier"}
     with pytest.raises(ValueError, match="batch_size"):
         classify_segments(model, X, batch_size=0)
+
+
+def _facade_and_fence(seed=0):
+    rng = np.random.default_rng(seed)
+    # a 12 m x 5 m facade seen from one side, with window recesses
+    n = 6000
+    x = rng.uniform(0, 12, n)
+    z = rng.uniform(0, 5, n)
+    y = rng.normal(0, 0.02, n) + 0.15 * ((x % 2 < 1) & (z % 1.5 > 0.7))
+    facade = np.c_[x, y, z]
+    # an 8 m x 1.2 m fence: rails and posts every 2 m
+    rail = np.c_[
+        rng.uniform(0, 8, 1500),
+        rng.normal(0, 0.01, 1500),
+        rng.choice([0.3, 0.7, 1.1], 1500) + rng.normal(0, 0.01, 1500),
+    ]
+    posts = np.c_[
+        rng.choice(np.arange(0, 8.1, 2.0), 500) + rng.normal(0, 0.02, 500),
+        rng.normal(0, 0.02, 500),
+        rng.uniform(0, 1.2, 500),
+    ]
+    return [facade + [0, 0, 0.05], np.r_[rail, posts]]
+
+
+def test_facade_and_fence_are_not_called_vehicles():
+    """Trained on simulated objects with the clutter class (the default of
+    the simulator), the default model never calls a facade or a fence a
+    vehicle: it says "other" (clutter) or "unknown" (open-set rule)."""
+    from sklearn_mls import SegmentArray
+    from sklearn_mls.datasets import make_street_objects
+    from sklearn_mls.pipeline import make_segment_classifier
+
+    X, y = make_street_objects(6, sensor="hdl64e", random_state=0)
+    assert "other" in set(y)
+    model = make_segment_classifier(random_state=0).fit(X, y)
+    labels = model.predict(SegmentArray.from_list(_facade_and_fence()))
+    vehicles = {"car", "van", "ute", "4wd", "truck", "bus"}
+    assert not set(labels) & vehicles, labels

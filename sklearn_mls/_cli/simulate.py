@@ -74,8 +74,10 @@ def add_parser(sub):
         type=int,
         default=None,
         metavar="N",
-        help="objects of the clutter class 'other' (default: --n-per-class); "
-        "only when --classes is not given or names 'other'",
+        help="objects of the clutter class 'other' (default: 5 x --n-per-class: "
+        "real scans are mostly things of no trained class, and a model trained "
+        "with more clutter called fewer of them vehicles on a real HDL-64E "
+        "frame); only when --classes is not given or names 'other'",
     )
     p.add_argument(
         "--format",
@@ -125,8 +127,8 @@ def _objects(args, progress):
     if classes is None:
         classes = list(CLASSES) + ([OTHER] if args.clutter else [])
     counts = {c: args.n_per_class for c in classes}
-    if OTHER in counts and args.n_other is not None:
-        counts[OTHER] = args.n_other
+    if OTHER in counts:
+        counts[OTHER] = 5 * args.n_per_class if args.n_other is None else args.n_other
     progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
     try:
         X, y = make_street_objects(
