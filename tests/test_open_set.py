@@ -160,14 +160,16 @@ def _facade_and_fence(seed=0):
 
 
 def test_facade_and_fence_are_not_called_vehicles():
-    """Trained on simulated objects with the clutter class (the default of
-    the simulator), the default model never calls a facade or a fence a
-    vehicle: it says "other" (clutter) or "unknown" (open-set rule)."""
+    """Trained on simulated objects with the clutter class five times as
+    many as each class (what ``simulate objects`` writes by default), the
+    default model never calls a facade or a fence a vehicle: it says
+    "building" or "other" (clutter), or "unknown" (open-set rule)."""
     from sklearn_mls import SegmentArray
-    from sklearn_mls.datasets import make_street_objects
+    from sklearn_mls.datasets import CLASSES, make_street_objects
     from sklearn_mls.pipeline import make_segment_classifier
 
-    X, y = make_street_objects(6, sensor="hdl64e", random_state=0)
+    counts = {**dict.fromkeys(CLASSES, 6), "other": 30}
+    X, y = make_street_objects(counts, sensor="hdl64e", random_state=0)
     assert "other" in set(y)
     model = make_segment_classifier(random_state=0).fit(X, y)
     labels = model.predict(SegmentArray.from_list(_facade_and_fence()))
