@@ -1,4 +1,4 @@
-"""Domains of samples: ``sample_domain`` (DESIGN §3, skada's convention).
+"""Domains of samples: ``sample_domain`` (skada's convention).
 
 ``sample_domain`` is an integer array with one entry per sample: positive
 values (1, 2, ...) mark source domains, negative values (-1, -2, ...) target

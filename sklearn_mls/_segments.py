@@ -1,4 +1,4 @@
-"""Ragged containers of point segments (DESIGN §2).
+"""Ragged containers of point segments.
 
 A *segment* is one object's points, a float array ``(n_points, d)`` with the
 columns ``x, y, z`` first. :class:`SegmentArray` stores a collection of them as

@@ -64,7 +64,7 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
     class. Every training batch holds source and target samples.
 
     Fit with ``fit(X, y, sample_domain=...)``: positive domains are source,
-    negative ones target (DESIGN §3). Unsupervised transfer: target labels are
+    negative ones target. Unsupervised transfer: target labels are
     ``-1`` (or :data:`~sklearn_mls.UNLABELED_STR`); supervised transfer: the
     labelled target samples enter the classification loss too. Without
     ``sample_domain`` every sample is target and labelled: plain supervised

@@ -12,7 +12,7 @@ __all__ = ["resolve_device"]
 def resolve_device(net):
     """Fall back to the CPU when ``net.device`` asks for CUDA and none is present.
 
-    DESIGN §4: nets train on the GPU when ``device="cuda"`` and one is
+    Nets train on the GPU when ``device="cuda"`` and one is
     present, on the CPU otherwise. Like skorch when it unpickles a CUDA net on
     a machine without one, the fallback warns and sets ``net.device`` to
     ``"cpu"``, since skorch moves every tensor to ``net.device``.

@@ -1,6 +1,6 @@
 """VoxNet as a skorch classifier and feature extractor: :class:`VoxNetFeaturizer`.
 
-Pieces (DESIGN §4): the torch modules are in :mod:`._modules`, the datasets
+Pieces, kept apart: the torch modules are in :mod:`._modules`, the datasets
 with on-the-fly rotation augmentation in :mod:`._data`, the loss is
 ``torch.nn.CrossEntropyLoss`` (class-weighted on request); this module holds
 the net class only. It customises skorch through its documented hooks

@@ -6,7 +6,7 @@ training and test folds, so every test fold holds target samples only. Each
 splitter here wraps the matching scikit-learn splitter, applied to the
 labelled target samples.
 
-``sample_domain`` (DESIGN §3: positive = source, negative = target) reaches
+``sample_domain`` (positive = source, negative = target) reaches
 ``split`` through metadata routing: the splitters request it at class level,
 so ``GridSearchCV(..., cv=StratifiedTargetKFold())`` and ``cross_validate``
 pass it on once routing is enabled. Without it (``sample_domain=None``) every

@@ -1,4 +1,4 @@
-"""The one module that imports scikit-learn's private helpers (DESIGN §4).
+"""The one module that imports scikit-learn's private helpers.
 
 Everything else in the package imports these names from here, so a change in
 scikit-learn's internals is mended in one place.
@@ -29,14 +29,14 @@ __all__ = [
     "validate_params",
 ]
 
-# --- model selection (issue 7): scorer protocol and metadata helpers ---
+# --- model selection: scorer protocol and metadata helpers ---
 from sklearn.metrics._scorer import _BaseScorer, _cached_call  # noqa: E402
 from sklearn.utils.metadata_routing import _raise_for_params  # noqa: E402
 from sklearn.utils.validation import _check_method_params  # noqa: E402
 
 __all__ += ["_BaseScorer", "_cached_call", "_check_method_params", "_raise_for_params"]
 
-# --- CDANClassifier (issue 8): skorch nets shadow BaseEstimator._validate_params,
+# --- CDANClassifier: skorch nets shadow BaseEstimator._validate_params,
 # so they validate their own constraints with this helper ---
 from sklearn.utils._param_validation import (  # noqa: E402
     validate_parameter_constraints,
