@@ -58,16 +58,11 @@ LIDARNET_MAP = {
 
 
 def make_model(random_state=0):
-    """The feature transformer + classifier under test (swap it here)."""
-    from sklearn.ensemble import RandomForestClassifier
-    from sklearn.pipeline import make_pipeline
+    """The model under test: the package's default segment classifier (what
+    ``sklearn-mls train`` fits), swap it here."""
+    from sklearn_mls.pipeline import make_segment_classifier
 
-    from sklearn_mls import GlobalShapeFeatures
-
-    return make_pipeline(
-        GlobalShapeFeatures(),
-        RandomForestClassifier(n_estimators=200, random_state=random_state, n_jobs=2),
-    )
+    return make_segment_classifier(random_state=random_state, n_jobs=2)
 
 
 # ------------------------------------------------------------------ real data
@@ -170,6 +165,9 @@ VARIANTS = {
     "clutter+realism": dict(sim={}, mix={"other": 3.0}),
     "street-mix (defaults)": dict(sim={}, mix=STREET_MIX),
     "street-mix+neighbours": dict(sim={"neighbours": 0.3}, mix=STREET_MIX),
+    # what `sklearn-mls simulate objects` writes: five clutter objects per
+    # object of each class
+    "cli-default (other x5)": dict(sim={}, mix={"other": 5.0}),
 }
 
 
