@@ -224,7 +224,7 @@ def _report(n, seeds, preset, names, rows, ln_rows, times):
         "",
         f"Training: simulated HDL-64E objects, {n} per class times the variant's "
         "mix (`other` 3 x; street mix: car 2 x, van/truck/bus 0.5 x), model = "
-        "`make_model()` (GlobalShapeFeatures + RandomForest(200)); seeds "
+        "`make_model()` (the default `make_segment_classifier()`); seeds "
         f"{seeds}. Segmentation of the real frames: the CLI's default "
         f"(`build_scene_segmenter`, it picks preset {preset!r}); points outside "
         "every segment count as not vehicle. Pooled = F1 over the points of "
