@@ -31,6 +31,7 @@ _LAZY = {
     "GroundFilter": "._ground",
     "ConnectedComponentSegmenter": "._components",
     "SceneSegmenter": "._scene",
+    "make_scene_segmenter": "._scene",
 }
 
 __all__ = [

@@ -13,6 +13,10 @@ so they pass :func:`sklearn.utils.estimator_checks.check_estimator`:
 - :class:`SceneSegmenter`, here, chains the two; ``segment(points)`` returns
   a :class:`~sklearn_mls.SegmentArray` and each point's segment index, so
   per-segment predictions can be written back point by point.
+
+:func:`make_scene_segmenter` builds the scene segmenter the command line uses,
+from a preset (``"mobile"`` for dense side-on scans, ``"airborne"`` for sparse
+top-down ones, ``"auto"`` choosing by :func:`scan_density`).
 """
 
 from __future__ import annotations
@@ -29,7 +33,24 @@ from ._segments import SegmentArray
 from .utils._sklearn import HasMethods, StrOptions, _fit_context
 from .utils._spatial import POINT_DTYPES, check_scan_points
 
-__all__ = ["SceneSegmenter"]
+__all__ = [
+    "AIRBORNE_DENSITY",
+    "SEGMENTATION_PRESETS",
+    "SceneSegmenter",
+    "make_scene_segmenter",
+    "scan_density",
+]
+
+#: Points per square metre (over the bounding box) below which ``"auto"``
+#: takes a scan as airborne.
+AIRBORNE_DENSITY = 50.0
+#: Connected-component parameters of each preset (metres).
+SEGMENTATION_PRESETS = {
+    # mobile lidar: dense, side-on (the segmenter's own defaults)
+    "mobile": dict(max_distance=0.2, min_points=500, max_extent=30.0, refine=True),
+    # airborne: ~1-20 points/m2, top-down
+    "airborne": dict(max_distance=1.5, min_points=30, max_extent=60.0, refine=False),
+}
 
 
 class SceneSegmenter(ClusterMixin, BaseEstimator):
@@ -177,3 +198,101 @@ def _segments_from_labels(X, labels):
     if k:
         np.cumsum(np.bincount(labels[kept], minlength=k), out=offsets[1:])
     return SegmentArray(np.asarray(X)[order], offsets)
+
+
+def scan_density(xyz):
+    """Points per square metre of a scan over its horizontal bounding box.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> scan_density(np.array([[0.0, 0, 0], [10, 0, 1], [10, 10, 0], [0, 10, 2]]))
+    0.04
+    """
+    xyz = np.asarray(xyz)
+    span = np.ptp(xyz[:, :2], axis=0)
+    area = max(float(span[0]) * float(span[1]), 1.0)
+    return len(xyz) / area
+
+
+def make_scene_segmenter(
+    preset="auto",
+    *,
+    points=None,
+    density=None,
+    max_distance=None,
+    min_points=None,
+    max_extent=None,
+    cell_size=0.5,
+    max_window=16.0,
+    ground_threshold=0.2,
+    ground=True,
+    n_jobs=None,
+    verbose=0,
+):
+    """The scene segmenter ``sklearn-mls segment`` and ``predict`` use.
+
+    Parameters
+    ----------
+    preset : {"auto", "mobile", "airborne"}, default="auto"
+        Connected-component parameters (:data:`SEGMENTATION_PRESETS`);
+        ``"auto"``: ``"airborne"`` when the density is below
+        :data:`AIRBORNE_DENSITY` points per square metre, else ``"mobile"``.
+    points : array-like of shape (n_points, >=2), default=None
+        The scan (metres), to measure its density for ``"auto"``.
+    density : float, default=None
+        Points per square metre, instead of measuring ``points``.
+    max_distance, min_points, max_extent : default=None
+        Override the preset (``max_extent=0``: no limit).
+    cell_size, max_window, ground_threshold : float
+        :class:`~sklearn_mls.GroundFilter` parameters (``threshold`` is
+        ``ground_threshold``).
+    ground : bool, default=True
+        ``False``: the scan has no ground (``"passthrough"``).
+    n_jobs, verbose
+        Of both estimators.
+
+    Returns
+    -------
+    segmenter : SceneSegmenter
+        Unfitted.
+    preset : str
+        The preset used (``"mobile"`` or ``"airborne"``).
+
+    Examples
+    --------
+    >>> scene, preset = make_scene_segmenter("auto", density=8.0)
+    >>> preset, scene.segmenter.max_distance
+    ('airborne', 1.5)
+    """
+    if preset == "auto":
+        if density is None:
+            if points is None:
+                raise ValueError("preset='auto' needs points or density.")
+            density = scan_density(points)
+        preset = "airborne" if density < AIRBORNE_DENSITY else "mobile"
+    if preset not in SEGMENTATION_PRESETS:
+        raise ValueError(
+            f"preset must be 'auto' or one of {sorted(SEGMENTATION_PRESETS)}, "
+            f"got {preset!r}."
+        )
+    params = dict(SEGMENTATION_PRESETS[preset])
+    overrides = dict(
+        max_distance=max_distance, min_points=min_points, max_extent=max_extent
+    )
+    params.update({k: v for k, v in overrides.items() if v is not None})
+    if params["max_extent"] == 0:
+        params["max_extent"] = None
+    gf = (
+        GroundFilter(
+            cell_size=cell_size,
+            max_window=max_window,
+            threshold=ground_threshold,
+            n_jobs=n_jobs,
+            verbose=verbose,
+        )
+        if ground
+        else "passthrough"
+    )
+    seg = ConnectedComponentSegmenter(**params, n_jobs=n_jobs, verbose=verbose)
+    return SceneSegmenter(gf, seg), preset

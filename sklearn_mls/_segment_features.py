@@ -337,7 +337,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        F : ndarray of shape (n_segments, n_features_out_)
+        F : ndarray of shape (n_segments, n_features_out)
         """
         return self._fit(X, return_features=True)
 
@@ -401,7 +401,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
         Returns
         -------
-        F : ndarray of shape (n_segments, n_features_out_)
+        F : ndarray of shape (n_segments, n_features_out)
         """
         check_is_fitted(self)
         seg = self._validate_segments(X)

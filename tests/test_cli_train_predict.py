@@ -14,9 +14,9 @@ import pytest
 
 from sklearn_mls import _persist
 from sklearn_mls._cli import main
-from sklearn_mls._cli._common import linear_unit
 from sklearn_mls.datasets import (
     carried_dimensions,
+    linear_unit,
     make_street_objects,
     make_street_scene,
     read_las,

@@ -569,3 +569,18 @@ def test_morton_codes_and_order():
         morton_order(np.zeros((4, 2)))
     with pytest.raises(ValueError, match="cell"):
         morton_order(pts, cell=-1)
+
+
+def test_segment_labels_majority_purity_and_non_object_classes():
+    from sklearn_mls.datasets import segment_labels
+
+    codes = np.array([2, 2, 2, 64, 64, 64, 6, 65, 65, 66, 1, 1])
+    index = np.array([0, 0, 0, 1, 1, 1, 1, 2, 2, 2, -1, 3])
+    names = {64: "car", 65: "tree", 66: "pole"}
+    keep, labels = segment_labels(codes, index, 4, names)
+    # segment 0 is ground, 3 unclassified: never object labels
+    assert keep.tolist() == [1, 2] and labels.tolist() == ["car", "tree"]
+    keep, _ = segment_labels(codes, index, 4, names, min_purity=0.7)
+    assert keep.tolist() == [1]  # car 3/4 of its points, tree 2/3
+    with pytest.raises(ValueError, match="min_purity"):
+        segment_labels(codes, index, 4, names, min_purity=2)

@@ -535,3 +535,28 @@ def test_cli_segment_real_file(tmp_path):
     ]
     assert main(args) == 0
     assert (tmp_path / "simple_segmented.las").exists()
+
+
+def test_make_scene_segmenter_presets_and_overrides():
+    from sklearn_mls import SceneSegmenter, make_scene_segmenter
+    from sklearn_mls._scene import SEGMENTATION_PRESETS, scan_density
+
+    sparse = np.c_[np.random.default_rng(0).uniform(0, 100, (2000, 2)), np.zeros(2000)]
+    assert scan_density(sparse) < 1
+    scene, preset = make_scene_segmenter(points=sparse)
+    assert isinstance(scene, SceneSegmenter) and preset == "airborne"
+    assert (
+        scene.segmenter.max_distance == SEGMENTATION_PRESETS["airborne"]["max_distance"]
+    )
+    scene, preset = make_scene_segmenter(density=500.0, min_points=7, max_extent=0)
+    assert preset == "mobile"
+    assert scene.segmenter.min_points == 7 and scene.segmenter.max_extent is None
+    assert scene.segmenter.refine
+    scene, _ = make_scene_segmenter("mobile", ground=False, ground_threshold=0.3)
+    assert scene.ground_filter == "passthrough"
+    scene, _ = make_scene_segmenter("mobile", ground_threshold=0.3)
+    assert scene.ground_filter.threshold == 0.3
+    with pytest.raises(ValueError, match="needs points or density"):
+        make_scene_segmenter()
+    with pytest.raises(ValueError, match="preset must be"):
+        make_scene_segmenter("satellite")

@@ -10,7 +10,6 @@ classified LAS/LAZ scan, and the model pipelines the command line builds.
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from contextlib import contextmanager
@@ -32,7 +31,6 @@ __all__ = [
     "add_segmentation_args",
     "build_model",
     "build_scene_segmenter",
-    "linear_unit",
     "load_labelled",
     "output_files",
     "read_scan",
@@ -75,29 +73,6 @@ class HelpFormatter(argparse.HelpFormatter):
 
 
 #: LAS classes never used as object labels (ASPRS codes and names).
-_IGNORED_CODES = {0, 1, 2, 7, 11, 18}
-_IGNORED_NAMES = {
-    "never_classified",
-    "unclassified",
-    "ground",
-    "low_noise",
-    "high_noise",
-    "noise",
-    "road",
-    "road_surface",
-    "curb",
-    "sidewalk",
-    "terrain",
-    "__unlabeled__",
-}
-# points per square metre below which a scan is taken as airborne
-_AIRBORNE_DENSITY = 50.0
-_SEGMENTATION_PRESETS = {
-    # mobile lidar: dense, side-on (the segmenter's own defaults)
-    "mobile": dict(max_distance=0.2, min_points=500, max_extent=30.0, refine=True),
-    # airborne: ~1-20 points/m2, top-down
-    "airborne": dict(max_distance=1.5, min_points=30, max_extent=60.0, refine=False),
-}
 
 
 # --------------------------------------------------------------- arguments
@@ -156,11 +131,13 @@ def add_unit_arg(p, *, objects=False):
 
 def add_segmentation_args(p):
     """Scene segmentation options (metres), as in ``sklearn-mls segment``."""
+    from .._scene import AIRBORNE_DENSITY
+
     g = p.add_argument_group(
         "scene segmentation (metres; LAS/LAZ input)",
         "ground filter then connected components; 'auto' picks the 'mobile' "
         "preset for dense scans and 'airborne' below "
-        f"{_AIRBORNE_DENSITY:g} points per square metre",
+        f"{AIRBORNE_DENSITY:g} points per square metre",
     )
     g.add_argument("--preset", choices=("auto", "mobile", "airborne"), default="auto")
     g.add_argument("--max-distance", type=float, default=None, help="link distance")
@@ -381,42 +358,10 @@ def replaceable_folder(folder, kind, owned):
 
 
 # ------------------------------------------------------------------- scans
-_UNIT_RE = re.compile(r'UNIT\["([^"]*)",\s*([0-9.eE+-]+)')
-
-
-def linear_unit(crs_wkt):
-    """Metres per unit of a projected CRS given as WKT (1.0 when unknown).
-
-    The linear unit is the last ``UNIT`` of a ``PROJCS`` (the inner ones
-    are angular); geographic-only or missing CRSs give 1.0.
-
-    Examples
-    --------
-    >>> wkt = 'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],UNIT["foot",0.3048]]'
-    >>> linear_unit(wkt)
-    0.3048
-    >>> linear_unit(None)
-    1.0
-    """
-    if not crs_wkt or "PROJCS" not in crs_wkt and "PROJCRS" not in crs_wkt:
-        return 1.0
-    units = _UNIT_RE.findall(crs_wkt) or re.findall(
-        r'LENGTHUNIT\["([^"]*)",\s*([0-9.eE+-]+)', crs_wkt
-    )
-    if not units:
-        return 1.0
-    name, value = units[-1]
-    try:
-        value = float(value)
-    except ValueError:
-        return 1.0
-    if "degree" in name.lower() or not 0 < value < 1e4:
-        return 1.0
-    return value
-
-
 def resolve_unit(unit, header=None):
     if unit in (None, "auto"):
+        from ..datasets import linear_unit
+
         return linear_unit((header or {}).get("crs"))
     try:
         value = float(unit)
@@ -445,46 +390,26 @@ def read_scan(path):
     return scan
 
 
-def _density(xyz_m):
-    span = np.ptp(xyz_m[:, :2], axis=0)
-    area = max(float(span[0]) * float(span[1]), 1.0)
-    return len(xyz_m) / area
-
-
 def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0, density=None):
-    """A :class:`~sklearn_mls.SceneSegmenter` for points in metres.
+    """:func:`~sklearn_mls.make_scene_segmenter` from the segmentation
+    arguments; ``density`` (points per square metre) replaces the one
+    measured on ``xyz_m``. Returns the segmenter and the preset used."""
+    from .._scene import make_scene_segmenter
 
-    ``density`` (points per square metre) replaces the one measured on
-    ``xyz_m`` to choose the preset. Returns the segmenter and the name of
-    the preset used.
-    """
-    from .. import ConnectedComponentSegmenter, GroundFilter, SceneSegmenter
-
-    preset = getattr(args, "preset", "auto")
-    if preset == "auto":
-        if density is None:
-            density = _density(xyz_m)
-        preset = "airborne" if density < _AIRBORNE_DENSITY else "mobile"
-    params = dict(_SEGMENTATION_PRESETS[preset])
-    for name in ("max_distance", "min_points", "max_extent"):
-        value = getattr(args, name, None)
-        if value is not None:
-            params[name] = value
-    if params["max_extent"] == 0:
-        params["max_extent"] = None
-    ground = (
-        "passthrough"
-        if getattr(args, "no_ground", False)
-        else GroundFilter(
-            cell_size=args.cell_size,
-            max_window=args.max_window,
-            threshold=args.ground_threshold,
-            n_jobs=n_jobs,
-            verbose=verbose,
-        )
+    return make_scene_segmenter(
+        getattr(args, "preset", "auto"),
+        points=xyz_m,
+        density=density,
+        max_distance=getattr(args, "max_distance", None),
+        min_points=getattr(args, "min_points", None),
+        max_extent=getattr(args, "max_extent", None),
+        cell_size=args.cell_size,
+        max_window=args.max_window,
+        ground_threshold=args.ground_threshold,
+        ground=not getattr(args, "no_ground", False),
+        n_jobs=n_jobs,
+        verbose=verbose,
     )
-    seg = ConnectedComponentSegmenter(**params, n_jobs=n_jobs, verbose=verbose)
-    return SceneSegmenter(ground, seg), preset
 
 
 def segment_scan(args, xyz_m, progress, n_jobs=None):
@@ -579,35 +504,22 @@ def load_labelled(path, args, progress, n_jobs=None):
         raise CLIError(f"{path}: the scan has no classification to learn from")
     unit = resolve_unit(getattr(args, "unit", "auto"), scan.header)
     xyz = scan.points * unit
+    from ..datasets import ASPRS_CLASSES
+    from ..datasets._las_classes import NON_OBJECT_CLASSES, segment_labels
+
     codes = np.asarray(scan.attributes["classification"]).astype(np.int64)
-    names = {int(k): str(v) for k, v in scan.class_names.items()}
-    keep_codes = [
-        c
-        for c in np.unique(codes)
-        if c not in _IGNORED_CODES
-        and names.get(int(c), "").lower() not in _IGNORED_NAMES
-    ]
-    if not keep_codes:
+    names = {**ASPRS_CLASSES, **{int(k): str(v) for k, v in scan.class_names.items()}}
+    present = np.unique(codes).tolist()
+    if all(names.get(c, "").lower() in NON_OBJECT_CLASSES for c in present):
         raise CLIError(
             f"{path}: no object classes in the scan (only ground / unclassified "
-            f"points: codes {sorted(set(codes.tolist()))})"
+            f"points: codes {present})"
         )
     segments, index, _, _, preset = segment_scan(args, xyz, progress, n_jobs)
-    y = []
-    keep = []
-    min_purity = getattr(args, "min_purity", 0.5)
-    order = np.argsort(index, kind="stable")
-    bounds = np.searchsorted(index[order], np.arange(len(segments) + 1))
-    for i in range(len(segments)):
-        c = codes[order[bounds[i] : bounds[i + 1]]]
-        vals, counts = np.unique(c, return_counts=True)
-        j = int(np.argmax(counts))
-        code = int(vals[j])
-        if code not in keep_codes or counts[j] < min_purity * len(c):
-            continue
-        keep.append(i)
-        y.append(names.get(code, f"class_{code}"))
-    if not keep:
+    keep, y = segment_labels(
+        codes, index, len(segments), names, getattr(args, "min_purity", 0.5)
+    )
+    if not len(keep):
         raise CLIError(
             f"{path}: none of the {len(segments)} segments is mostly one object "
             "class; check the scan's classes or the segmentation options"

@@ -26,6 +26,8 @@ _LAZY = {
     "ASPRS_CLASSES": "._io",
     "USER_CLASS_CODES": "._io",
     "point_class_indices": "._las_classes",
+    "segment_labels": "._las_classes",
+    "linear_unit": "._las_layout",
     # object collections
     "load_object_folder": "._loaders",
     "detect_object_frame": "._loaders",

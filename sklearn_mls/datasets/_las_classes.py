@@ -6,7 +6,14 @@ import re
 
 import numpy as np
 
-__all__ = ["ASPRS_CLASSES", "USER_CLASS_CODES", "class_codes", "point_class_indices"]
+__all__ = [
+    "ASPRS_CLASSES",
+    "NON_OBJECT_CLASSES",
+    "USER_CLASS_CODES",
+    "class_codes",
+    "point_class_indices",
+    "segment_labels",
+]
 
 
 # ASPRS LAS 1.4 R15 standard point classes (table 17).
@@ -272,3 +279,83 @@ def class_codes(labels, class_codes=None):
         out[lab] = code
         used.add(code)
     return dict(sorted(out.items()))
+
+
+#: Class names that are never object labels: ground, noise, road surfaces
+#: and "no class" (ASPRS codes 0, 1, 2, 7, 11 and 18 carry such names).
+NON_OBJECT_CLASSES = frozenset(
+    {
+        "never_classified",
+        "unclassified",
+        "ground",
+        "low_noise",
+        "high_noise",
+        "noise",
+        "road",
+        "road_surface",
+        "curb",
+        "sidewalk",
+        "terrain",
+        "__unlabeled__",
+    }
+)
+
+
+def segment_labels(codes, index, n_segments, class_names=None, min_purity=0.5):
+    """Label segments of a classified scan by the majority class of their points.
+
+    A segment is kept when its most frequent class is an object class (not
+    in :data:`NON_OBJECT_CLASSES`, by name, nor one of the ASPRS codes with
+    such a name) and holds at least ``min_purity`` of its points.
+
+    Parameters
+    ----------
+    codes : array-like of int, shape (n_points,)
+        Class code of each point.
+    index : array-like of int, shape (n_points,)
+        Segment of each point (-1: none).
+    n_segments : int
+    class_names : dict of {int: str}, default=None
+        Code -> name (e.g. a scan's ``class_names``); codes missing from it
+        are named by :data:`ASPRS_CLASSES`, else ``"class_<code>"``.
+    min_purity : float in [0, 1], default=0.5
+
+    Returns
+    -------
+    keep : ndarray of int
+        The labelled segments.
+    labels : ndarray of str
+        Their labels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> codes = np.array([2, 2, 5, 5, 5, 6])
+    >>> index = np.array([0, 0, 1, 1, 1, 1])
+    >>> keep, labels = segment_labels(codes, index, 2)
+    >>> keep.tolist(), labels.tolist()
+    ([1], ['high_vegetation'])
+    """
+    codes = np.asarray(codes).astype(np.int64)
+    index = np.asarray(index).astype(np.int64)
+    if not 0 <= min_purity <= 1:
+        raise ValueError(f"min_purity must be in [0, 1], got {min_purity}.")
+    names = {
+        **ASPRS_CLASSES,
+        **{int(k): str(v) for k, v in (class_names or {}).items()},
+    }
+    order = np.argsort(index, kind="stable")
+    bounds = np.searchsorted(index[order], np.arange(n_segments + 1))
+    keep, labels = [], []
+    for i in range(n_segments):
+        c = codes[order[bounds[i] : bounds[i + 1]]]
+        if len(c) == 0:
+            continue
+        vals, counts = np.unique(c, return_counts=True)
+        j = int(np.argmax(counts))
+        name = names.get(int(vals[j]), f"class_{int(vals[j])}")
+        if name.lower() in NON_OBJECT_CLASSES or counts[j] < min_purity * len(c):
+            continue
+        keep.append(i)
+        labels.append(name)
+    return np.asarray(keep, dtype=np.int64), np.asarray(labels, dtype=str)

@@ -20,6 +20,7 @@ twice.
 from __future__ import annotations
 
 import os
+import re
 import warnings
 from functools import lru_cache
 
@@ -28,7 +29,7 @@ import numpy as np
 from ..exceptions import LasFormatWarning
 from ..utils._atomic import final_name
 
-__all__ = ["carried_dimensions", "LasLayout"]
+__all__ = ["carried_dimensions", "LasLayout", "linear_unit"]
 
 # formats 0-5 -> the LAS 1.4 format holding the same fields
 LAS14_FORMAT = {0: 6, 1: 6, 2: 7, 3: 7, 4: 9, 5: 10}
@@ -236,3 +237,37 @@ def _scan_angle(attributes, own):
         return {target: np.round(v / _SCAN_ANGLE_STEP).astype(np.int16)}
     deg = np.clip(np.round(v * _SCAN_ANGLE_STEP), -90, 90)
     return {target: deg.astype(np.int8)}
+
+
+_UNIT_RE = re.compile(r'UNIT\["([^"]*)",\s*([0-9.eE+-]+)')
+
+
+def linear_unit(crs_wkt):
+    """Metres per unit of a projected CRS given as WKT (1.0 when unknown).
+
+    The linear unit is the last ``UNIT`` of a ``PROJCS`` (the inner ones
+    are angular); geographic-only or missing CRSs give 1.0.
+
+    Examples
+    --------
+    >>> wkt = 'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],UNIT["foot",0.3048]]'
+    >>> linear_unit(wkt)
+    0.3048
+    >>> linear_unit(None)
+    1.0
+    """
+    if not crs_wkt or "PROJCS" not in crs_wkt and "PROJCRS" not in crs_wkt:
+        return 1.0
+    units = _UNIT_RE.findall(crs_wkt) or re.findall(
+        r'LENGTHUNIT\["([^"]*)",\s*([0-9.eE+-]+)', crs_wkt
+    )
+    if not units:
+        return 1.0
+    name, value = units[-1]
+    try:
+        value = float(value)
+    except ValueError:
+        return 1.0
+    if "degree" in name.lower() or not 0 < value < 1e4:
+        return 1.0
+    return value
