@@ -168,6 +168,7 @@ VARIANTS = {
     # what `sklearn-mls simulate objects` writes: five clutter objects per
     # object of each class
     "cli-default (other x5)": dict(sim={}, mix={"other": 5.0}),
+    "other x10": dict(sim={}, mix={"other": 10.0}),
 }
 
 
