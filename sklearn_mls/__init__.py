@@ -10,7 +10,7 @@ from importlib import import_module
 
 from ._domain import UNLABELED, UNLABELED_STR, TransferLearningWarning
 from ._persist import ModelFileError, load_model, read_model_header, save_model
-from ._segments import RaggedArray, SegmentArray, check_segments
+from ._segments import RaggedArray, SegmentArray, check_segments, segment_geometry
 from ._version import __version__
 
 # public name -> private module that defines it (loaded on first access)
@@ -43,6 +43,7 @@ __all__ = [
     "__version__",
     "ModelFileError",
     "check_segments",
+    "segment_geometry",
     "load_model",
     "read_model_header",
     "save_model",

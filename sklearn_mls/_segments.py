@@ -18,7 +18,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["RaggedArray", "SegmentArray", "check_segments"]
+__all__ = ["RaggedArray", "SegmentArray", "check_segments", "segment_geometry"]
 
 
 def _as_offsets(offsets, n_rows):
@@ -562,3 +562,42 @@ def check_segments(
     elif copy:
         seg = seg.copy()
     return seg
+
+
+def segment_geometry(segments):
+    """Centroid and bounding-box size (x, y, z) of every segment.
+
+    Parameters
+    ----------
+    segments : SegmentArray or list of (n_points, >=3) arrays
+        An empty :class:`SegmentArray` gives empty arrays.
+
+    Returns
+    -------
+    centroid : ndarray of shape (n_segments, 3)
+    size : ndarray of shape (n_segments, 3)
+        Extent along x, y and z.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls import SegmentArray, segment_geometry
+    >>> seg = SegmentArray.from_list([np.array([[0.0, 0, 0], [2, 4, 6]])])
+    >>> centroid, size = segment_geometry(seg)
+    >>> centroid.tolist(), size.tolist()
+    ([[1.0, 2.0, 3.0]], [[2.0, 4.0, 6.0]])
+    """
+    if not isinstance(segments, SegmentArray):
+        segments = check_segments(segments, input_name="segments")
+    xyz = np.asarray(segments.points[:, :3], dtype=np.float64)
+    off = np.asarray(segments.offsets)
+    n = np.diff(off)
+    if not len(n):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    ids = np.repeat(np.arange(len(n)), n)
+    centroid = np.stack(
+        [np.bincount(ids, xyz[:, d], minlength=len(n)) / n for d in range(3)], axis=1
+    )
+    lo = np.minimum.reduceat(xyz, off[:-1], axis=0)
+    hi = np.maximum.reduceat(xyz, off[:-1], axis=0)
+    return centroid, hi - lo

@@ -200,3 +200,17 @@ def test_large_collection_has_no_per_segment_objects():
     # one flat buffer: points + offsets, no per-segment overhead
     assert len(blob) < seg.points.nbytes + seg.offsets.nbytes + 10_000
     assert len(seg[n // 2 :]) == n // 2
+
+
+def test_segment_geometry_matches_per_segment_numpy():
+    from sklearn_mls import segment_geometry
+
+    rng = np.random.default_rng(0)
+    parts = [rng.normal(size=(n, 4)) * 3 + 100 for n in (1, 5, 40)]
+    centroid, size = segment_geometry(SegmentArray.from_list(parts))
+    for i, p in enumerate(parts):
+        np.testing.assert_allclose(centroid[i], p[:, :3].mean(axis=0))
+        np.testing.assert_allclose(size[i], np.ptp(p[:, :3], axis=0))
+    assert size[0].tolist() == [0.0, 0.0, 0.0]
+    empty = segment_geometry(SegmentArray.from_list([]))
+    assert empty[0].shape == (0, 3) and empty[1].shape == (0, 3)

@@ -622,17 +622,3 @@ def check_classes(y, min_per_class=1, what="training data"):
             + ", ".join(few)
         )
     return classes, counts
-
-
-def geometry(segments):
-    """Centroid (n, 3) and bounding-box size (n, 3) of each segment."""
-    xyz = np.asarray(segments.points[:, :3], dtype=np.float64)
-    off = np.asarray(segments.offsets)
-    n = np.diff(off)
-    ids = np.repeat(np.arange(len(n)), n)
-    cent = np.zeros((len(n), 3))
-    for d in range(3):
-        cent[:, d] = np.bincount(ids, xyz[:, d], minlength=len(n)) / np.maximum(n, 1)
-    lo = np.minimum.reduceat(xyz, off[:-1], axis=0) if len(n) else np.zeros((0, 3))
-    hi = np.maximum.reduceat(xyz, off[:-1], axis=0) if len(n) else np.zeros((0, 3))
-    return cent, hi - lo

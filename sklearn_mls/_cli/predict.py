@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
     EXIT_CODES,
@@ -41,7 +42,6 @@ from ._common import (
     add_stream_args,
     add_unit_arg,
     build_scene_segmenter,
-    geometry,
     output_files,
     read_object_folder,
     read_scan,
@@ -154,7 +154,7 @@ def classify(model, segments, min_probability=None):
 
 def write_objects_csv(path, labels, probs, rules, segments, unit):
     """One row per segment (metres in ``segments``; the CSV in scan units)."""
-    centroid, size = geometry(segments)
+    centroid, size = segment_geometry(segments)
     centroid, size, n_points = centroid / unit, size / unit, segments.lengths
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
