@@ -242,7 +242,7 @@ def _final_step(model):
     return model.steps[-1][1] if hasattr(model, "steps") else model
 
 
-def classify_segments(model, segments, *, batch_size=2048):
+def classify_segments(model, segments, *, batch_size=2048, min_probability=None):
     """Class, probability and deciding rule of every segment, in batches.
 
     Parameters
@@ -255,6 +255,10 @@ def classify_segments(model, segments, *, batch_size=2048):
     batch_size : int, default=2048
         Segments featurised and classified at a time (bounds the memory of
         the feature matrices).
+    min_probability : float in [0, 1], default=None
+        Segments the classifier decided with a highest probability below this
+        get :data:`UNKNOWN` and rule ``"min_probability"`` (on top of the
+        model's own rules); ``None``: only the model's rules.
 
     Returns
     -------
@@ -301,4 +305,9 @@ def classify_segments(model, segments, *, batch_size=2048):
         rules.append(np.asarray(rule).astype(str))
     if not labels:
         return np.zeros(0, dtype=str), np.zeros(0), np.zeros(0, dtype=str)
-    return np.concatenate(labels), np.concatenate(probs), np.concatenate(rules)
+    labels, probs, rules = map(np.concatenate, (labels, probs, rules))
+    if min_probability is not None:
+        low = (probs < min_probability) & (rules == RULES[0])
+        labels = np.where(low, UNKNOWN, labels)
+        rules = np.where(low, RULES[1], rules)
+    return labels, probs, rules

@@ -175,3 +175,17 @@ def test_facade_and_fence_are_not_called_vehicles():
     labels = model.predict(SegmentArray.from_list(_facade_and_fence()))
     vehicles = {"car", "van", "ute", "4wd", "truck", "bus"}
     assert not set(labels) & vehicles, labels
+
+
+def test_classify_segments_min_probability_overrides_the_classifier():
+    from sklearn_mls._open_set import classify_segments
+
+    X, _, model = _segments_model(OpenSetClassifier(random_state=0))
+    labels, proba, rule = classify_segments(model, X)
+    strict = classify_segments(model, X, min_probability=0.99)
+    low = proba < 0.99
+    assert low.any()
+    assert (strict[0][low] == "unknown").all()
+    assert (strict[2][low] == "min_probability").all()
+    np.testing.assert_array_equal(strict[0][~low], labels[~low])
+    np.testing.assert_array_equal(strict[1], proba)

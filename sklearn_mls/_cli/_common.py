@@ -30,6 +30,7 @@ __all__ = [
     "add_model_args",
     "add_segmentation_args",
     "build_model",
+    "build_transfer_model",
     "build_scene_segmenter",
     "load_labelled",
     "output_files",
@@ -574,6 +575,25 @@ def _parse_groups(text, classes):
             )
         groups[name.strip()] = members
     return groups
+
+
+def build_transfer_model(args):
+    """The model of :func:`sklearn_mls.pipeline.make_transfer_classifier`,
+    from ``--method``, ``--features`` and the other model arguments."""
+    from ..pipeline import make_transfer_classifier
+
+    try:
+        return make_transfer_classifier(
+            args.method,
+            args.features,
+            random_state=args.random_state,
+            n_jobs=args.n_jobs,
+            n_words=getattr(args, "n_words", 50),
+            epochs=getattr(args, "epochs", 8),
+            device=getattr(args, "device", "cpu"),
+        )
+    except ValueError as exc:
+        raise CLIError(str(exc)) from None
 
 
 def build_model(args, classes, *, final=None):

@@ -27,6 +27,7 @@ from ._common import (
     add_segmentation_args,
     add_unit_arg,
     build_model,
+    build_transfer_model,
     check_classes,
     load_labelled,
     output_files,
@@ -161,7 +162,6 @@ def _evaluate(args, tmp_output):
     if transfer:
         from .. import MultiClassTrAdaBoostClassifier
         from ..model_selection import StratifiedTargetKFold
-        from ..pipeline import make_transfer_classifier
 
         prog.step(f"reading labelled source data {args.source}")
         Xs, ys, _ = load_labelled(args.source, args, prog, n_jobs=args.n_jobs)
@@ -188,15 +188,7 @@ def _evaluate(args, tmp_output):
             model = build_model(args, classes, final=final)
             what = f"multiclass TrAdaBoost ({args.n_estimators} rounds)"
         else:
-            model = make_transfer_classifier(
-                args.method,
-                args.features,
-                random_state=args.random_state,
-                n_jobs=args.n_jobs,
-                n_words=args.n_words,
-                epochs=args.epochs,
-                device=args.device,
-            )
+            model = build_transfer_model(args)
             what = f"transfer method {args.method}"
         cv = StratifiedTargetKFold(
             n_splits, shuffle=True, random_state=args.random_state

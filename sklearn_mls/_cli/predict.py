@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._open_set import classify_segments
 from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
@@ -139,19 +140,6 @@ def _set_n_jobs(model, n_jobs):
         model.set_params(**new)
 
 
-def classify(model, segments, min_probability=None):
-    """Class, probability and deciding rule of each segment
-    (:func:`~sklearn_mls.classify_segments`), with ``--min-probability``."""
-    from .._open_set import UNKNOWN, classify_segments
-
-    labels, probs, rules = classify_segments(model, segments)
-    if min_probability is not None:
-        low = (probs < min_probability) & (rules == "classifier")
-        labels = np.where(low, UNKNOWN, labels)
-        rules = np.where(low, "min_probability", rules)
-    return labels, probs, rules
-
-
 def write_objects_csv(path, labels, probs, rules, segments, unit):
     """One row per segment (metres in ``segments``; the CSV in scan units)."""
     centroid, size = segment_geometry(segments)
@@ -229,7 +217,9 @@ def _run_folder(args):
             raise CLIError(f"{root}: no object files found")
         prog.done(f": {len(X)} objects, {X.n_points:,} points")
         prog.step(f"classifying {len(X)} objects")
-        labels, probs, rules = classify(model, X, args.min_probability)
+        labels, probs, rules = classify_segments(
+            model, X, min_probability=args.min_probability
+        )
         files = [Path(f).resolve().relative_to(root.resolve()) for f in filenames]
         with open(tmp["-o"], "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
@@ -263,8 +253,10 @@ def _run_memory(args, model, paths, prog):
     )
 
     prog.step(f"classifying {len(segments)} segments")
-    labels, probs, rules = classify(
-        model, SegmentArray(segments.points, segments.offsets), args.min_probability
+    labels, probs, rules = classify_segments(
+        model,
+        SegmentArray(segments.points, segments.offsets),
+        min_probability=args.min_probability,
     )
     prog.done()
 
@@ -362,7 +354,9 @@ def _run_streamed(args, model, paths, prog):
             f"{counts['ground_points']:,} ground, {len(segments)} segments"
         )
         prog.step(f"classifying {len(segments)} segments")
-        labels, probs, rules = classify(model, segments, args.min_probability)
+        labels, probs, rules = classify_segments(
+            model, segments, min_probability=args.min_probability
+        )
         prog.done()
         prog.step(f"writing {out} and {csv_path}")
         present = set(labels.tolist())

@@ -32,6 +32,7 @@ from ._common import (
     add_segmentation_args,
     add_unit_arg,
     build_model,
+    build_transfer_model,
     check_classes,
     load_labelled,
     load_unlabelled,
@@ -134,7 +135,6 @@ def _train_transfer(args, tmp_output):
     from .._domain import UNLABELED_STR
     from .._persist import save_model
     from .._segments import SegmentArray
-    from ..pipeline import make_transfer_classifier
 
     prog = Progress(5, args.quiet)
     parts, domains, labels = [], [], []
@@ -170,18 +170,7 @@ def _train_transfer(args, tmp_output):
     sample_domain = np.concatenate(domains).astype(int)
     labelled = y != UNLABELED_STR
     classes, counts = np.unique(y[labelled].astype(str), return_counts=True)
-    try:
-        model = make_transfer_classifier(
-            args.method,
-            args.features,
-            random_state=args.random_state,
-            n_jobs=args.n_jobs,
-            n_words=getattr(args, "n_words", 50),
-            epochs=getattr(args, "epochs", 8),
-            device=getattr(args, "device", "cpu"),
-        )
-    except ValueError as exc:
-        raise CLIError(str(exc)) from None
+    model = build_transfer_model(args)
     prog.step("fitting " + " -> ".join(name for name, _ in model.steps))
     try:
         with sklearn.config_context(enable_metadata_routing=True):
