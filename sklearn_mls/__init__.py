@@ -6,12 +6,11 @@ on first access) and changes no global configuration: metadata routing stays
 as the user set it.
 """
 
-from importlib import import_module
-
 from ._domain import UNLABELED, UNLABELED_STR, TransferLearningWarning
 from ._persist import ModelFileError, load_model, read_model_header, save_model
 from ._segments import RaggedArray, SegmentArray, check_segments, segment_geometry
 from ._version import __version__
+from .utils._lazy import lazy_attributes
 
 # public name -> private module that defines it (loaded on first access)
 _LAZY = {
@@ -50,14 +49,4 @@ __all__ = [
     *sorted(_LAZY),
 ]
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

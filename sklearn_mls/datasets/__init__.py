@@ -3,7 +3,7 @@
 Names load lazily from their private modules on first access.
 """
 
-from importlib import import_module
+from ..utils._lazy import lazy_attributes
 
 # public name -> private module that defines it
 _LAZY = {
@@ -55,14 +55,4 @@ _LAZY = {
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

@@ -5,7 +5,7 @@ Loss, torch modules, net classes and data loaders live in separate modules
 torch only on first access.
 """
 
-from importlib import import_module
+from ..utils._lazy import lazy_attributes
 
 _LAZY = {
     "VoxNetModule": "._modules",
@@ -17,14 +17,4 @@ _LAZY = {
 
 __all__ = sorted(_LAZY)
 
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)

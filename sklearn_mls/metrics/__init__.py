@@ -2,28 +2,17 @@
 weighted F1, confusion matrices, fold-wise cross-validation, and plots
 (matplotlib, the ``plot`` extra)."""
 
-from importlib import import_module
-
+from . import _plot
 from ._cv import CrossValReport, cross_val_report
+
+# the plotting functions; matplotlib itself loads when a plot is drawn
+from ._plot import *  # noqa: F403
 from ._report import (
     ClassificationReport,
     classification_report,
     confusion_matrix_report,
     format_table,
 )
-
-# plotting functions (matplotlib) load on first access
-_LAZY = {
-    name: "._plot"
-    for name in (
-        "plot_accuracy_vs_vocabulary",
-        "plot_confusion_matrix",
-        "plot_learning_curves",
-        "plot_per_class_bars",
-        "plot_segments",
-        "plot_weight_drift",
-    )
-}
 
 __all__ = [
     "ClassificationReport",
@@ -32,13 +21,5 @@ __all__ = [
     "confusion_matrix_report",
     "cross_val_report",
     "format_table",
-    *sorted(_LAZY),
+    *_plot.__all__,
 ]
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        value = getattr(import_module(_LAZY[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
