@@ -41,6 +41,37 @@ DENSITY = 1
 FREE_SPACE = 2
 
 
+@njit(cache=True, inline="always")
+def _rotated(points, p, cx, cy, cz, x0, y0, z0, c, s):
+    """Columns ``cx, cy, cz`` of point ``p`` minus ``p0``, rotated by
+    ``(c, s)`` about the vertical axis (step 1 of the grid geometry)."""
+    x = points[p, cx] - x0
+    y = points[p, cy] - y0
+    z = points[p, cz] - z0
+    return c * x - s * y, s * x + c * y, z
+
+
+@njit(cache=True, inline="always")
+def _grid_coords(points, p, cols, frame, c, s, half):
+    """Continuous grid coordinates ``u`` of columns ``cols`` of point ``p``
+    (steps 1 and 4; ``frame`` is :func:`_task_frame`'s result)."""
+    x0, y0, z0, cx, cy, cz, inv, hz = frame
+    xr, yr, z = _rotated(points, p, cols[0], cols[1], cols[2], x0, y0, z0, c, s)
+    return (xr - cx) * inv + half, (yr - cy) * inv + half, (z - cz) * inv + hz
+
+
+@njit(cache=True, inline="always")
+def _task(points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, res, g):
+    """Point range, rotation and :func:`_task_frame` of task ``t``."""
+    sgi = seg_idx[t]
+    lo = offsets[sgi]
+    hi = offsets[sgi + 1]
+    c = cos_a[t]
+    s = sin_a[t]
+    frame = _task_frame(points, lo, hi, c, s, centering, fit, res, g)
+    return lo, hi, c, s, frame
+
+
 @njit(cache=True)
 def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
     """Centre (cx, cy, cz), inverse voxel size, z offset for one task."""
@@ -51,11 +82,7 @@ def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
     mxx = mxy = mxz = -np.inf
     sx = sy = sz = 0.0
     for p in range(lo, hi):
-        x = points[p, 0] - x0
-        y = points[p, 1] - y0
-        z = points[p, 2] - z0
-        xr = c * x - s * y
-        yr = s * x + c * y
+        xr, yr, z = _rotated(points, p, 0, 1, 2, x0, y0, z0, c, s)
         mnx = min(mnx, xr)
         mxx = max(mxx, xr)
         mny = min(mny, yr)
@@ -120,25 +147,15 @@ def voxelize_counts(
     """
     g = grid_size
     half = 0.5 * g
+    xyz = (0, 1, 2)
     for t in prange(seg_idx.shape[0]):
-        sgi = seg_idx[t]
-        lo = offsets[sgi]
-        hi = offsets[sgi + 1]
-        c = cos_a[t]
-        s = sin_a[t]
-        x0, y0, z0, cx, cy, cz, inv, hz = _task_frame(
-            points, lo, hi, c, s, centering, fit, resolution, g
+        lo, hi, c, s, frame = _task(
+            points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, resolution, g
         )
         grid = out[t, 0]
         for p in range(lo, hi):
-            x = points[p, 0] - x0
-            y = points[p, 1] - y0
-            z = points[p, 2] - z0
-            xr = c * x - s * y
-            yr = s * x + c * y
-            i = _cell((xr - cx) * inv + half, g, clip)
-            j = _cell((yr - cy) * inv + half, g, clip)
-            k = _cell((z - cz) * inv + hz, g, clip)
+            ux, uy, uz = _grid_coords(points, p, xyz, frame, c, s, half)
+            i, j, k = _cell(ux, g, clip), _cell(uy, g, clip), _cell(uz, g, clip)
             if i < 0 or j < 0 or k < 0:
                 continue
             if occupancy == HIT:
@@ -157,6 +174,21 @@ def voxelize_counts(
                     for j in range(g):
                         for k in range(g):
                             grid[i, j, k] *= sc
+
+
+@njit(cache=True, inline="always")
+def _walk_axis(t0, p, i, d):
+    """One axis of the walk: step, ``t`` between crossings, first crossing
+    (entry point ``p`` at ``t0`` in voxel ``i``, direction ``d``)."""
+    step = 1 if d > 0 else -1
+    t_delta = abs(1.0 / d) if d != 0.0 else np.inf
+    if d > 0:
+        t_max = t0 + (i + 1 - p) / d
+    elif d < 0:
+        t_max = t0 + (i - p) / d
+    else:
+        t_max = np.inf
+    return step, t_delta, t_max
 
 
 @njit(cache=True)
@@ -195,31 +227,9 @@ def _traverse(ax, ay, az, bx, by, bz, g, passes, ei, ej, ek):
     i = min(max(int(math.floor(px)), 0), g - 1)
     j = min(max(int(math.floor(py)), 0), g - 1)
     k = min(max(int(math.floor(pz)), 0), g - 1)
-    big = np.inf
-    si = 1 if dx > 0 else -1
-    sj = 1 if dy > 0 else -1
-    sk = 1 if dz > 0 else -1
-    tdx = abs(1.0 / dx) if dx != 0.0 else big
-    tdy = abs(1.0 / dy) if dy != 0.0 else big
-    tdz = abs(1.0 / dz) if dz != 0.0 else big
-    if dx > 0:
-        tmx = t0 + (i + 1 - px) / dx
-    elif dx < 0:
-        tmx = t0 + (i - px) / dx
-    else:
-        tmx = big
-    if dy > 0:
-        tmy = t0 + (j + 1 - py) / dy
-    elif dy < 0:
-        tmy = t0 + (j - py) / dy
-    else:
-        tmy = big
-    if dz > 0:
-        tmz = t0 + (k + 1 - pz) / dz
-    elif dz < 0:
-        tmz = t0 + (k - pz) / dz
-    else:
-        tmz = big
+    si, tdx, tmx = _walk_axis(t0, px, i, dx)
+    sj, tdy, tmy = _walk_axis(t0, py, j, dy)
+    sk, tdz, tmz = _walk_axis(t0, pz, k, dz)
     for _ in range(3 * g + 3):
         if i == ei and j == ej and k == ek:
             return
@@ -269,33 +279,17 @@ def voxelize_free_space(
     """
     g = grid_size
     half = 0.5 * g
+    xyz = (0, 1, 2)
     for t in prange(seg_idx.shape[0]):
-        sgi = seg_idx[t]
-        lo = offsets[sgi]
-        hi = offsets[sgi + 1]
-        c = cos_a[t]
-        s = sin_a[t]
-        x0, y0, z0, cx, cy, cz, inv, hz = _task_frame(
-            points, lo, hi, c, s, centering, fit, resolution, g
+        lo, hi, c, s, frame = _task(
+            points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, resolution, g
         )
         hits = out[t, 0]
         passes = np.zeros((g, g, g), dtype=np.float32)
         for p in range(lo, hi):
-            x = points[p, 0] - x0
-            y = points[p, 1] - y0
-            z = points[p, 2] - z0
-            ux = (c * x - s * y - cx) * inv + half
-            uy = (s * x + c * y - cy) * inv + half
-            uz = (z - cz) * inv + hz
-            xs = points[p, sensor_cols[0]] - x0
-            ys = points[p, sensor_cols[1]] - y0
-            zs = points[p, sensor_cols[2]] - z0
-            vx = (c * xs - s * ys - cx) * inv + half
-            vy = (s * xs + c * ys - cy) * inv + half
-            vz = (zs - cz) * inv + hz
-            i = _cell(ux, g, clip)
-            j = _cell(uy, g, clip)
-            k = _cell(uz, g, clip)
+            ux, uy, uz = _grid_coords(points, p, xyz, frame, c, s, half)
+            vx, vy, vz = _grid_coords(points, p, sensor_cols, frame, c, s, half)
+            i, j, k = _cell(ux, g, clip), _cell(uy, g, clip), _cell(uz, g, clip)
             inside = i >= 0 and j >= 0 and k >= 0
             if inside:
                 hits[i, j, k] += 1.0
