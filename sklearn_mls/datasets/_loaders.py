@@ -608,12 +608,8 @@ def load_lidarnet(
         ``origin_*`` columns.
     classes : sequence of str, default=None
         Load only these class folders.
-    on_error : {"raise", "warn"}, default="raise"
-        See :func:`load_object_folder`.
-    return_X_y : bool, default=False
-        Return ``(data, target)``.
-    verbose : int, default=0
-        Progress bar.
+    on_error, return_X_y, verbose
+        As in :func:`load_object_folder` (defaults ``"raise"``, ``False``, 0).
 
     Returns
     -------
@@ -683,12 +679,8 @@ def load_dales_objects(root=None, *, on_error="raise", return_X_y=False, verbose
     ----------
     root : str or path-like, default=None
         The ``dales-objects`` folder; ``None`` looks in :func:`get_data_home`.
-    on_error : {"raise", "warn"}, default="raise"
-        See :func:`load_object_folder`.
-    return_X_y : bool, default=False
-        Return ``(data, target)``.
-    verbose : int, default=0
-        Progress bar.
+    on_error, return_X_y, verbose
+        As in :func:`load_object_folder` (defaults ``"raise"``, ``False``, 0).
 
     Returns
     -------

@@ -446,28 +446,16 @@ def _slab(ox, oy, oz, dx, dy, dz, lo, hi, tn, tf):
 
 
 @njit(cache=True)
-def _trace_groups(
-    ox,
-    oy,
-    oz,
-    dx,
-    dy,
-    dz,
-    tmin,
-    best,
-    bp,
-    bc,
-    ga,
-    gb,
-    glo,
-    ghi,
-    gstart,
-    gend,
-    prims,
-    key,
-    seed,
-):
-    """First hit among the primitives of groups [ga, gb), closer than ``best``."""
+def _trace_groups(ray, tmin, hit, ga, gb, groups, prims, key, seed):
+    """First hit among the primitives of groups [ga, gb), closer than ``best``.
+
+    ``ray`` is ``(ox, oy, oz, dx, dy, dz)``; ``hit`` the best so far,
+    ``(best, bp, bc)`` (distance, primitive, cosine), which is returned updated;
+    ``groups`` is ``(glo, ghi, gstart, gend)``.
+    """
+    ox, oy, oz, dx, dy, dz = ray
+    best, bp, bc = hit
+    glo, ghi, gstart, gend = groups
     for g in range(ga, gb):
         if not _slab(ox, oy, oz, dx, dy, dz, glo[g], ghi[g], tmin, best):
             continue
@@ -504,6 +492,25 @@ def _detected(prims, bp, bc, best, det_range, keep_frac, key, seed):
     return _hash_uniform(key, 0x7FFFFFFF, seed + np.uint64(1)) < pdet
 
 
+@njit(cache=True, inline="always")
+def _ray(orig, oi, dirs, r):
+    """Ray ``r`` as ``(ox, oy, oz, dx, dy, dz)``, from origin row ``oi``."""
+    return (
+        orig[oi, 0],
+        orig[oi, 1],
+        orig[oi, 2],
+        dirs[r, 0],
+        dirs[r, 1],
+        dirs[r, 2],
+    )
+
+
+@njit(cache=True, inline="always")
+def _no_hits(n):
+    """Per-ray distance, primitive and cosine of ``n`` rays without a hit."""
+    return np.full(n, np.inf), np.full(n, -1, dtype=np.int64), np.zeros(n)
+
+
 @njit(cache=True, parallel=True)
 def _cast_kernel(
     orig,
@@ -525,44 +532,19 @@ def _cast_kernel(
     want_role,
 ):
     n = dirs.shape[0]
-    out_t = np.full(n, np.inf)
-    out_p = np.full(n, -1, dtype=np.int64)
-    out_c = np.zeros(n)
+    out_t, out_p, out_c = _no_hits(n)
+    groups = (glo, ghi, gstart, gend)
     for r in prange(n):
-        oi = oidx[r]
-        ox, oy, oz = orig[oi, 0], orig[oi, 1], orig[oi, 2]
-        dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
+        ray = _ray(orig, oidx[r], dirs, r)
         ob = robj[r]
+        hit = (tmax, -1, 0.0)
         best, bp, bc = _trace_groups(
-            ox,
-            oy,
-            oz,
-            dx,
-            dy,
-            dz,
-            tmin,
-            tmax,
-            -1,
-            0.0,
-            g0[ob],
-            g1[ob],
-            glo,
-            ghi,
-            gstart,
-            gend,
-            prims,
-            r,
-            seed,
+            ray, tmin, hit, g0[ob], g1[ob], groups, prims, r, seed
         )
-        if bp < 0:
+        if bp < 0 or (want_role >= 0.0 and prims[bp, 3] != want_role):
             continue
-        if want_role >= 0.0 and prims[bp, 3] != want_role:
-            continue
-        if not _detected(prims, bp, bc, best, det_range, keep_frac, r, seed):
-            continue
-        out_t[r] = best
-        out_p[r] = bp
-        out_c[r] = bc
+        if _detected(prims, bp, bc, best, det_range, keep_frac, r, seed):
+            out_t[r], out_p[r], out_c[r] = best, bp, bc
     return out_t, out_p, out_c
 
 
@@ -592,12 +574,11 @@ def _cast_scene_kernel(
 ):
     n = dirs.shape[0]
     ncell = cell_start.shape[0] - 1
-    out_t = np.full(n, np.inf)
-    out_p = np.full(n, -1, dtype=np.int64)
-    out_c = np.zeros(n)
+    out_t, out_p, out_c = _no_hits(n)
+    groups = (glo, ghi, gstart, gend)
     for r in prange(n):
-        ox, oy, oz = orig[r, 0], orig[r, 1], orig[r, 2]
-        dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
+        ray = _ray(orig, r, dirs, r)
+        ox, oy, oz, dx, dy, dz = ray
         key = key0 + r
         best = tmax
         bp = -1
@@ -610,25 +591,7 @@ def _cast_scene_kernel(
                 if not _slab(ox, oy, oz, dx, dy, dz, olo[k], ohi[k], tmin, best):
                     continue
                 best, bp, bc = _trace_groups(
-                    ox,
-                    oy,
-                    oz,
-                    dx,
-                    dy,
-                    dz,
-                    tmin,
-                    best,
-                    bp,
-                    bc,
-                    og0[k],
-                    og1[k],
-                    glo,
-                    ghi,
-                    gstart,
-                    gend,
-                    prims,
-                    key,
-                    seed,
+                    ray, tmin, (best, bp, bc), og0[k], og1[k], groups, prims, key, seed
                 )
             if abs(dx) < _EPS:
                 break
@@ -640,13 +603,8 @@ def _cast_scene_kernel(
                 c -= 1
             if tb > best or c < 0 or c >= ncell:
                 break
-        if bp < 0:
-            continue
-        if not _detected(prims, bp, bc, best, det_range, keep_frac, key, seed):
-            continue
-        out_t[r] = best
-        out_p[r] = bp
-        out_c[r] = bc
+        if bp >= 0 and _detected(prims, bp, bc, best, det_range, keep_frac, key, seed):
+            out_t[r], out_p[r], out_c[r] = best, bp, bc
     return out_t, out_p, out_c
 
 

@@ -129,12 +129,8 @@ def load_sydney_urban_objects(
         azimuth, range, pid``.
     data_home : str or path-like, default=None
         See :func:`get_data_home` (used when ``root`` is None).
-    on_error : {"raise", "warn"}, default="raise"
-        See :func:`load_object_folder`.
-    return_X_y : bool, default=False
-        Return ``(data, target)``.
-    verbose : int, default=0
-        Progress bar.
+    on_error, return_X_y, verbose
+        As in :func:`load_object_folder` (defaults ``"raise"``, ``False``, 0).
 
     Returns
     -------
