@@ -719,8 +719,9 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
         proba = self.predict_proba(X, vote=vote)
         return self.classes_[np.argmax(proba, axis=1)]
 
-    def transform(self, X):
-        """The adapted features ``f = F(x)``, shape ``(n, d)``."""
+    def _evaluate_batches(self, X, fn):
+        """``fn`` (tensor in, tensor out) of each batch of ``X`` in evaluation
+        mode, without gradients; a list of NumPy arrays."""
         self._check_fitted_cdan()
         Xc = self._check_X(X, reset=False)
         iterator = self.get_iterator(self.get_dataset(Xc), training=False)
@@ -729,24 +730,24 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
         with torch.no_grad():
             for batch in iterator:
                 xb, _ = unpack_data(batch)
-                out.append(to_numpy(self.module_.features(to_tensor(xb, self.device))))
+                out.append(to_numpy(fn(to_tensor(xb, self.device))))
+        return out
+
+    def transform(self, X):
+        """The adapted features ``f = F(x)``, shape ``(n, d)``."""
+        out = self._evaluate_batches(X, lambda xb: self.module_.features(xb))
         n_feat = self.module_.n_features
         return np.concatenate(out, 0) if out else np.empty((0, n_feat), np.float32)
 
     def domain_proba(self, X):
         """The discriminator's probability that each sample is target."""
-        self._check_fitted_cdan()
-        Xc = self._check_X(X, reset=False)
-        iterator = self.get_iterator(self.get_dataset(Xc), training=False)
-        self._set_training(False)
-        out = []
-        with torch.no_grad():
-            for batch in iterator:
-                xb, _ = unpack_data(batch)
-                xb = to_tensor(xb, self.device)
-                f = self.module_.features(xb)
-                d = self.module_.discriminate(f, self.module_.classifier(f), 0.0)
-                out.append(to_numpy(torch.sigmoid(d)))
+
+        def target_proba(xb):
+            f = self.module_.features(xb)
+            d = self.module_.discriminate(f, self.module_.classifier(f), 0.0)
+            return torch.sigmoid(d)
+
+        out = self._evaluate_batches(X, target_proba)
         return np.concatenate(out, 0) if out else np.empty(0, np.float32)
 
     def get_feature_names_out(self, input_features=None):
