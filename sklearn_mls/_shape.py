@@ -148,7 +148,9 @@ class GlobalShapeFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Parameters
         ----------
         X : SegmentArray or list of (n_points, d) arrays
-        y : ignored
+            Segments, ``x, y, z`` first, of at least one point each.
+        y : None
+            Ignored.
 
         Returns
         -------

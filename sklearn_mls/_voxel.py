@@ -507,7 +507,10 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Parameters
         ----------
         X : SegmentArray or list of (n_points, d) arrays
-        y : ignored
+            Segments, ``x, y, z`` first; :meth:`transform` expects the same
+            number of columns (``n_columns_in_``).
+        y : None
+            Ignored.
 
         Returns
         -------
@@ -547,6 +550,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Parameters
         ----------
         X : SegmentArray or list of (n_points, d) arrays
+            Segments with the columns seen in :meth:`fit`.
 
         Returns
         -------
