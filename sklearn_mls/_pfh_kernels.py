@@ -31,6 +31,20 @@ def _longest(ptr, rows):
     return maxlen
 
 
+@njit(cache=True, inline="always")
+def _row_blocks(ptr, rows):
+    """Number of ``rows``, of blocks of them, and their longest neighbourhood."""
+    n_rows = rows.shape[0]
+    return n_rows, (n_rows + _BLOCK - 1) // _BLOCK, _longest(ptr, rows)
+
+
+@njit(cache=True, inline="always")
+def _segment_neighbours(nbr, ptr, i, seg, offsets, kmax, ids):
+    """:func:`collect_neighbours` of row ``i`` within its segment."""
+    s = seg[i]
+    return collect_neighbours(nbr, ptr, i, offsets[s], offsets[s + 1], kmax, ids)
+
+
 # PCL's d_pi_ is the float32 value of 1 / (2 pi); PCL bins theta with it
 PCL_D_PI = float(np.float32(1.0 / (2.0 * np.pi)))
 # |cos| differences below this count as a tie in the source choice
@@ -161,17 +175,14 @@ def pfh_kernel(
     ``i_theta + nb * i_alpha + nb**2 * i_phi``, ``100 / (m (m - 1) / 2)`` per
     valid pair of its ``m`` neighbours. Fewer than 2 neighbours: zeros.
     """
-    n_rows = rows.shape[0]
     nf = nb * nb * nb
-    n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
-    maxlen = _longest(ptr, rows)
+    n_rows, n_blocks, maxlen = _row_blocks(ptr, rows)
     for b in prange(n_blocks):
         ids = np.empty(maxlen, dtype=np.int64)
         hist = np.zeros(nf)
         for r in range(b * _BLOCK, min(n_rows, (b + 1) * _BLOCK)):
             i = rows[r]
-            s = seg[i]
-            m = collect_neighbours(nbr, ptr, i, offsets[s], offsets[s + 1], kmax, ids)
+            m = _segment_neighbours(nbr, ptr, i, seg, offsets, kmax, ids)
             incr = 100.0 / max(1, (m * (m - 1)) // 2)
             for ia in range(m):
                 p1 = ids[ia]
@@ -206,8 +217,7 @@ def spfh_kernel(xyz, nrm, nbr, ptr, kmax, seg, offsets, nb, d_pi, bc, bs):
     for b in prange(n_blocks):
         ids = np.empty(maxlen, dtype=np.int64)
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            s = seg[i]
-            m = collect_neighbours(nbr, ptr, i, offsets[s], offsets[s + 1], kmax, ids)
+            m = _segment_neighbours(nbr, ptr, i, seg, offsets, kmax, ids)
             if m < 2:
                 continue
             incr = 100.0 / (m - 1)
@@ -233,17 +243,14 @@ def fpfh_kernel(xyz, spfh, nbr, ptr, kmax, seg, offsets, rows, dest, nb, out):
     three sub-histograms scaled to sum 100 (left at 0 when empty); into
     ``out[dest[r]]`` for row ``rows[r]``.
     """
-    n_rows = rows.shape[0]
     nf = 3 * nb
-    n_blocks = (n_rows + _BLOCK - 1) // _BLOCK
-    maxlen = _longest(ptr, rows)
+    n_rows, n_blocks, maxlen = _row_blocks(ptr, rows)
     for b in prange(n_blocks):
         ids = np.empty(maxlen, dtype=np.int64)
         hist = np.zeros(nf)
         for r in range(b * _BLOCK, min(n_rows, (b + 1) * _BLOCK)):
             i = rows[r]
-            s = seg[i]
-            m = collect_neighbours(nbr, ptr, i, offsets[s], offsets[s + 1], kmax, ids)
+            m = _segment_neighbours(nbr, ptr, i, seg, offsets, kmax, ids)
             s1 = s2 = s3 = 0.0
             for t in range(m):
                 j = ids[t]
