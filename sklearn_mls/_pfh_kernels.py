@@ -181,8 +181,7 @@ def pfh_kernel(
         ids = np.empty(maxlen, dtype=np.int64)
         hist = np.zeros(nf)
         for r in range(b * _BLOCK, min(n_rows, (b + 1) * _BLOCK)):
-            i = rows[r]
-            m = _segment_neighbours(nbr, ptr, i, seg, offsets, kmax, ids)
+            m = _segment_neighbours(nbr, ptr, rows[r], seg, offsets, kmax, ids)
             incr = 100.0 / max(1, (m * (m - 1)) // 2)
             for ia in range(m):
                 p1 = ids[ia]

@@ -255,6 +255,15 @@ def add_model_args(p):
     )
 
 
+def add_training_args(p):
+    """Options of the commands that fit a model on labelled objects (``train``,
+    ``evaluate``): unit and up axis, model, segmentation, common."""
+    add_unit_arg(p, objects=True)
+    add_model_args(p)
+    add_segmentation_args(p)
+    add_common_args(p)
+
+
 # ---------------------------------------------------------------- progress
 class Progress:
     """``[k/n] step ...`` lines on stderr, with the time of each step."""
@@ -626,6 +635,11 @@ def build_model(args, classes, *, final=None):
         raise CLIError(f"--features {args.features} needs torch: {exc}") from None
     except ValueError as exc:
         raise CLIError(str(exc)) from None
+
+
+def class_counts_text(classes, counts):
+    """``"car 12, tree 30"``: each class with its number of segments."""
+    return ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
 
 
 def check_classes(y, min_per_class=1, what="training data"):

@@ -22,13 +22,11 @@ from ._common import (
     EXIT_CODES,
     HelpFormatter,
     Progress,
-    add_common_args,
-    add_model_args,
-    add_segmentation_args,
-    add_unit_arg,
+    add_training_args,
     build_model,
     build_transfer_model,
     check_classes,
+    class_counts_text,
     load_labelled,
     output_files,
 )
@@ -85,10 +83,7 @@ def add_parser(sub):
         default=None,
         help="write the report: .md (markdown), .csv (per-class table), else text",
     )
-    add_unit_arg(p, objects=True)
-    add_model_args(p)
-    add_segmentation_args(p)
-    add_common_args(p)
+    add_training_args(p)
     p.set_defaults(func=run)
     return p
 
@@ -153,10 +148,7 @@ def _evaluate(args, tmp_output):
     Xt, yt, _ = load_labelled(args.data, args, prog, n_jobs=args.n_jobs)
     classes, counts = check_classes(yt, 2, "target data" if transfer else "data")
     n_splits = min(args.n_splits, int(counts.min()))
-    prog.done(
-        f": {len(Xt)} segments; "
-        + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
-    )
+    prog.done(f": {len(Xt)} segments; {class_counts_text(classes, counts)}")
     if n_splits < args.n_splits:
         prog.say(f"      smallest class has {counts.min()} samples: {n_splits} folds")
     if transfer:

@@ -27,13 +27,11 @@ from ._common import (
     EXIT_CODES,
     HelpFormatter,
     Progress,
-    add_common_args,
-    add_model_args,
-    add_segmentation_args,
-    add_unit_arg,
+    add_training_args,
     build_model,
     build_transfer_model,
     check_classes,
+    class_counts_text,
     load_labelled,
     load_unlabelled,
     output_files,
@@ -98,10 +96,7 @@ def add_parser(sub):
         "target-only, pooled (tuned source weight), feature alignment, CORAL, "
         "TrAdaBoost and self-training; or one method",
     )
-    add_unit_arg(p, objects=True)
-    add_model_args(p)
-    add_segmentation_args(p)
-    add_common_args(p)
+    add_training_args(p)
     p.set_defaults(func=run)
     return p
 
@@ -147,10 +142,7 @@ def _train_transfer(args, tmp_output):
         prog.step(f"reading labelled {name} segments from {path}")
         X, y, info = load_labelled(path, a, prog, n_jobs=args.n_jobs)
         classes, counts = check_classes(y, 1, f"{name} data")
-        prog.done(
-            f": {len(X)} segments; "
-            + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
-        )
+        prog.done(f": {len(X)} segments; {class_counts_text(classes, counts)}")
         parts.append(X)
         labels.append(y)
         domains.append(np.full(len(X), domain))
@@ -232,7 +224,7 @@ def _train(args, tmp_output):
     )
     prog.done(
         f": {len(X)} segments, {X.n_points:,} points; "
-        + ", ".join(f"{c} {n}" for c, n in zip(classes, counts))
+        + class_counts_text(classes, counts)
     )
     model = build_model(args, classes)
     names = " -> ".join(name for name, _ in model.steps)

@@ -112,18 +112,21 @@ class ClassificationReport:
 
     _COLUMNS = ("class", "precision", "recall", "f1", "support", "correct")
 
+    def _per_class(self):
+        """``(label, precision, recall, f1, support, correct)`` of each class."""
+        return zip(
+            self.labels,
+            self.precision,
+            self.recall,
+            self.f1,
+            self.support,
+            self.correct,
+        )
+
     def rows(self):
         """Table rows: one per class, then macro avg, weighted avg and accuracy."""
         out = [
-            [str(c), p, r, f, int(s), int(k)]
-            for c, p, r, f, s, k in zip(
-                self.labels,
-                self.precision,
-                self.recall,
-                self.f1,
-                self.support,
-                self.correct,
-            )
+            [str(c), p, r, f, int(s), int(k)] for c, p, r, f, s, k in self._per_class()
         ]
         n = int(self.support.sum())
         out.append(
@@ -154,14 +157,7 @@ class ClassificationReport:
                 "support": int(s),
                 "correct": int(k),
             }
-            for c, p, r, f, s, k in zip(
-                self.labels,
-                self.precision,
-                self.recall,
-                self.f1,
-                self.support,
-                self.correct,
-            )
+            for c, p, r, f, s, k in self._per_class()
         }
         d["macro avg"] = {
             "precision": self.macro_precision,

@@ -368,15 +368,8 @@ class PredefinedTargetSplit(_BaseTargetSplitter):
             yield train, test
 
     def get_n_splits(self, X=None, y=None, groups=None, sample_domain=None):
-        """Return the number of folds (fold ids other than ``-1``).
+        """Return the number of folds: fold ids other than ``-1``.
 
-        Parameters
-        ----------
-        X, y, groups, sample_domain : object
-            Ignored, for compatibility.
-
-        Returns
-        -------
-        n_splits : int
+        The arguments are ignored, as in :meth:`TargetKFold.get_n_splits`.
         """
         return len(self.unique_folds)
