@@ -564,36 +564,42 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         Parameters
         ----------
         X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
+            The samples to classify.
 
         Returns
         -------
         y : ndarray of shape (n_samples,)
             The predicted classes.
         """
-        pred = self.decision_function(X)
-        if self.n_classes_ == 2:
-            return self.classes_.take(pred > 0, axis=0)
-        return self.classes_.take(np.argmax(pred, axis=1), axis=0)
+        return self._classes_from_decision(self.decision_function(X))
 
     def staged_predict(self, X):
-        """Yield the ensemble's predictions after each boosting round.
+        """Yield :meth:`predict` after each boosting round.
 
         Parameters
         ----------
         X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
+            As for :meth:`predict`.
 
         Yields
         ------
         y : ndarray of shape (n_samples,)
-            The predicted classes.
         """
         for pred in self.staged_decision_function(X):
-            if self.n_classes_ == 2:
-                yield np.array(self.classes_.take(pred > 0, axis=0))
-            else:
-                yield np.array(self.classes_.take(np.argmax(pred, axis=1), axis=0))
+            yield self._classes_from_decision(pred)
+
+    def _classes_from_decision(self, pred):
+        if self.n_classes_ == 2:
+            return self.classes_.take(pred > 0, axis=0)
+        return self.classes_.take(np.argmax(pred, axis=1), axis=0)
+
+    def _normalised_decision(self, pred, norm):
+        # a new array: for two classes the 1-D score, positive for classes_[1]
+        pred = pred / norm
+        if self.n_classes_ == 2:
+            pred[:, 0] *= -1
+            return pred.sum(axis=1)
+        return pred
 
     def _vote(self, estimator, w, X, classes):
         return np.where(
@@ -623,24 +629,19 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             self._vote(est, w, X, classes)
             for est, w in zip(self.estimators_, self.estimator_weights_)
         )
-        pred /= self.estimator_weights_.sum()
-        if self.n_classes_ == 2:
-            pred[:, 0] *= -1
-            return pred.sum(axis=1)
-        return pred
+        return self._normalised_decision(pred, self.estimator_weights_.sum())
 
     def staged_decision_function(self, X):
-        """Yield the decision function after each boosting round.
+        """Yield :meth:`decision_function` after each boosting round.
 
         Parameters
         ----------
         X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
+            As for :meth:`decision_function`.
 
         Yields
         ------
         score : ndarray of shape (n_samples, n_classes) or (n_samples,)
-            As :meth:`decision_function`, with the first ``t`` rounds.
         """
         check_is_fitted(self)
         X = self._check_X(X)
@@ -650,12 +651,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             norm += w
             current = self._vote(est, w, X, classes)
             pred = current if pred is None else pred + current
-            if self.n_classes_ == 2:
-                tmp = np.copy(pred)
-                tmp[:, 0] *= -1
-                yield (tmp / norm).sum(axis=1)
-            else:
-                yield pred / norm
+            yield self._normalised_decision(pred, norm)
 
     @staticmethod
     def _proba_from_decision(decision, n_classes):
@@ -672,7 +668,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         Parameters
         ----------
         X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
+            The samples to score.
 
         Returns
         -------
@@ -685,12 +681,12 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         return self._proba_from_decision(self.decision_function(X), self.n_classes_)
 
     def staged_predict_proba(self, X):
-        """Yield class probabilities after each boosting round.
+        """Yield :meth:`predict_proba` after each boosting round.
 
         Parameters
         ----------
         X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
+            As for :meth:`predict_proba`.
 
         Yields
         ------
@@ -704,17 +700,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
                 yield self._proba_from_decision(decision, self.n_classes_)
 
     def predict_log_proba(self, X):
-        """Log of :meth:`predict_proba`.
-
-        Parameters
-        ----------
-        X : {array-like, sparse matrix} of shape (n_samples, n_features)
-            The input samples.
-
-        Returns
-        -------
-        p : ndarray of shape (n_samples, n_classes)
-        """
+        """Log of :meth:`predict_proba` (same ``X``, same shape)."""
         return np.log(self.predict_proba(X))
 
     def staged_score(self, X, y, sample_weight=None):
