@@ -12,7 +12,7 @@ from sklearn.cluster import MiniBatchKMeans
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
-from ._segments import RaggedArray
+from ._segments import RaggedArray, _from_blocks, _numeric_block
 from .base import SegmentInputMixin
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
@@ -47,22 +47,14 @@ def check_descriptors(X, *, estimator=None, input_name="X", n_features=None):
     elif isinstance(X, Iterable) and not isinstance(X, (str, bytes, dict)):
         blocks = []
         for i, b in enumerate(X):
-            try:
-                a = np.asarray(b, dtype=float)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(
-                    f"{input_name}: segment {i} is not a numeric array ({exc})."
-                ) from None
+            a = _numeric_block(b, i, input_name)
             if a.ndim != 2 and not (a.ndim == 1 and a.size == 0):
                 raise ValueError(
                     f"{input_name}: segment {i} must be a 2-D array (n_descriptors, "
                     f"n_features), got shape {a.shape}."
                 )
             blocks.append(a)
-        try:
-            R = RaggedArray.from_list(blocks)
-        except ValueError as exc:
-            raise ValueError(f"{input_name}: {exc}") from None
+        R = _from_blocks(RaggedArray, blocks, input_name)
     else:
         raise TypeError(
             f"{input_name} must be a RaggedArray or a list of 2-D descriptor arrays, "

@@ -415,6 +415,24 @@ class SegmentArray(RaggedArray):
         return self._data[:, :3]
 
 
+def _numeric_block(block, i, input_name, dtype=float):
+    """``block`` (segment ``i`` of ``input_name``) as a numeric array."""
+    try:
+        return np.asarray(block, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"{input_name}: segment {i} is not a numeric array ({exc})."
+        ) from None
+
+
+def _from_blocks(cls, blocks, input_name):
+    """``cls.from_list(blocks)``, its ``ValueError`` prefixed with ``input_name``."""
+    try:
+        return cls.from_list(blocks)
+    except ValueError as exc:
+        raise ValueError(f"{input_name}: {exc}") from None
+
+
 def _bad_segment_error(input_name, i, problem, estimator):
     where = f" for {type(estimator).__name__}" if estimator is not None else ""
     return ValueError(f"{input_name}: segment {i} {problem}{where}.")
@@ -488,12 +506,7 @@ def check_segments(
         items = list(X)
         arrays = []
         for i, s in enumerate(items):
-            try:
-                a = np.asarray(s, dtype=float if dtype is None else dtype)
-            except (TypeError, ValueError) as exc:
-                raise ValueError(
-                    f"{input_name}: segment {i} is not a numeric array ({exc})."
-                ) from None
+            a = _numeric_block(s, i, input_name, float if dtype is None else dtype)
             if a.ndim != 2:
                 if a.size == 0:
                     raise _bad_segment_error(
@@ -513,10 +526,7 @@ def check_segments(
                     estimator,
                 )
             arrays.append(a)
-        try:
-            seg = SegmentArray.from_list(arrays)
-        except ValueError as exc:
-            raise ValueError(f"{input_name}: {exc}") from None
+        seg = _from_blocks(SegmentArray, arrays, input_name)
     else:
         raise TypeError(
             f"{input_name} must be a SegmentArray or a list of (n_points, d) arrays, "

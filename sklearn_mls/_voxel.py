@@ -197,6 +197,26 @@ class _GridContainer:
             yield self[i]
 
 
+class _StoredGrids(_GridContainer):
+    """Base of containers of unrotated grids held in memory (``_grid_shape``)."""
+
+    @property
+    def grid_shape(self):
+        return self._grid_shape
+
+    @property
+    def n_rotations(self):
+        return 1
+
+    @staticmethod
+    def _unrotated(indices, rotations, message):
+        """``indices`` as a flat int64 array; ``ValueError(message)`` when any
+        of ``rotations`` is not 0."""
+        if np.any(np.asarray(rotations) != 0):
+            raise ValueError(message)
+        return np.asarray(indices, dtype=np.int64).ravel()
+
+
 class LazyVoxelGrids(_GridContainer):
     """Points plus voxelisation settings; grids are made per batch.
 
@@ -255,7 +275,7 @@ class LazyVoxelGrids(_GridContainer):
         )
 
 
-class SparseVoxelGrids(_GridContainer):
+class SparseVoxelGrids(_StoredGrids):
     """Occupied voxels only: per grid, flat voxel indices and their values.
 
     Grid ``i`` has the voxels ``indices[offsets[i]:offsets[i + 1]]`` (flat
@@ -291,26 +311,18 @@ class SparseVoxelGrids(_GridContainer):
         return len(self.offsets) - 1
 
     @property
-    def grid_shape(self):
-        return self._grid_shape
-
-    @property
-    def n_rotations(self):
-        return 1
-
-    @property
     def nnz(self):
         """Number of stored (non-zero) voxels."""
         return int(self.offsets[-1])
 
     def batch(self, indices, rotations=0, n_jobs=None):
         """Dense grids of the samples ``indices`` (rotation 0 only)."""
-        if np.any(np.asarray(rotations) != 0):
-            raise ValueError(
-                "SparseVoxelGrids hold unrotated grids only; use "
-                "VoxelGridTransformer(output='lazy') for rotations."
-            )
-        idx = np.asarray(indices, dtype=np.int64).ravel()
+        idx = self._unrotated(
+            indices,
+            rotations,
+            "SparseVoxelGrids hold unrotated grids only; use "
+            "VoxelGridTransformer(output='lazy') for rotations.",
+        )
         size = int(np.prod(self._grid_shape))
         out = np.zeros((idx.size, size), dtype=np.float32)
         starts = self.offsets[idx]

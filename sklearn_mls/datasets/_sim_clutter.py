@@ -25,7 +25,7 @@ import numpy as np
 from ._sim_furniture import _building
 from ._sim_models import build_model, place
 from ._sim_parts import _B, Model, stretch_x
-from ._sim_raycast import rows_extent, transform_rows
+from ._sim_raycast import transform_rows
 
 __all__ = ["CLUTTER_KINDS", "OTHER", "build_clutter"]
 
@@ -320,8 +320,7 @@ def _vegetation(rng):
                 x, y = c + rng.normal(0, 0.3, 2)
                 b.cyl((x, y, 0), (x, y, z0 + 0.3), rng.uniform(0.03, 0.12), refl=0.3)
     rows = b.rows()
-    lo, hi = rows_extent(rows)
-    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+    return Model.from_extent(rows)
 
 
 _GROUP_OF = ("pole", "traffic_sign", "trunk", "tree", "street_light", "lamp_post")
@@ -344,8 +343,7 @@ def _group(rng):
         parts.append(transform_rows(rows, np.eye(3), (x, rng.normal(0, 0.4), 0.0)))
         x += w / 2 + rng.uniform(0.1, 1.2)
     rows = np.concatenate(parts, axis=0)
-    lo, hi = rows_extent(rows)
-    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+    return Model.from_extent(rows)
 
 
 _BUILDERS = {

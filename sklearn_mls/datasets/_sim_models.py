@@ -494,8 +494,7 @@ def _tree(rng):
     porosity = rng.uniform(0.2, 0.55)
     b.ell(pos, radii, refl=rng.uniform(0.3, 0.55), passp=porosity)
     rows = b.rows()
-    lo, hi = rows_extent(rows)
-    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+    return Model.from_extent(rows)
 
 
 def _trunk(rng):
@@ -518,8 +517,7 @@ def _trunk(rng):
         d = np.array([np.cos(a), np.sin(a), rng.uniform(0.2, 1.0)])
         b.cyl(p0, p0 + d * rng.uniform(0.2, 0.8), r0 * 0.35, r0 * 0.2, refl=bark)
     rows = b.rows()
-    lo, hi = rows_extent(rows)
-    return Model(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
+    return Model.from_extent(rows)
 
 
 #: Builder of every class in :data:`CLASSES`.

@@ -26,6 +26,7 @@ from ._sim_raycast import (
     box_rows,
     cone_rows,
     ellipsoid_rows,
+    rows_extent,
     triangle_rows,
 )
 
@@ -43,6 +44,12 @@ class Model:
         self.width = float(width)
         self.height = float(height)
         self.front_only = front_only  # seen from its +y side only (facades)
+
+    @classmethod
+    def from_extent(cls, rows):
+        """The model of ``rows`` sized by their bounding box (height: top z)."""
+        lo, hi = rows_extent(rows)
+        return cls(rows, hi[0] - lo[0], hi[1] - lo[1], hi[2])
 
 
 class _B:

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset, default_collate
 
-from .._voxel import LazyVoxelGrids, SparseVoxelGrids, _GridContainer, is_grid_source
+from .._voxel import LazyVoxelGrids, SparseVoxelGrids, _StoredGrids, is_grid_source
 
 __all__ = [
     "DenseGrids",
@@ -65,7 +65,7 @@ def flat_grid_size(n_features, min_grid=MIN_GRID):
     return g, max(g, int(min_grid))
 
 
-class DenseGrids(_GridContainer):
+class DenseGrids(_StoredGrids):
     """A grid source over an in-memory array ``(n, C, G, G, G)``.
 
     Built by :func:`as_grid_source`; a flat ``(n, f)`` array is kept flat
@@ -83,21 +83,13 @@ class DenseGrids(_GridContainer):
     def _take(self, idx):
         return DenseGrids(self.X[idx], self._grid_shape, self._flat_cube)
 
-    @property
-    def grid_shape(self):
-        return self._grid_shape
-
-    @property
-    def n_rotations(self):
-        return 1
-
     def batch(self, indices, rotations=0, n_jobs=None):
-        if np.any(np.asarray(rotations) != 0):
-            raise ValueError(
-                "rotations of in-memory grids are not exact; pass the "
-                "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead."
-            )
-        idx = np.asarray(indices, dtype=np.int64).ravel()
+        idx = self._unrotated(
+            indices,
+            rotations,
+            "rotations of in-memory grids are not exact; pass the "
+            "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead.",
+        )
         X = self.X
         if (
             type(X) is np.ndarray
