@@ -654,6 +654,7 @@ class GroundFilter(BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_points, d)
+            Points in the frame and columns of the scan given to :meth:`fit`.
 
         Returns
         -------
@@ -667,6 +668,7 @@ class GroundFilter(BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_points, d)
+            The scan, as for :meth:`fit`.
         y : None
             Ignored.
 
@@ -682,6 +684,7 @@ class GroundFilter(BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_points, d)
+            Points, as for :meth:`predict`.
 
         Returns
         -------

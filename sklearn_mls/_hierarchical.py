@@ -485,6 +485,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+            Samples with the features seen in :meth:`fit`.
 
         Returns
         -------
@@ -512,6 +513,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
+            The samples to classify.
 
         Returns
         -------

@@ -126,6 +126,7 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_points, d)
+            The scan's points as rows, x, y, z first.
         y : None
             Ignored.
 
@@ -177,6 +178,7 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
         Parameters
         ----------
         X : array-like of shape (n_points, d)
+            The scan, as for :meth:`fit` (which this calls).
 
         Returns
         -------
