@@ -28,20 +28,10 @@ Examples
 (3,)
 """
 
+from . import _split
 from ._scorer import make_target_scorer
-from ._split import (
-    PredefinedTargetSplit,
-    StratifiedTargetKFold,
-    StratifiedTargetShuffleSplit,
-    TargetKFold,
-    TargetShuffleSplit,
-)
 
-__all__ = [
-    "PredefinedTargetSplit",
-    "StratifiedTargetKFold",
-    "StratifiedTargetShuffleSplit",
-    "TargetKFold",
-    "TargetShuffleSplit",
-    "make_target_scorer",
-]
+# the splitters
+from ._split import *  # noqa: F403
+
+__all__ = [*_split.__all__, "make_target_scorer"]
