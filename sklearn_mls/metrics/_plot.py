@@ -36,6 +36,16 @@ def _axes(ax, figsize=(6, 4), projection=None):
     return fig.add_subplot(111, projection=projection)
 
 
+def _finish_line_plot(ax, xlabel, ylabel):
+    """Labels, grid and legend of a score-per-setting line plot; ``ax``."""
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.figure.tight_layout()
+    return ax
+
+
 def plot_confusion_matrix(
     y_true, y_pred, *, labels=None, normalize="true", ax=None, cmap="Blues"
 ):
@@ -116,12 +126,7 @@ def plot_accuracy_vs_vocabulary(
     ax = _axes(ax)
     for name, values in scores.items():
         ax.plot(vocabulary_sizes, values, marker="o", label=name)
-    ax.set_xlabel("vocabulary size (n_words)")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.figure.tight_layout()
-    return ax
+    return _finish_line_plot(ax, "vocabulary size (n_words)", ylabel)
 
 
 def plot_learning_curves(n_labelled, scores, *, ylabel="macro F1", ax=None):
@@ -138,12 +143,7 @@ def plot_learning_curves(n_labelled, scores, *, ylabel="macro F1", ax=None):
         if v.ndim == 2 and v.shape[1] > 1:
             std = v.std(axis=1)
             ax.fill_between(n_labelled, mean - std, mean + std, alpha=0.2)
-    ax.set_xlabel("labelled target samples per class")
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.figure.tight_layout()
-    return ax
+    return _finish_line_plot(ax, "labelled target samples per class", ylabel)
 
 
 def plot_weight_drift(estimator, *, ax=None):
