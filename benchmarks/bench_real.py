@@ -7,8 +7,11 @@ Chooses the defaults of :func:`sklearn_mls.pipeline.make_segment_classifier`
 - ``fpfh_bof``: FPFH at radii 0.25 and 0.5 m + soft bag of features (20
   words per radius);
 - ``shape``: :class:`~sklearn_mls.GlobalShapeFeatures`;
-- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (its shape part,
-  without the point count);
+- ``seg_shape``: :class:`~sklearn_mls.SegmentFeatures` shape part alone
+  (``surface_k=0``; without the point count), the former default;
+- ``seg``: :class:`~sklearn_mls.SegmentFeatures` defaults (the shape part
+  and the surface part: normals and surface variation of 20-point
+  neighbourhoods);
 - ``seg_height``: ``seg`` + height quantiles + vertical profile (8 bins);
 - ``seg_all``: ``seg_height`` + width profile of 4 slices + occupancy;
 - ``seg_fpfh``: ``seg`` + FPFH bag of features (``local="fpfh"``; not in
@@ -84,7 +87,7 @@ SIM_SHARED = {
     "tree": "tree",
     "bush": "tree",
 }
-FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg", "seg_height", "seg_all")
+FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg_shape", "seg", "seg_height", "seg_all")
 LOCAL_FEATURES = ("seg_fpfh",)
 CLASSIFIERS = {
     "rf": lambda: RandomForestClassifier(300, random_state=SEED, n_jobs=1),
@@ -115,6 +118,8 @@ class Featurizer:
                 self.local.append((d, 20, "soft"))
         if name == "shape":
             self.global_ = GlobalShapeFeatures().fit_transform(X)
+        elif name == "seg_shape":
+            self.global_ = SegmentFeatures(surface_k=0).fit_transform(X)
         elif name in ("seg", "seg_fpfh"):
             self.global_ = SegmentFeatures().fit_transform(X)
         elif name == "seg_height":

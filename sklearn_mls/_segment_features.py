@@ -11,6 +11,7 @@ from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
 from ._bof import BagOfFeaturesEncoder
+from ._normals import estimate_normals
 from ._pfh import PFHExtractor
 from ._shape import _FEATURES as _SHAPE_FEATURES
 from ._shape import _shape_features
@@ -21,6 +22,7 @@ __all__ = ["SegmentFeatures"]
 
 _QUANTILES = (0.1, 0.25, 0.5, 0.75, 0.9)
 _SLICE_FEATURES = ("std_major", "std_minor", "offset")
+_N_NORMAL_BINS = 5
 _OCCUPANCY_FEATURES = (
     "footprint_area",
     "volume",
@@ -35,21 +37,32 @@ def _ids(offsets):
     return np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
 
 
+def _segment_quantiles(values, ids, n):
+    """Quantiles ``_QUANTILES`` of ``values`` per segment id (linear
+    interpolation; 0 for a segment without values)."""
+    order = np.lexsort((values, ids))
+    v, sid = values[order], ids[order]
+    lens = np.bincount(sid, minlength=n)
+    start = np.concatenate(([0], np.cumsum(lens)[:-1]))
+    last = np.maximum(lens - 1, 0)
+    out = np.zeros((n, len(_QUANTILES)))
+    has = lens > 0
+    if not has.any():
+        return out
+    for j, q in enumerate(_QUANTILES):
+        pos = q * last[has]
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, last[has])
+        frac = pos - lo
+        s0 = start[has]
+        out[has, j] = v[s0 + lo] * (1 - frac) + v[s0 + hi] * frac
+    return out
+
+
 def _height_quantiles(z, zmin, offsets):
     """Quantiles of ``z - zmin`` per segment (linear interpolation)."""
     ids = _ids(offsets)
-    rel = z - zmin[ids]
-    v = rel[np.lexsort((rel, ids))]
-    lens = np.diff(offsets)
-    start = offsets[:-1]
-    cols = []
-    for q in _QUANTILES:
-        pos = q * (lens - 1)
-        lo = np.floor(pos).astype(np.int64)
-        hi = np.minimum(lo + 1, lens - 1)
-        frac = pos - lo
-        cols.append(v[start + lo] * (1 - frac) + v[start + hi] * frac)
-    return np.stack(cols, axis=1)
+    return _segment_quantiles(z - zmin[ids], ids, len(offsets) - 1)
 
 
 def _level(z, zmin, height, ids, n_levels):
@@ -148,22 +161,64 @@ def _occupancy(xyz, zmin, height, offsets, cell):
     return np.stack([area, volume, area / rect, volume / box, n_levels * 1.0], 1)
 
 
+def _surface_features(seg, k, n_jobs):
+    """Local surface shape of each segment, from PCA of point neighbourhoods.
+
+    For every point, the covariance of its ``k`` nearest points of the same
+    segment gives a normal and the surface variation ``l0 / (l0 + l1 +
+    l2)`` (:func:`~sklearn_mls.estimate_normals`). Per segment: the share of
+    points in 5 equal bins of ``|n_z|`` (0 = a wall, 1 = a roof) and their
+    mean, then the quantiles and the mean of the surface variation (near 0
+    on a car's panels, larger in foliage). Points whose neighbourhood has
+    fewer than 3 points are left out; a segment with none gets zeros.
+    Counts of neighbours, not radii, so the measure adapts to the point
+    density (a near object is sampled far more densely than a far one).
+    """
+    off = np.asarray(seg.offsets, dtype=np.int64)
+    n = len(off) - 1
+    normals, curv = estimate_normals(
+        seg, k=k, orient="up", return_curvature=True, n_jobs=n_jobs
+    )
+    ids = _ids(off)
+    ok = np.isfinite(curv) & np.isfinite(normals[:, 2])
+    ids, nz, curv = ids[ok], np.abs(normals[ok, 2]), curv[ok]
+    cnt = np.bincount(ids, minlength=n).astype(np.float64)
+    safe = np.where(cnt > 0, cnt, 1.0)
+    b = np.minimum((nz * _N_NORMAL_BINS).astype(np.int64), _N_NORMAL_BINS - 1)
+    hist = np.bincount(ids * _N_NORMAL_BINS + b, minlength=n * _N_NORMAL_BINS).reshape(
+        n, _N_NORMAL_BINS
+    )
+    return np.column_stack(
+        [
+            hist / safe[:, None],
+            np.bincount(ids, nz, minlength=n) / safe,
+            _segment_quantiles(curv, ids, n),
+            np.bincount(ids, curv, minlength=n) / safe,
+        ]
+    )
+
+
 # -------------------------------------------------------------- estimator
 class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     """Describe each segment by global shape, profiles and local descriptors.
 
     The union of what classifies street objects from mobile lidar, each part
     switchable and each usable on its own (coordinates in metres, z up). The
-    default is the global shape part alone: in ``benchmarks/bench_real.py``
-    the other parts gained nothing on real mobile lidar (LiDARNet) and lost
-    in transfer between scanners (airborne DALES to LiDARNet, simulated to
-    real), where the height and width profiles of one viewpoint do not
-    carry over; they help within one airborne or simulated data set and
-    are options:
+    default is the global shape part and the surface part: in
+    ``benchmarks/bench_real.py`` the surface part lifted real mobile lidar
+    (LiDARNet) and simulated-to-real transfer, while the other parts gained
+    nothing on LiDARNet and lost in transfer between scanners (airborne
+    DALES to LiDARNet, simulated to real), where the height and width
+    profiles of one viewpoint do not carry over; they help within one
+    airborne or simulated data set and are options:
 
     - ``shape``: the global shape features of
       :class:`~sklearn_mls.GlobalShapeFeatures` (height, principal
       horizontal extents, eigenvalue features, verticality, ...).
+    - ``surface_k``: local surface shape from PCA normals of each point's
+      ``surface_k`` nearest neighbours: the distribution of ``|n_z|`` (walls,
+      roofs) and quantiles of the surface variation (smooth panels against
+      foliage). Neighbour counts, not radii, so it adapts to the density.
     - ``height_quantiles``: heights above the segment's lowest point at
       which 10, 25, 50, 75 and 90 % of its points lie (metres).
     - ``height_bins``: the vertical profile, the share of points in that
@@ -193,6 +248,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Include the global shape features.
     with_count : bool, default=False
         Include ``log_n_points`` among the shape features.
+    surface_k : int, default=20
+        Neighbours of the surface part (at least 3); 0 leaves it out.
     height_quantiles : bool, default=False
         Include the height quantiles.
     height_bins : int, default=0
@@ -234,8 +291,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     Notes
     -----
     Segments need at least 1 point (fewer raise ``ValueError`` naming the
-    segment); with fewer than 3 points the eigenvalue features are 0 and
-    the local histograms are 0. Columns after ``x, y, z`` are ignored.
+    segment); with fewer than 3 points the eigenvalue and surface features
+    are 0 and the local histograms are 0. Columns after ``x, y, z`` are ignored.
 
     Examples
     --------
@@ -246,13 +303,13 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     >>> bush = rng.normal(size=(200, 3)) * [0.6, 0.5, 0.4]
     >>> F = SegmentFeatures().fit_transform([pole, bush])
     >>> F.shape
-    (2, 10)
+    (2, 22)
     >>> SegmentFeatures(height_quantiles=True, height_bins=8, n_slices=4,
     ...                 occupancy=True).fit([pole, bush]).n_features_out_
-    40
+    52
     >>> SegmentFeatures(local="fpfh", n_words=4, random_state=0).fit(
     ...     [pole, bush]).n_features_out_
-    18
+    30
     """
 
     _segment_translation_invariant = True
@@ -261,6 +318,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     _parameter_constraints = {
         "shape": ["boolean"],
         "with_count": ["boolean"],
+        "surface_k": [Interval(numbers.Integral, 0, None, closed="left")],
         "height_quantiles": ["boolean"],
         "height_bins": [Interval(numbers.Integral, 0, None, closed="left")],
         "n_slices": [Interval(numbers.Integral, 0, None, closed="left")],
@@ -280,6 +338,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         *,
         shape=True,
         with_count=False,
+        surface_k=20,
         height_quantiles=False,
         height_bins=0,
         n_slices=0,
@@ -295,6 +354,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     ):
         self.shape = shape
         self.with_count = with_count
+        self.surface_k = surface_k
         self.height_quantiles = height_quantiles
         self.height_bins = height_bins
         self.n_slices = n_slices
@@ -343,6 +403,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
 
     def _fit(self, X, return_features=False):
         seg = self._validate_segments(X)
+        if 0 < self.surface_k < 3:
+            raise ValueError(
+                f"surface_k must be 0 (no surface part) or at least 3 neighbours, "
+                f"got {self.surface_k}."
+            )
         radii = self._check_radii()
         parts = [self._global(seg)] if return_features else []
         self.local_extractors_ = []
@@ -372,7 +437,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         if not names:
             raise ValueError(
                 "SegmentFeatures: every part is switched off; enable at least one "
-                "of shape, height_quantiles, height_bins, n_slices, occupancy, local."
+                "of shape, surface_k, height_quantiles, height_bins, n_slices, "
+                "occupancy, local."
             )
         self.feature_names_out_ = np.asarray(names, dtype=object)
         self.n_features_out_ = len(names)
@@ -417,6 +483,8 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         parts = []
         if self.shape:
             parts.append(_shape_features(xyz, off, self.with_count))
+        if self.surface_k and n:
+            parts.append(_surface_features(seg, int(self.surface_k), self.n_jobs))
         need_z = (
             self.height_quantiles or self.height_bins or self.n_slices or self.occupancy
         )
@@ -446,6 +514,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 for f in _SHAPE_FEATURES
                 if self.with_count or f != "log_n_points"
             ]
+        if self.surface_k:
+            names += [f"surface_nz_bin_{i}" for i in range(_N_NORMAL_BINS)]
+            names += ["surface_nz_mean"]
+            names += [f"surface_curv_q{round(q * 100):02d}" for q in _QUANTILES]
+            names += ["surface_curv_mean"]
         if self.height_quantiles:
             names += [f"height_q{round(q * 100):02d}" for q in _QUANTILES]
         names += [f"height_bin_{i}" for i in range(self.height_bins)]

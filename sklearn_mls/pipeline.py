@@ -35,8 +35,9 @@ def make_feature_steps(
     ----------
     features : {"auto", "pfh", "shape", "voxnet"}, default="auto"
         ``"auto"``: :class:`~sklearn_mls.SegmentFeatures` with its defaults
-        (its global shape part: the measured best on real mobile lidar and
-        the most robust across scanners, and as fast as ``"shape"``).
+        (its global shape part and its surface part, the normals and surface
+        variation of 20-point neighbourhoods: the measured best on real
+        mobile lidar and in simulated-to-real transfer).
         ``"pfh"``: the thesis' exact path, PFH
         with ``k=6`` neighbours and 5 bins (:class:`~sklearn_mls.PFHExtractor`)
         then a hard bag of features of ``n_words`` words

@@ -55,19 +55,24 @@ def test_fit_transform_equals_fit_then_transform(objects):
 
 def test_shape_part_reuses_global_shape_features(objects):
     X, _ = objects
-    only = SegmentFeatures()  # the default: the shape part alone
-    np.testing.assert_allclose(
-        only.fit_transform(X), GlobalShapeFeatures(with_count=False).fit_transform(X)
-    )
+    shape = GlobalShapeFeatures(with_count=False).fit_transform(X)
+    only = SegmentFeatures(surface_k=0)  # the shape part alone
+    np.testing.assert_allclose(only.fit_transform(X), shape)
+    # the default: the shape part first, then the surface part
+    default = SegmentFeatures().fit(X)
+    np.testing.assert_allclose(default.transform(X)[:, : shape.shape[1]], shape)
+    assert default.get_feature_names_out()[shape.shape[1]] == "surface_nz_bin_0"
 
 
 @pytest.mark.parametrize(
     "params, width",
     [
-        ({"shape": False, "height_quantiles": True}, 5),
+        ({"shape": False, "surface_k": 0, "height_quantiles": True}, 5),
+        ({"shape": False}, 12),
         (
             {
                 "shape": False,
+                "surface_k": 0,
                 "height_quantiles": False,
                 "n_slices": 0,
                 "occupancy": False,
@@ -78,6 +83,7 @@ def test_shape_part_reuses_global_shape_features(objects):
         (
             {
                 "shape": False,
+                "surface_k": 0,
                 "height_quantiles": False,
                 "height_bins": 0,
                 "occupancy": False,
@@ -88,6 +94,7 @@ def test_shape_part_reuses_global_shape_features(objects):
         (
             {
                 "shape": False,
+                "surface_k": 0,
                 "height_quantiles": False,
                 "height_bins": 0,
                 "n_slices": 0,
@@ -107,6 +114,7 @@ def test_local_part_on_its_own(objects):
     X, _ = objects
     est = SegmentFeatures(
         shape=False,
+        surface_k=0,
         height_quantiles=False,
         height_bins=0,
         n_slices=0,
@@ -145,6 +153,33 @@ def test_order_rotation_translation_invariance(objects):
         # cell boundary may fall on either side after a rotation
         np.testing.assert_allclose(Fr[:, ~occ], F[:, ~occ], rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(Fr[:, occ], F[:, occ], rtol=0.05)
+
+
+def test_surface_part_tells_walls_roofs_and_foliage():
+    rng = np.random.default_rng(3)
+    wall = np.c_[
+        rng.uniform(0, 4, 400), rng.normal(0, 0.005, 400), rng.uniform(0, 2, 400)
+    ]
+    roof = np.c_[
+        rng.uniform(0, 4, 400), rng.uniform(0, 2, 400), rng.normal(1, 0.005, 400)
+    ]
+    bush = rng.normal(size=(400, 3)) * 0.6
+    tiny = np.zeros((2, 3))  # too few points for a neighbourhood: zeros
+    est = SegmentFeatures(shape=False, surface_k=10).fit([wall, roof, bush])
+    names = list(est.get_feature_names_out())
+    F = est.transform([wall, roof, bush, tiny])
+    bins = F[:, [names.index(f"surface_nz_bin_{i}") for i in range(5)]]
+    np.testing.assert_allclose(bins[:3].sum(axis=1), 1.0)
+    assert bins[0, 0] > 0.95 and bins[1, 4] > 0.95  # wall normals level, roof up
+    curv = F[:, names.index("surface_curv_q50")]
+    assert curv[0] < 0.01 and curv[1] < 0.01 and curv[2] > 0.1
+    np.testing.assert_array_equal(F[3], 0.0)
+
+
+def test_surface_k_must_give_a_neighbourhood(objects):
+    X, _ = objects
+    with pytest.raises(ValueError, match="surface_k must be 0"):
+        SegmentFeatures(surface_k=2).fit(X)
 
 
 def test_density_robust_occupancy():
@@ -224,6 +259,7 @@ def test_bad_parameters():
     with pytest.raises(ValueError, match="every part is switched off"):
         SegmentFeatures(
             shape=False,
+            surface_k=0,
             height_quantiles=False,
             height_bins=0,
             n_slices=0,
