@@ -65,6 +65,19 @@ def make_model(random_state=0):
     return make_segment_classifier(random_state=random_state, n_jobs=2)
 
 
+def make_shape_only_model(random_state=0):
+    """The former default: the same model with the shape part alone (no
+    surface part), the peer of the default in the same run."""
+    model = make_model(random_state)
+    model.set_params(segmentfeatures__surface_k=0)
+    return model
+
+
+# extra models scored on the CLI-default training set of every seed
+PEER_MODELS = {"former default (shape part only)": make_shape_only_model}
+PEER_VARIANT = "cli-default (other x5)"
+
+
 # ------------------------------------------------------------------ real data
 def real_frames():
     """(name, points, is_vehicle, evaluated-mask) of every real street frame."""
@@ -212,6 +225,16 @@ def lidarnet_cv(data, seed):
 
 
 # --------------------------------------------------------------------- main
+def _score_model(model, segged):
+    """Per-frame vehicle scores of a fitted model."""
+    r = {}
+    for name, _xyz, is_veh, keep, segments, index, _p in segged:
+        pred = model.predict(segments) if len(segments) else np.zeros(0)
+        seg_veh = np.isin(pred, VEHICLE_CLASSES)
+        r[name] = score_frame(seg_veh, index, is_veh, keep)
+    return r
+
+
 def _pooled(scores):
     tp = sum(v[2] for v in scores)
     fp = sum(v[3] for v in scores)
@@ -303,12 +326,11 @@ def main(argv=None):
         for seed in seeds:
             X, y = simulate(n, VARIANTS[var], seed)
             model = make_model(seed).fit(X, y)
-            r = {}
-            for name, _xyz, is_veh, keep, segments, index, _p in segged:
-                pred = model.predict(segments) if len(segments) else np.zeros(0)
-                seg_veh = np.isin(pred, VEHICLE_CLASSES)
-                r[name] = score_frame(seg_veh, index, is_veh, keep)
-            rows[var].append(r)
+            rows[var].append(_score_model(model, segged))
+            if var == PEER_VARIANT:
+                for peer, make in PEER_MODELS.items():
+                    rows.setdefault(peer, [])
+                    rows[peer].append(_score_model(make(seed).fit(X, y), segged))
             if ln is not None and seed == seeds[0]:
                 ln_rows[var] = lidarnet_scores(model, ln)
         times[var] = time.perf_counter() - t1

@@ -13,6 +13,7 @@ from sklearn.utils.validation import check_is_fitted
 from ._bof import BagOfFeaturesEncoder
 from ._normals import estimate_normals
 from ._pfh import PFHExtractor
+from ._segments import SegmentArray
 from ._shape import _FEATURES as _SHAPE_FEATURES
 from ._shape import _shape_features
 from .base import SegmentInputMixin
@@ -161,7 +162,31 @@ def _occupancy(xyz, zmin, height, offsets, cell):
     return np.stack([area, volume, area / rect, volume / box, n_levels * 1.0], 1)
 
 
-def _surface_features(seg, k, n_jobs):
+def _even_subsample(seg, max_points):
+    """Every ``m``-th point of each segment larger than ``max_points``.
+
+    Points are taken in their ``(x, y, z)`` lexicographic order within the
+    segment, with the stride ``m = ceil(n / max_points)``: the choice depends
+    on the points, not on their order in the input, and keeps between
+    ``max_points / 2`` and ``max_points`` of them. Smaller segments are kept
+    whole.
+    """
+    off = np.asarray(seg.offsets, dtype=np.int64)
+    lens = np.diff(off)
+    if not np.any(lens > max_points):
+        return seg
+    ids = _ids(off)
+    xyz = seg.points[:, :3]
+    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], ids))
+    rank = np.arange(len(order)) - off[:-1][ids[order]]
+    stride = -(-lens // max_points)  # ceil
+    keep = np.sort(order[rank % stride[ids[order]] == 0])
+    counts = np.bincount(ids[keep], minlength=len(lens))
+    new_off = np.concatenate(([0], np.cumsum(counts)))
+    return SegmentArray(seg.points[keep], new_off, seg.columns)
+
+
+def _surface_features(seg, k, max_points, n_jobs):
     """Local surface shape of each segment, from PCA of point neighbourhoods.
 
     For every point, the covariance of its ``k`` nearest points of the same
@@ -173,7 +198,12 @@ def _surface_features(seg, k, n_jobs):
     fewer than 3 points are left out; a segment with none gets zeros.
     Counts of neighbours, not radii, so the measure adapts to the point
     density (a near object is sampled far more densely than a far one).
+    A segment of more than ``max_points`` points is described by an even
+    subsample of about that many (:func:`_even_subsample`), which bounds
+    the cost on dense scans.
     """
+    if max_points:
+        seg = _even_subsample(seg, max_points)
     off = np.asarray(seg.offsets, dtype=np.int64)
     n = len(off) - 1
     normals, curv = estimate_normals(
@@ -250,6 +280,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         Include ``log_n_points`` among the shape features.
     surface_k : int, default=20
         Neighbours of the surface part (at least 3); 0 leaves it out.
+    surface_max_points : int or None, default=2048
+        The surface part of a segment with more points is computed on an
+        even subsample of about this many (its cost is linear in the
+        points; dense near objects of a scan have tens of thousands).
+        ``None``: every point.
     height_quantiles : bool, default=False
         Include the height quantiles.
     height_bins : int, default=0
@@ -319,6 +354,10 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "shape": ["boolean"],
         "with_count": ["boolean"],
         "surface_k": [Interval(numbers.Integral, 0, None, closed="left")],
+        "surface_max_points": [
+            Interval(numbers.Integral, 1, None, closed="left"),
+            None,
+        ],
         "height_quantiles": ["boolean"],
         "height_bins": [Interval(numbers.Integral, 0, None, closed="left")],
         "n_slices": [Interval(numbers.Integral, 0, None, closed="left")],
@@ -339,6 +378,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         shape=True,
         with_count=False,
         surface_k=20,
+        surface_max_points=2048,
         height_quantiles=False,
         height_bins=0,
         n_slices=0,
@@ -355,6 +395,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         self.shape = shape
         self.with_count = with_count
         self.surface_k = surface_k
+        self.surface_max_points = surface_max_points
         self.height_quantiles = height_quantiles
         self.height_bins = height_bins
         self.n_slices = n_slices
@@ -484,7 +525,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         if self.shape:
             parts.append(_shape_features(xyz, off, self.with_count))
         if self.surface_k and n:
-            parts.append(_surface_features(seg, int(self.surface_k), self.n_jobs))
+            parts.append(
+                _surface_features(
+                    seg, int(self.surface_k), self.surface_max_points, self.n_jobs
+                )
+            )
         need_z = (
             self.height_quantiles or self.height_bins or self.n_slices or self.occupancy
         )

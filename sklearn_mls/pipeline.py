@@ -213,7 +213,7 @@ def make_segment_classifier(
         (novelty rule with its defaults, no probability threshold): segments
         far from every training segment in feature space get ``"unknown"``.
         Measured in 5-fold cross-validation on real LiDARNet objects, it
-        rejected none of them (macro-F1 unchanged, 0.957).
+        rejected none of them (macro-F1 unchanged, 0.970).
 
     Returns
     -------

@@ -176,6 +176,31 @@ def test_surface_part_tells_walls_roofs_and_foliage():
     np.testing.assert_array_equal(F[3], 0.0)
 
 
+def test_surface_part_of_large_segments_uses_an_even_subsample():
+    from sklearn_mls._segment_features import _even_subsample
+
+    rng = np.random.default_rng(4)
+    big = rng.normal(size=(5000, 3))
+    small = rng.normal(size=(300, 3))
+    X = SegmentArray.from_list([big, small])
+    sub = _even_subsample(X, 1024)
+    lens = np.diff(sub.offsets)
+    assert 512 <= lens[0] <= 1024 and lens[1] == 300
+    # the same points whatever the input order
+    shuffled = SegmentArray.from_list([big[rng.permutation(5000)], small])
+    again = _even_subsample(shuffled, 1024)
+    key = np.lexsort(sub.points[: lens[0]].T)
+    key2 = np.lexsort(again.points[: lens[0]].T)
+    np.testing.assert_array_equal(
+        sub.points[: lens[0]][key], again.points[: lens[0]][key2]
+    )
+    est = SegmentFeatures(shape=False, surface_max_points=1024).fit(X)
+    np.testing.assert_allclose(est.transform(shuffled), est.transform(X))
+    # segments under the cap are described by every point
+    full = SegmentFeatures(shape=False, surface_max_points=None).fit(X)
+    np.testing.assert_allclose(full.transform(X)[1], est.transform(X)[1])
+
+
 def test_surface_k_must_give_a_neighbourhood(objects):
     X, _ = objects
     with pytest.raises(ValueError, match="surface_k must be 0"):
