@@ -14,6 +14,7 @@ estimator converts its metric parameters with its ``unit`` parameter.
 
 from __future__ import annotations
 
+import copy
 from numbers import Integral, Real
 
 import numpy as np
@@ -707,7 +708,33 @@ def _xy_z(X):
     return np.asarray(X[:, :2], dtype=np.float64), np.asarray(X[:, 2], dtype=np.float64)
 
 
-def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, verbose=0):
+def _predict_bucket(key, gf, buckets):
+    """Scan indices and ground flags of one bucket's points."""
+    xyz, idx = buckets.read(key)
+    return idx, gf._predict(xyz[:, :2], xyz[:, 2]) == 1
+
+
+def _predict_tile(t, gf, buckets, layout):
+    """Scan indices and ground flags of the points of one terrain tile,
+    built from the points within its context (``layout``: origin, raster
+    shape, tile, cell, terrain arguments, margin in cells)."""
+    origin, shape, tile, cell, kw, margin = layout
+    start = origin + np.asarray(t) * tile * cell
+    xyz, idx = buckets.load(
+        start - (margin + 1) * cell, start + (tile + margin + 1) * cell
+    )
+    if not idx.size:
+        return idx, np.zeros(0, dtype=bool)
+    cells = np.column_stack(cell_index(xyz[:, :2], origin, cell, shape))
+    core = np.all(cells // tile == tuple(t), axis=1)
+    if not core.any():
+        return idx[core], np.zeros(0, dtype=bool)
+    g = copy.copy(gf)  # the shared filter is left as it is (threads)
+    g.tiles_ = fit_tiles(cells, xyz[:, 2], shape, tile, cell, kw, only=[tuple(t)])
+    return idx[core], g._predict(xyz[core, :2], xyz[core, 2]) == 1
+
+
+def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, mapper=None, verbose=0):
     """Fit ``ground_filter`` to points held in buckets and label them, out of core.
 
     The layout is the one :meth:`GroundFilter.fit` chooses for the whole scan:
@@ -720,19 +747,28 @@ def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, verbose=0):
     ----------
     ground_filter : GroundFilter
         Fitted in place (its parameters are validated; ``labels_`` and
-        ``n_features_in_`` are not set).
+        ``n_features_in_`` are not set; with tiles, only ``cell_``).
     buckets : object
         The scan's points: ``counts`` (a mapping whose keys are the buckets),
         ``read(key)`` (points ``(n, 3)`` and their indices in the scan),
         ``bounds(key)`` (x-y corners of a bucket) and ``load(lo, hi)`` (the
-        points in an x-y box, with their indices).
+        points in an x-y box, with their indices); picklable for a
+        distributed ``mapper``.
     lo, hi : ndarrays of shape (3,)
         Lower and upper corners of the whole scan.
-    out : ndarray of bool, shape (n_points,)
-        Receives the ground flag of every point, by scan index.
+    out : array of bool, shape (n_points,)
+        Receives the ground flag of every point, by scan index
+        (``out[idx] = flags``).
+    mapper : callable, default=None
+        Runs the per-bucket labelling and the tiles:
+        ``mapper(func, items, *shared)`` yields ``func(item, *shared)`` in
+        order (see :mod:`sklearn_mls.utils._dask`); ``None``: in this process.
     verbose : int, default=0
         Progress bars.
     """
+    from .utils._dask import local_map
+
+    mapper = mapper or local_map
     gf = ground_filter
     gf._validate_params()
     origin = lo[:2]
@@ -752,9 +788,11 @@ def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, verbose=0):
             zmin, zmax, cell, **kw
         )
         del zmin, zmax
-        for key in progress(keys, verbose=verbose, desc="ground"):
-            xyz, idx = buckets.read(key)
-            out[idx] = gf._predict(xyz[:, :2], xyz[:, 2]) == 1
+        done = mapper(_predict_bucket, keys, gf, buckets)
+        for idx, flags in progress(
+            done, verbose=verbose, desc="ground", total=len(keys)
+        ):
+            out[idx] = flags
         return
     margin = terrain_margin(cell, kw["max_window"])
     # the tiles holding points: those the non-empty buckets overlap
@@ -766,16 +804,10 @@ def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, verbose=0):
         tiles.update(
             (tx, ty) for tx in range(t0[0], t1[0] + 1) for ty in range(t0[1], t1[1] + 1)
         )
-    for tx, ty in progress(sorted(tiles), verbose=verbose, desc="ground tiles"):
-        start = origin + np.array([tx, ty]) * tile * cell
-        xyz, idx = buckets.load(
-            start - (margin + 1) * cell, start + (tile + margin + 1) * cell
-        )
-        if not idx.size:
-            continue
-        cells = np.column_stack(cell_index(xyz[:, :2], origin, cell, shape))
-        core = np.all(cells // tile == (tx, ty), axis=1)
-        if not core.any():
-            continue
-        gf.tiles_ = fit_tiles(cells, xyz[:, 2], shape, tile, cell, kw, only=[(tx, ty)])
-        out[idx[core]] = gf._predict(xyz[core, :2], xyz[core, 2]) == 1
+    layout = (origin, shape, tile, cell, kw, margin)
+    done = mapper(_predict_tile, sorted(tiles), gf, buckets, layout)
+    for idx, flags in progress(
+        done, verbose=verbose, desc="ground tiles", total=len(tiles)
+    ):
+        if idx.size:
+            out[idx] = flags

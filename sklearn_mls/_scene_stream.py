@@ -53,7 +53,7 @@ from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
 from .utils._progress import progress
 
-__all__ = ["segment_las"]
+__all__ = ["segment_las", "label_scan", "ScanLabels", "DiskVector"]
 
 _RECORD = np.dtype([("x", "f8"), ("y", "f8"), ("z", "f8"), ("i", "i8")])
 
@@ -137,25 +137,99 @@ def _disk_array(path, shape, dtype=np.float64):
     return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
 
 
+class DiskVector:
+    """A per-point array in a ``.npy`` file, mapped only while it is read or
+    written, so its pages leave this process' memory after each access (the
+    file, not the process, holds the scan's per-point state). Picklable: a
+    worker sharing the file system opens the same file."""
+
+    def __init__(self, path, shape, dtype, fill=0):
+        self.path, self.dtype = str(path), np.dtype(dtype)
+        self.shape = tuple(int(v) for v in np.atleast_1d(shape))
+        self._empty = np.full(self.shape, fill, dtype=self.dtype)[:0]
+        if not self._empty.size and 0 in self.shape:
+            return
+        m = np.lib.format.open_memmap(
+            self.path, mode="w+", dtype=self.dtype, shape=self.shape
+        )
+        offset = m.offset
+        del m  # a new file reads as zeros; other fills are written in blocks
+        if fill:
+            n = int(np.prod(self.shape))
+            block = np.full(min(n, 1 << 20), fill, dtype=self.dtype)
+            with open(self.path, "r+b") as f:
+                f.seek(offset)
+                for a in range(0, n, block.size):
+                    block[: min(block.size, n - a)].tofile(f)
+
+    def _map(self, mode):
+        if 0 in self.shape:
+            return np.zeros(self.shape, dtype=self.dtype)
+        return np.load(self.path, mmap_mode=mode)
+
+    def __len__(self):
+        return self.shape[0]
+
+    def __getitem__(self, key):
+        m = self._map("r")
+        out = np.array(m[key])
+        del m
+        return out
+
+    def __setitem__(self, key, value):
+        m = self._map("r+")
+        m[key] = value
+        m.flush()
+        del m
+
+    def count_nonzero(self, block=1 << 22):
+        """Non-zero entries, read in blocks of rows."""
+        return int(
+            sum(
+                np.count_nonzero(self[a : a + block])
+                for a in range(0, self.shape[0], block)
+            )
+        )
+
+
+def _bucket_components(key, buckets, ground, radii):
+    """One bucket's non-ground points and their radius-graph components at
+    each link distance: ``(index, [(labels, k, stats, strip), ...])``, with
+    ``strip`` the points within the link distance of the bucket's border."""
+    xyz, idx = buckets.read(key)
+    rest = ~ground[idx]
+    if not rest.any():
+        return idx[:0], []
+    xyz, idx = xyz[rest], idx[rest]
+    lo, hi = buckets.bounds(key)
+    parts = []
+    for radius in radii:
+        labels, k = radius_components(xyz, radius)
+        eps = radius + 1e-9 * max(float(np.max(hi - lo)), 1.0) + 1e-12
+        near = np.any((xyz[:, :2] - lo <= eps) | (hi - xyz[:, :2] <= eps), axis=1)
+        stats = component_stats(labels, xyz, k, idx)
+        parts.append((labels, k, stats, (xyz[near], labels[near])))
+    return idx, parts
+
+
 class _Components:
     """Radius-graph components over all buckets, at one link distance."""
 
     def __init__(self, radius, n_points, folder, name):
         self.radius = float(radius)
-        self.comp = _disk_array(Path(folder) / f"{name}.npy", (n_points,), np.int64)
-        self.comp[:] = -1
+        self.comp = DiskVector(
+            Path(folder) / f"{name}.npy", n_points, np.int64, fill=-1
+        )
         self.n = 0
         self.stats = []
         self.strip_xyz, self.strip_comp = [], []
 
-    def add(self, xyz, index, lo, hi):
-        labels, k = radius_components(xyz, self.radius)
+    def add(self, index, labels, k, stats, strip):
+        """One bucket's components (from :func:`_bucket_components`)."""
         self.comp[index] = labels + self.n
-        self.stats.append(component_stats(labels, xyz, k, index))
-        eps = self.radius + 1e-9 * max(float(np.max(hi - lo)), 1.0) + 1e-12
-        near = np.any((xyz[:, :2] - lo <= eps) | (hi - xyz[:, :2] <= eps), axis=1)
-        self.strip_xyz.append(xyz[near])
-        self.strip_comp.append(labels[near] + self.n)
+        self.stats.append(stats)
+        self.strip_xyz.append(strip[0])
+        self.strip_comp.append(strip[1] + self.n)
         self.n += k
 
     def finish(self):
@@ -182,7 +256,7 @@ class _Components:
         self.strip_xyz = self.strip_comp = self.stats = None
 
     def roots(self, start, stop):
-        c = np.asarray(self.comp[start:stop])
+        c = self.comp[start:stop]
         if self.n == 0:
             return c
         return np.where(c >= 0, self.root[np.maximum(c, 0)], -1)
@@ -279,9 +353,71 @@ def _segment(
     chunk_size, bucket_size, work, verbose,
 ):  # fmt: skip
     """:func:`segment_las` with its outputs' temporaries and work folder."""
-    from .datasets._io import iter_las_chunks
+    labelled = label_scan(
+        path, ground_filter, seg, work,
+        chunk_size=chunk_size, bucket_size=bucket_size, verbose=verbose,
+    )  # fmt: skip
+    return _write(
+        path, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
+    )
 
+
+class ScanLabels:
+    """Ground flag and segment of every point of a streamed scan, on disk.
+
+    Made by :func:`label_scan`. ``n`` points, ``header`` (of the scan),
+    ``n_segments``; ``ground[a:b]`` and :meth:`segments_of` read a block of
+    points in file order; :meth:`sizes` gives every segment's point count.
+    """
+
+    def __init__(self, header, ground, comps, rank, over, n_seg):
+        self.header, self.ground = header, ground
+        self.comps, self.rank, self.over = comps, rank, over
+        self.n, self.n_segments = len(ground), int(n_seg)
+
+    def segments_of(self, start, stop):
+        """Segment of the points ``start .. stop - 1`` (-1: none)."""
+        if self.n_segments == 0:
+            return np.full(stop - start, -1, dtype=np.int64)
+        c1 = self.comps[0].roots(start, stop)
+        out = np.where(c1 >= 0, self.rank[np.maximum(c1, 0)], -1)
+        if len(self.comps) > 1:
+            # points of oversized components take their refined part
+            c2 = self.comps[1].roots(start, stop)
+            split = (c1 >= 0) & self.over[np.maximum(c1, 0)]
+            out = np.where(split, self.rank[self.comps[0].n + np.maximum(c2, 0)], out)
+        return out
+
+    def sizes(self, block):
+        """Point count of every segment (one pass over the labels, in blocks)."""
+        sizes = np.zeros(max(self.n_segments, 1), dtype=np.int64)
+        for a in range(0, self.n, block):
+            s = self.segments_of(a, min(a + block, self.n))
+            sizes += np.bincount(s[s >= 0], minlength=sizes.size)
+        return sizes[: self.n_segments]
+
+
+def label_scan(
+    path, ground_filter, segmenter, work, *,
+    chunk_size=2_000_000, bucket_size=50.0, mapper=None, verbose=0,
+):  # fmt: skip
+    """Ground flag and segment of every point of a LAS/LAZ scan, out of core.
+
+    Stages 1-4 of :func:`segment_las` (spill, ground, components, rules)
+    with the spill files and per-point state in the folder ``work`` (which
+    the caller removes). ``segmenter`` is validated, not cloned;
+    ``mapper`` (see :mod:`sklearn_mls.utils._dask`) runs the ground filter's
+    buckets or tiles and the buckets' components, e.g. on a dask cluster
+    sharing ``work``'s file system. Returns a :class:`ScanLabels`.
+    """
+    from .datasets._io import iter_las_chunks
+    from .utils._dask import local_map
+
+    mapper = mapper or local_map
+    seg = segmenter
+    seg._validate_params()
     unit = float(seg.unit)
+    work = Path(work)
     # ------------------------------------------------------------ spill
     buckets = _Buckets(work, float(bucket_size) / unit)
     lo, hi, n, header = np.full(3, np.inf), np.full(3, -np.inf), 0, None
@@ -296,31 +432,26 @@ def _segment(
         n, header = chunk.stop, chunk.header
     if n == 0:
         raise ValueError(f"{path}: the scan has no points")
-    ground = _disk_array(work / "ground.npy", (n,), bool)
+    ground = DiskVector(work / "ground.npy", n, bool)
     if not isinstance(ground_filter, str):
         fit_predict_buckets(
-            clone(ground_filter), buckets, lo, hi, ground, verbose=verbose
-        )
+            clone(ground_filter), buckets, lo, hi, ground, mapper=mapper,
+            verbose=verbose,
+        )  # fmt: skip
     # ------------------------------------------------------- components
     comps = [_Components(float(seg.max_distance) / unit, n, work, "comp")]
     if seg.refine:
         comps.append(_Components(float(seg.refine_distance) / unit, n, work, "refined"))
-    for key in progress(sorted(buckets.counts), verbose=verbose, desc="segment"):
-        xyz, idx = buckets.read(key)
-        rest = ~ground[idx]
-        if not rest.any():
-            continue
-        b_lo, b_hi = buckets.bounds(key)
-        for c in comps:
-            c.add(xyz[rest], idx[rest], b_lo, b_hi)
+    keys = sorted(buckets.counts)
+    radii = [c.radius for c in comps]
+    done = mapper(_bucket_components, keys, buckets, ground, radii)
+    for idx, parts in progress(done, verbose=verbose, desc="segment", total=len(keys)):
+        for c, part in zip(comps, parts):
+            c.add(idx, *part)
     for c in comps:
         c.finish()
     rank, over, n_seg = _rules(seg, comps)
-    # ------------------------------------------------------------ write
-    return _write(
-        path, out_scan, out_segments, header, attributes, chunk_size,
-        ground, comps, rank, over, n_seg, work, verbose,
-    )  # fmt: skip
+    return ScanLabels(header, ground, comps, rank, over, n_seg)
 
 
 def _rules(seg, comps):
@@ -361,38 +492,19 @@ def _coarse_of_first(coarse, fine, parts):
     idx = fine.first[parts]
     order = np.argsort(idx)
     out = np.empty(parts.size, dtype=np.int64)
-    c = np.asarray(coarse.comp[idx[order]])
+    c = coarse.comp[idx[order]]
     out[order] = coarse.root[c]
     return out
 
 
 def _write(
-    path, out_scan, out_segments, header, attributes, chunk_size,
-    ground, comps, rank, over, n_seg, work, verbose,
-):  # fmt: skip
+    path, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
+):
     from .datasets._io import LasWriter, carried_dimensions, iter_las_chunks
 
-    n = ground.shape[0]
-    n1 = comps[0].n
-
-    def segments_of(start, stop):
-        if n_seg == 0:
-            return np.full(stop - start, -1, dtype=np.int64)
-        c1 = comps[0].roots(start, stop)
-        out = np.where(c1 >= 0, rank[np.maximum(c1, 0)], -1)
-        if len(comps) > 1:
-            # points of oversized components take their refined part
-            c2 = comps[1].roots(start, stop)
-            split = (c1 >= 0) & over[np.maximum(c1, 0)]
-            out = np.where(split, rank[n1 + np.maximum(c2, 0)], out)
-        return out
-
-    # sizes first (one pass over the memory-mapped labels, in blocks)
-    sizes = np.zeros(max(n_seg, 1), dtype=np.int64)
-    for a in range(0, n, chunk_size):
-        s = segments_of(a, min(a + chunk_size, n))
-        sizes += np.bincount(s[s >= 0], minlength=sizes.size)
-    sizes = sizes[:n_seg]
+    n, n_seg, header = labelled.n, labelled.n_segments, labelled.header
+    ground, segments_of = labelled.ground, labelled.segments_of
+    sizes = labelled.sizes(chunk_size)
     offsets = np.zeros(n_seg + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
     n_kept = int(offsets[-1])
@@ -414,7 +526,7 @@ def _write(
                 columns = ["x", "y", "z", *keep]
                 points = _disk_array(work / "points.npy", (n_kept, len(columns)))
                 index = _disk_array(work / "index.npy", (n_kept,), np.int64)
-            g = np.asarray(ground[a:b])
+            g = ground[a:b]
             s = segments_of(a, b)
             writer.write(
                 chunk.points,
@@ -440,7 +552,7 @@ def _write(
     )
     return {
         "points": int(n),
-        "ground_points": int(np.count_nonzero(ground)),
+        "ground_points": labelled.ground.count_nonzero(chunk_size),
         "segments": int(n_seg),
         "segment_points": n_kept,
         "columns": columns,
