@@ -183,6 +183,21 @@ def add_stream_args(p):
     )
 
 
+def add_scheduler_arg(p):
+    """``--scheduler ADDRESS``: the out-of-core path on a dask cluster."""
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=(
+            "run the out-of-core path (implies --stream on) on the dask.distributed "
+            "cluster at ADDRESS (e.g. tcp://host:8786); its workers must see the "
+            "scan, the output folder and this package; the same outputs as one "
+            "process"
+        ),
+    )
+
+
 def scan_header(path):
     """The header of a LAS/LAZ scan; user errors become :class:`CLIError`."""
     from ..datasets._io import las_header
@@ -199,7 +214,12 @@ def scan_header(path):
 
 
 def use_stream(args):
-    """Whether ``--stream`` (``auto``: by the header's point count) is on."""
+    """Whether ``--stream`` (``auto``: by the header's point count, on with
+    ``--scheduler``) is on."""
+    if getattr(args, "scheduler", None):
+        if args.stream == "off":
+            raise CLIError("--scheduler runs the out-of-core path: drop --stream off")
+        return True
     if args.stream != "auto":
         return args.stream == "on"
     return scan_header(args.scan)["point_count"] > STREAM_ABOVE

@@ -39,6 +39,7 @@ from ._common import (
     HelpFormatter,
     Progress,
     add_common_args,
+    add_scheduler_arg,
     add_segmentation_args,
     add_stream_args,
     add_unit_arg,
@@ -114,6 +115,7 @@ def add_parser(sub):
     add_unit_arg(p, objects=True)
     add_segmentation_args(p)
     add_stream_args(p)
+    add_scheduler_arg(p)
     add_common_args(p, random_state=False)
     p.set_defaults(func=run)
     return p
@@ -140,10 +142,10 @@ def _set_n_jobs(model, n_jobs):
         model.set_params(**new)
 
 
-def write_objects_csv(path, labels, probs, rules, segments, unit):
-    """One row per segment (metres in ``segments``; the CSV in scan units)."""
-    centroid, size = segment_geometry(segments)
-    centroid, size, n_points = centroid / unit, size / unit, segments.lengths
+def write_objects_csv(path, labels, probs, rules, centroid, size, n_points, unit):
+    """One row per segment (``centroid`` and ``size`` in metres, from
+    :func:`~sklearn_mls.segment_geometry`; the CSV in scan units)."""
+    centroid, size = centroid / unit, size / unit
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
@@ -172,12 +174,13 @@ def run(args):
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"-o {out}: the output must end in .las or .laz")
     csv_path = Path(args.csv) if args.csv else out.with_name(out.stem + "_objects.csv")
-    prog = Progress(4, args.quiet)
+    stream = use_stream(args)
+    prog = Progress(3 if stream else 4, args.quiet)
     outputs = {"-o": out, "--csv": csv_path}
     with output_files(outputs, {"SCAN": args.scan, "--model": args.model}) as tmp:
         model, trained_unit = _load_step(args, prog)
         paths = (out, csv_path, tmp["-o"], tmp["--csv"])
-        if use_stream(args):
+        if stream:
             result = _run_streamed(args, model, paths, prog)
         else:
             result = _run_memory(args, model, paths, prog)
@@ -273,7 +276,10 @@ def _run_memory(args, model, paths, prog):
         attributes=attrs,
         like=scan.header,
     )
-    write_objects_csv(tmp_csv, labels, probs, rules, segments, unit)
+    centroid, size = segment_geometry(segments)
+    write_objects_csv(
+        tmp_csv, labels, probs, rules, centroid, size, segments.lengths, unit
+    )
     prog.done()
     return labels, len(scan.points), int(ground.sum()), preset, unit
 
@@ -312,14 +318,11 @@ def _report(
 
 
 def _run_streamed(args, model, paths, prog):
-    """``predict`` out of core: :func:`segment_las` (ground, segments) into a
-    work folder, the segments classified in memory, then the scan rewritten
-    chunk by chunk into the temporaries ``paths[2:]``. The same outputs as
-    the in-memory run; nothing is written where the scan is read."""
-    from .._scene_stream import segment_las
-    from .._segments import SegmentArray
-    from ..datasets import point_class_indices
-    from ..datasets._io import LasWriter, carried_dimensions, iter_las_chunks
+    """``predict`` out of core (:func:`~sklearn_mls._scene_predict.predict_las`,
+    bounded memory, on a dask cluster with ``--scheduler``) into the
+    temporaries ``paths[2:]``. The same outputs as the in-memory run;
+    nothing is written where the scan is read."""
+    from .._scene_predict import predict_into
     from ..utils._atomic import OutputGroup
 
     out, csv_path, tmp_out, tmp_csv = paths
@@ -335,54 +338,30 @@ def _run_streamed(args, model, paths, prog):
     segmenter.set_params(unit=unit)
     if not isinstance(ground_filter, str):
         ground_filter.set_params(unit=unit)
-    prog.step(f"segmenting {args.scan} out of core (preset {preset!r})")
+    where = f" on {args.scheduler}" if args.scheduler else ""
+    prog.step(
+        f"segmenting and classifying {args.scan} out of core{where} (preset {preset!r})"
+    )
     with OutputGroup() as work_group:
-        tmp = work_group.scratch(Path(tmp_out).parent)
+        work = work_group.scratch(Path(tmp_out).parent)
         try:
-            counts = segment_las(
-                args.scan, tmp / "segmented.las", tmp / "segments.npz",
-                ground_filter, segmenter, attributes=(),
+            res = predict_into(
+                args.scan, tmp_out, model, ground_filter, segmenter, work,
+                unit=unit, min_probability=args.min_probability,
                 chunk_size=args.chunk_size, bucket_size=args.bucket_size,
-                verbose=prog.verbose,
+                scheduler=args.scheduler, verbose=prog.verbose,
             )  # fmt: skip
         except (ValueError, OSError) as exc:
-            raise CLIError(f"segmentation failed: {exc}") from None
-        with np.load(tmp / "segments.npz") as f:
-            segments = SegmentArray(f["points"][:, :3] * unit, f["offsets"])
-        prog.done(
-            f": {counts['points']:,} points (unit {unit:g} m), "
-            f"{counts['ground_points']:,} ground, {len(segments)} segments"
-        )
-        prog.step(f"classifying {len(segments)} segments")
-        labels, probs, rules = classify_segments(
-            model, segments, min_probability=args.min_probability
-        )
-        prog.done()
-        prog.step(f"writing {out} and {csv_path}")
-        present = set(labels.tolist())
-        if counts["ground_points"]:
-            present.add("ground")
-        if counts["points"] - counts["ground_points"] - counts["segment_points"]:
-            present.add("unclassified")
-        keep = carried_dimensions(header)
-        names = sorted(present)
-        with LasWriter(tmp_out, class_names=names, like=header) as writer:
-            chunks = zip(
-                iter_las_chunks(args.scan, args.chunk_size, attributes=keep),
-                iter_las_chunks(
-                    tmp / "segmented.las",
-                    args.chunk_size,
-                    attributes=["classification", "segment_id"],
-                ),
-            )
-            for chunk, seg in chunks:
-                index = seg.attributes["segment_id"].astype(np.int64)
-                ground = seg.attributes["classification"] == 2
-                _, per_point = point_class_indices(ground, index, labels, names)
-                writer.write(
-                    chunk.points, per_point, segment_id=index,
-                    attributes=chunk.attributes,
-                )  # fmt: skip
-        write_objects_csv(tmp_csv, labels, probs, rules, segments, unit)
+            raise CLIError(f"prediction failed: {exc}") from None
+    labels = res["labels"]
+    prog.done(
+        f": {res['points']:,} points (unit {unit:g} m), "
+        f"{res['ground_points']:,} ground, {len(labels)} segments"
+    )
+    prog.step(f"writing {csv_path}")
+    write_objects_csv(
+        tmp_csv, labels, res["probability"], res["rule"], res["centroid"],
+        res["size"], res["n_points"], unit,
+    )  # fmt: skip
     prog.done()
-    return labels, counts["points"], counts["ground_points"], preset, unit
+    return labels, res["points"], res["ground_points"], preset, unit

@@ -1,0 +1,267 @@
+"""Out-of-core scene classification: a LAS/LAZ scan in, classes per point out.
+
+:func:`predict_las` gives the outputs of the in-memory ``sklearn-mls
+predict`` (ground filter, segments, a model's class per segment, written back
+point by point) while its memory stays bounded whatever the scan's size:
+
+1. the ground flag and segment of every point come from
+   :func:`~sklearn_mls._scene_stream.label_scan` (spill to buckets, ground,
+   components, rules), held in files of the work folder;
+2. the segments' points are gathered, in one pass over the scan, into a
+   segment-ordered file (file order within a segment, as in memory);
+3. the segments are classified in batches (at most ``batch_size`` segments
+   and about ``batch_points`` points at a time), read back from that file;
+   only the per-segment results (class, probability, rule, centroid, size)
+   stay in memory;
+4. the scan is read again, chunk by chunk, and written out with each
+   point's class and ``segment_id``.
+
+Every independent piece of work (the ground filter's buckets or tiles, the
+buckets' components, the batches of segments) goes through a *mapper*
+(:mod:`sklearn_mls.utils._dask`): in this process, or on the workers of a
+``dask.distributed`` cluster (``scheduler=`` or ``client=``) that share the
+work folder's file system. Results are assembled in order, so both give the
+same bytes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from sklearn.base import clone
+
+from ._open_set import classify_segments
+from ._scene_stream import DiskVector, _positions, label_scan
+from ._segments import SegmentArray, segment_geometry
+from .utils._atomic import OutputGroup, check_outputs
+from .utils._dask import make_mapper
+from .utils._progress import progress
+
+__all__ = ["predict_las"]
+
+
+def _batches(offsets, batch_size, batch_points):
+    """``(first, stop)`` segment ranges of at most ``batch_size`` segments
+    and, unless one segment is larger, ``batch_points`` points."""
+    n = len(offsets) - 1
+    out, a = [], 0
+    while a < n:
+        b = min(a + batch_size, n)
+        limit = offsets[a] + batch_points
+        b = max(a + 1, min(b, int(np.searchsorted(offsets, limit, side="right")) - 1))
+        out.append((a, b))
+        a = b
+    return out
+
+
+def _classify_batch(bounds, model, points, offsets, unit, min_probability):
+    """Class, probability, rule, centroid and size of the segments
+    ``bounds[0] .. bounds[1] - 1``, their points read from ``points``."""
+    a, b = bounds
+    off = offsets[a : b + 1]
+    segments = SegmentArray(points[off[0] : off[-1]] * unit, off - off[0])
+    labels, probs, rules = classify_segments(
+        model, segments, batch_size=b - a, min_probability=min_probability
+    )
+    centroid, size = segment_geometry(segments)
+    return labels, probs, rules, centroid, size
+
+
+def _gather_segments(path, labelled, offsets, work, chunk_size, verbose):
+    """The segments' points (x, y, z), segment by segment, in a file."""
+    from .datasets._io import iter_las_chunks
+
+    points = DiskVector(Path(work) / "segment_points.npy", (int(offsets[-1]), 3), "f8")
+    cursor = offsets[:-1].copy()
+    for chunk in progress(
+        iter_las_chunks(path, chunk_size, attributes=None),
+        verbose=verbose,
+        desc="gather",
+    ):
+        pos = _positions(labelled.segments_of(chunk.start, chunk.stop), cursor)
+        m = pos >= 0
+        if m.any():
+            points[pos[m]] = chunk.points[m]
+    return points
+
+
+def _classify(model, points, offsets, unit, min_probability, batches, mapper, verbose):
+    """Per-segment results of every batch, concatenated in segment order."""
+    done = mapper(
+        _classify_batch, batches, model, points, offsets, unit, min_probability
+    )
+    parts = list(progress(done, verbose=verbose, desc="classify", total=len(batches)))
+    if not parts:
+        empty = np.zeros(0, dtype=str)
+        return empty, np.zeros(0), empty, np.zeros((0, 3)), np.zeros((0, 3))
+    return tuple(np.concatenate(p) for p in zip(*parts))
+
+
+def _write_classes(path, out_scan, labelled, labels, n_kept, chunk_size, verbose):
+    """The scan with each point's class and segment; returns the class names."""
+    from .datasets import point_class_indices
+    from .datasets._io import LasWriter, carried_dimensions, iter_las_chunks
+
+    n, header = labelled.n, labelled.header
+    n_ground = labelled.ground.count_nonzero(chunk_size)
+    present = set(labels.tolist())
+    if n_ground:
+        present.add("ground")
+    if n - n_ground - n_kept:
+        present.add("unclassified")
+    names = sorted(present)
+    keep = carried_dimensions(header)
+    with LasWriter(out_scan, class_names=names, like=header) as writer:
+        for chunk in progress(
+            iter_las_chunks(path, chunk_size, attributes=keep),
+            verbose=verbose,
+            desc="write",
+        ):
+            a, b = chunk.start, chunk.stop
+            index = labelled.segments_of(a, b)
+            _, per_point = point_class_indices(
+                labelled.ground[a:b], index, labels, names
+            )
+            writer.write(
+                chunk.points, per_point, segment_id=index, attributes=chunk.attributes
+            )
+    return names, n_ground, n_kept
+
+
+def predict_las(
+    path,
+    out_scan,
+    model,
+    ground_filter,
+    segmenter,
+    *,
+    unit=1.0,
+    min_probability=None,
+    chunk_size=2_000_000,
+    bucket_size=50.0,
+    batch_size=2048,
+    batch_points=2_000_000,
+    work_dir=None,
+    scheduler=None,
+    client=None,
+    verbose=0,
+):
+    """Segment and classify a LAS/LAZ scan out of core, in bounded memory.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Input ``.las`` / ``.laz``.
+    out_scan : str or path-like
+        Output copy of the scan: each point's class (its segment's label, 2
+        ground, 1 unclassified outside segments; the ``code -> name``
+        mapping in the file), the extra dimension ``segment_id`` (-1 outside
+        segments) and every input dimension, in the input's point format.
+    model : fitted classifier or Pipeline
+        Takes segments in metres (e.g. a model from ``sklearn-mls train``),
+        applied with :func:`~sklearn_mls.classify_segments`.
+    ground_filter : GroundFilter or "passthrough"
+        In the scan's coordinate units (its ``unit``), as for
+        :func:`~sklearn_mls._scene_stream.segment_las`.
+    segmenter : ConnectedComponentSegmenter
+        In the scan's coordinate units (its ``unit``).
+    unit : float, default=1.0
+        Metres per coordinate unit: the segments are scaled by it for the
+        model.
+    min_probability : float in [0, 1], default=None
+        As for :func:`~sklearn_mls.classify_segments`.
+    chunk_size : int, default=2_000_000
+        Points read at a time.
+    bucket_size : float, default=50.0
+        Edge of the spill buckets, in metres.
+    batch_size : int, default=2048
+        Segments classified at a time.
+    batch_points : int, default=2_000_000
+        Points classified at a time (a batch holds fewer segments when they
+        are larger; a single larger segment is a batch of its own).
+    work_dir : path-like, default=None
+        Folder in which the work folder is made (the folder of ``out_scan``
+        by default); removed at the end. A dask cluster's workers must see
+        it at the same path.
+    scheduler : str, default=None
+        Address of a ``dask.distributed`` scheduler: the ground filter's
+        buckets or tiles, the buckets' components and the batches of
+        segments run on its workers (same outputs).
+    client : dask.distributed.Client, default=None
+        An open client, instead of ``scheduler``.
+    verbose : int, default=0
+        Progress bars.
+
+    Returns
+    -------
+    result : dict
+        ``points``, ``ground_points``, ``segment_points``, ``class_names``
+        (of the output) and, one entry per segment: ``labels``,
+        ``probability``, ``rule``, ``centroid`` and ``size`` (metres),
+        ``n_points``.
+
+    Raises
+    ------
+    sklearn_mls.utils._atomic.SameFileError
+        (a ``ValueError``) before anything is read, when ``out_scan`` is
+        the input.
+    """
+    if not (isinstance(batch_size, int) and batch_size >= 1):
+        raise ValueError(f"batch_size must be an int >= 1, got {batch_size!r}.")
+    if not (isinstance(batch_points, int) and batch_points >= 1):
+        raise ValueError(f"batch_points must be an int >= 1, got {batch_points!r}.")
+    check_outputs({"out_scan": out_scan}, {"path": path})
+    with OutputGroup({"path": path}) as group:
+        tmp_scan = group.path(out_scan, kind="out_scan")
+        work = group.scratch(work_dir or Path(out_scan).resolve().parent)
+        return predict_into(
+            path, tmp_scan, model, ground_filter, segmenter, work, unit=unit,
+            min_probability=min_probability, chunk_size=chunk_size,
+            bucket_size=bucket_size, batch_size=batch_size,
+            batch_points=batch_points, scheduler=scheduler, client=client,
+            verbose=verbose,
+        )  # fmt: skip
+
+
+def predict_into(
+    path, out_scan, model, ground_filter, segmenter, work, *, unit=1.0,
+    min_probability=None, chunk_size=2_000_000, bucket_size=50.0,
+    batch_size=2048, batch_points=2_000_000, scheduler=None, client=None,
+    verbose=0,
+):  # fmt: skip
+    """:func:`predict_las` writing ``out_scan`` in place (the caller's
+    temporary) with its spill files in the folder ``work``."""
+    mapper, close = make_mapper(scheduler, client)
+    try:
+        labelled = label_scan(
+            path, ground_filter, clone(segmenter), work,
+            chunk_size=chunk_size, bucket_size=bucket_size, mapper=mapper,
+            verbose=verbose,
+        )  # fmt: skip
+        sizes = labelled.sizes(chunk_size)
+        offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
+        np.cumsum(sizes, out=offsets[1:])
+        points = _gather_segments(path, labelled, offsets, work, chunk_size, verbose)
+        batches = _batches(offsets, batch_size, batch_points)
+        labels, probs, rules, centroid, size = _classify(
+            model, points, offsets, float(unit), min_probability, batches,
+            mapper, verbose,
+        )  # fmt: skip
+        names, n_ground, n_kept = _write_classes(
+            path, out_scan, labelled, labels, int(offsets[-1]), chunk_size, verbose
+        )
+    finally:
+        close()
+    return {
+        "points": labelled.n,
+        "ground_points": n_ground,
+        "segment_points": n_kept,
+        "class_names": names,
+        "labels": labels,
+        "probability": probs,
+        "rule": rules,
+        "centroid": centroid,
+        "size": size,
+        "n_points": sizes,
+    }
