@@ -50,7 +50,9 @@ def dask_map(client, window=None):
         size = window
         if size is None:
             size = max(2, 2 * sum(client.nthreads().values()))
-        futures = [client.scatter(s, broadcast=True, hash=False) for s in shared]
+        # one future per argument (a list given alone would be scattered
+        # element by element)
+        futures = client.scatter(list(shared), broadcast=True, hash=False)
         pending = deque()
         try:
             for item in items:

@@ -1,0 +1,162 @@
+"""Out-of-core scene classification (``sklearn_mls._scene_predict``), in this
+process and on a two-worker dask cluster."""
+
+import numpy as np
+import pytest
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.pipeline import make_pipeline
+
+from sklearn_mls import (
+    ConnectedComponentSegmenter,
+    GlobalShapeFeatures,
+    GroundFilter,
+    classify_segments,
+)
+from sklearn_mls._cli import main
+from sklearn_mls._persist import save_model
+from sklearn_mls._scene_predict import _batches, predict_las
+from sklearn_mls.datasets import make_street_objects, make_street_scene, write_las
+
+CLASSES = ["car", "pole", "tree"]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("scene_predict")
+    X, y = make_street_objects(4, classes=CLASSES, sensor="lynx", random_state=0)
+    model = make_pipeline(
+        GlobalShapeFeatures(), RandomForestClassifier(20, random_state=0)
+    ).fit(X, y)
+    scene = make_street_scene(length=20.0, random_state=3)
+    scan = root / "scene.laz"
+    write_las(scan, scene.points, classification=scene.labels)
+    save_model(model, root / "model.skmls")
+    return {"root": root, "scan": scan, "model": model}
+
+
+def _estimators(tile_size="auto"):
+    return GroundFilter(tile_size=tile_size), ConnectedComponentSegmenter()
+
+
+def _predict(files, out, tile_size="auto", **kw):
+    gf, seg = _estimators(tile_size)
+    res = predict_las(files["scan"], out, files["model"], gf, seg, **kw)
+    return res, out.read_bytes()
+
+
+def test_batches_bound_segments_and_points():
+    offsets = np.array([0, 5, 10, 40, 41, 42, 43])
+    assert _batches(offsets, 2, 1000) == [(0, 2), (2, 4), (4, 6)]
+    # a segment larger than batch_points is a batch of its own
+    assert _batches(offsets, 10, 10) == [(0, 2), (2, 3), (3, 6)]
+    assert _batches(np.zeros(1, dtype=np.int64), 5, 5) == []
+
+
+def test_predict_las_classifies_every_segment_in_small_batches(files, tmp_path):
+    """Batches of one segment or a few points give the outputs of one batch,
+    and the classes are those of :func:`classify_segments` on the segments."""
+    res, data = _predict(files, tmp_path / "a.laz")
+    assert len(res["labels"]) >= 3
+    assert set(res["rule"]) == {"classifier"}
+    small, small_data = _predict(
+        files, tmp_path / "b.laz", batch_size=1, batch_points=50
+    )
+    assert small_data == data
+    for k in ("labels", "probability", "centroid", "size", "n_points"):
+        np.testing.assert_array_equal(small[k], res[k])
+    assert res["points"] == res["ground_points"] + res["segment_points"] + int(
+        np.count_nonzero(_unclassified(tmp_path / "a.laz"))
+    )
+    assert res["n_points"].sum() == res["segment_points"]
+    assert not [p for p in tmp_path.iterdir() if ".mls-partial-" in p.name]
+
+
+def _unclassified(path):
+    """Points in no segment and not ground (class code 1)."""
+    from sklearn_mls.datasets import read_las
+
+    scan = read_las(path, attributes=["classification", "segment_id"])
+    return (scan.attributes["segment_id"] < 0) & (
+        scan.attributes["classification"] == 1
+    )
+
+
+def test_predict_las_labels_match_classify_segments(files, tmp_path):
+    from sklearn_mls import SceneSegmenter
+    from sklearn_mls.datasets import read_las
+
+    res, _ = _predict(files, tmp_path / "a.laz")
+    points = read_las(files["scan"]).points
+    gf, seg = _estimators()
+    segments, _ = SceneSegmenter(gf, seg).segment(points)
+    labels, probs, _ = classify_segments(files["model"], segments)
+    np.testing.assert_array_equal(res["labels"], labels)
+    np.testing.assert_array_equal(res["probability"], probs)
+    np.testing.assert_array_equal(res["n_points"], segments.lengths)
+
+
+def test_predict_las_refuses_its_input_as_output(files):
+    gf, seg = _estimators()
+    with pytest.raises(ValueError, match="out_scan"):
+        predict_las(files["scan"], files["scan"], files["model"], gf, seg)
+    with pytest.raises(ValueError, match="batch_size"):
+        predict_las(files["scan"], "x.laz", files["model"], gf, seg, batch_size=0)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        worker_dashboard_address=None,
+    ) as c:
+        yield c
+
+
+@pytest.mark.parametrize("tile_size", ["auto", 8])
+def test_dask_cluster_gives_the_bytes_of_one_process(
+    files, tmp_path, cluster, tile_size
+):
+    """Ground buckets (``auto``: one raster) or tiles (8 cells), components
+    and batches of segments on two worker processes: the same LAS bytes and
+    per-segment results as in this process."""
+    res, data = _predict(files, tmp_path / "local.laz", tile_size, batch_size=2)
+    dres, ddata = _predict(
+        files,
+        tmp_path / "dask.laz",
+        tile_size,
+        batch_size=2,
+        scheduler=cluster.scheduler_address,
+    )
+    assert ddata == data
+    for k in ("labels", "probability", "rule", "centroid", "size", "n_points"):
+        np.testing.assert_array_equal(dres[k], res[k])
+
+
+def test_cli_scheduler_gives_the_bytes_of_one_process(files, tmp_path, cluster):
+    """``predict --scheduler``: the LAS and CSV of ``--stream on`` and of
+    the in-memory run, byte for byte."""
+    out = {}
+    for name, extra in {
+        "memory": ["--stream", "off"],
+        "stream": ["--stream", "on"],
+        "dask": ["--scheduler", cluster.scheduler_address],
+    }.items():
+        las = tmp_path / name / "out.las"
+        las.parent.mkdir()
+        argv = ["predict", str(files["scan"]), "--model"]
+        argv += [str(files["root"] / "model.skmls"), "-o", str(las), "-q"]
+        assert main(argv + ["--chunk-size", "30000", *extra]) == 0
+        out[name] = (las.read_bytes(), (las.parent / "out_objects.csv").read_bytes())
+    assert out["dask"] == out["stream"]
+    assert len(out["dask"][1].splitlines()) > 3
+    # in memory: the same CSV and point records (the LAS headers' extra-bytes
+    # statistics are written by a different writer)
+    assert out["memory"][1] == out["stream"][1]
+    start = int.from_bytes(out["memory"][0][96:100], "little")  # offset to points
+    assert out["memory"][0][start:] == out["stream"][0][start:]
+    argv = ["predict", str(files["scan"]), "--model", "m", "-o", "x.laz"]
+    assert main(argv + ["--scheduler", "tcp://x:1", "--stream", "off"]) == 2
