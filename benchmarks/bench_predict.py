@@ -15,15 +15,24 @@ Measured in the same run:
   command builds today) and from :func:`~sklearn_mls.datasets.point_class_indices`
   (integer indices + class names; the same output bytes, checked);
 - the whole command (``python -m sklearn_mls predict SCAN --model M -o
-  OUT.laz``) in a child process per scan: wall time and peak resident memory
-  (``VmHWM``) at 1, 10 and 30 million points (``--quick``: 1 and 5 million).
+  OUT.laz``) in a child process per scan, in memory (``--stream off``) and
+  out of core (``--stream on``): wall time and peak resident memory
+  (``VmHWM``) at 1, 10 and 30 million points (``--quick``: 1 and 5 million),
+  beside laspy's own streamed copy of the same scan (``laspy.open`` chunk
+  iterator into a laspy writer with the same compression: the I/O floor);
+- the out-of-core command on a dask cluster (``--scheduler``; a
+  ``LocalCluster`` of 1 and then 2 single-threaded worker processes, made
+  by this script) on the 5 (``--quick``) or 10 million point scan: wall
+  time, the command's and the workers' peak memory, and whether its LAS and
+  CSV are byte for byte those of the single-process ``--stream on`` run.
 
 The model is the command line's default, trained on simulated objects:
 ``python -m sklearn_mls simulate objects`` + ``python -m sklearn_mls train``.
 The scans are one simulated street (``simulate scene``) repeated end to end
 along x and cut to the point count.
 
-Run: ``python benchmarks/bench_predict.py [--quick]``
+Run: ``python benchmarks/bench_predict.py [--quick | --full]`` (``--full``,
+the default, takes about half an hour on two cores).
 """
 
 from __future__ import annotations
@@ -41,7 +50,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _common import print_machine, save_results  # noqa: E402
+from _common import peak_rss_gib, print_machine, save_results  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 BASE_LENGTH = 100.0  # metres of the simulated street that is repeated
@@ -57,13 +66,37 @@ print(json.dumps(dict(rc=rc, seconds=time.perf_counter() - t0, peak_rss_gib=peak
 """
 
 
-def _cli(argv):
-    """Run the command line in a child process; its time and peak memory."""
-    code = _CHILD.format(bench=str(HERE), root=str(HERE.parent), argv=argv)
+_PEER = r"""
+import json, sys, time
+sys.path.insert(0, {bench!r})
+from _common import peak_rss_gib
+import laspy
+t0 = time.perf_counter()
+with laspy.open({src!r}) as r:
+    with laspy.open({dst!r}, mode="w", header=r.header, do_compress=True) as w:
+        for points in r.chunk_iterator({chunk}):
+            w.write_points(points)
+print(json.dumps(dict(seconds=time.perf_counter() - t0, peak_rss_gib=peak_rss_gib())))
+"""
+
+
+def _child(code):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(res.stderr[-3000:])
     return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _cli(argv):
+    """Run the command line in a child process; its time and peak memory."""
+    return _child(_CHILD.format(bench=str(HERE), root=str(HERE.parent), argv=argv))
+
+
+def laspy_copy(src, dst, chunk=2_000_000):
+    """laspy's streamed copy of a scan in a child process (the I/O floor)."""
+    return _child(
+        _PEER.format(bench=str(HERE), src=str(src), dst=str(dst), chunk=chunk)
+    )
 
 
 def train_default_model(tmp):
@@ -140,9 +173,10 @@ def stage_profile(scan_path, model_path, tmp):
     import laspy
     from sklearn.base import clone
 
+    from sklearn_mls import classify_segments as classify
     from sklearn_mls._cli import build_parser
     from sklearn_mls._cli._common import build_scene_segmenter, resolve_unit
-    from sklearn_mls._cli.predict import _load, classify
+    from sklearn_mls._cli.predict import _load
     from sklearn_mls._scene import _segments_from_labels
     from sklearn_mls.datasets import (
         carried_dimensions,
@@ -240,30 +274,69 @@ def stage_profile(scan_path, model_path, tmp):
     }
 
 
-def main(quick: bool = False) -> dict:
-    info = print_machine()
-    counts = [1_000_000, 5_000_000] if quick else [1_000_000, 10_000_000, 30_000_000]
-    profile_n = 5_000_000
-    results = {"machine": info, "quick": quick}
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        model, train = train_default_model(tmp)
-        results["model"] = train
-        scans = make_scans(tmp, sorted(set(counts) | {profile_n}))
-        prof = stage_profile(scans[profile_n][0], model, tmp)
-        results["stages"] = prof
-        print(json.dumps(prof, indent=1))
-        rows = []
-        for n in counts:
-            path, n_pts = scans[n]
-            out = tmp / f"out_{n}.laz"
-            argv = ["predict", str(path), "--model", str(model), "-o", str(out), "-q"]
-            row = _cli(argv)
-            row.update(points=n_pts, Mpts_per_s=n_pts / row["seconds"] / 1e6)
-            rows.append(row)
-            print(row)
-            out.unlink()
-        results["predict"] = rows
+def whole_command(scans, counts, model, tmp):
+    """Rows per scan: ``predict --stream off``, ``--stream on``, laspy copy."""
+    rows = []
+    for n in counts:
+        path, n_pts = scans[n]
+        row = {"points": n_pts}
+        for mode in ("off", "on"):
+            out = tmp / f"out_{n}_{mode}.laz"
+            argv = ["predict", str(path), "--model", str(model), "-o", str(out)]
+            r = _cli(argv + ["-q", "--stream", mode])
+            row[f"stream_{mode}"] = r
+            if mode == "off":
+                out.unlink()
+                out.with_name(out.stem + "_objects.csv").unlink()
+        row["laspy_copy"] = laspy_copy(path, tmp / "peer.laz")
+        (tmp / "peer.laz").unlink()
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
+def dask_rows(scan, model, tmp, workers=(1, 2)):
+    """``predict --scheduler`` on LocalClusters of 1 and 2 worker processes;
+    outputs compared byte for byte with the single-process streamed run."""
+    from dask.distributed import Client, LocalCluster
+
+    n = int(scan.stem.split("_")[-1])
+    ref = tmp / f"out_{n}_on.laz"
+    ref_bytes = (
+        ref.read_bytes(),
+        ref.with_name(ref.stem + "_objects.csv").read_bytes(),
+    )
+    rows = []
+    for w in workers:
+        with (
+            LocalCluster(
+                n_workers=w,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            ) as cluster,
+            Client(cluster) as client,
+        ):
+            out = tmp / f"dask_{w}.laz"
+            argv = ["predict", str(scan), "--model", str(model), "-o", str(out), "-q"]
+            r = _cli(argv + ["--scheduler", cluster.scheduler_address])
+            worker_peak = client.run(peak_rss_gib)
+            got = (
+                out.read_bytes(),
+                out.with_name(out.stem + "_objects.csv").read_bytes(),
+            )
+            r.update(
+                workers=w,
+                worker_peak_rss_gib=max(worker_peak.values()),
+                same_las_bytes=got[0] == ref_bytes[0],
+                same_csv_bytes=got[1] == ref_bytes[1],
+            )
+        rows.append(r)
+        print(r, flush=True)
+    return rows
+
+
+def _markdown(info, train, prof, rows, drows, quick):
     st = prof["seconds"]
     n = prof["points"]
     md = [f"# `sklearn-mls predict`{' (quick)' if quick else ''}", ""]
@@ -297,21 +370,94 @@ def main(quick: bool = False) -> dict:
         f"records: {prof['peer_write_same_records']}."
     )
     md.append("")
-    md.append("## The whole command, one child process per scan")
+    md.append("## The whole command, one child process per run")
     md.append("")
-    md.append("| points | seconds | M points/s | peak RSS GiB |")
-    md.append("|---:|---:|---:|---:|")
+    md.append(
+        "In memory (`--stream off`), out of core (`--stream on`) and laspy's "
+        "streamed copy of the scan (read + LAZ write, 2 M-point chunks; the "
+        "I/O floor). Ratios: seconds / laspy copy's seconds."
+    )
+    md.append("")
+    md.append(
+        "| points | in memory s | peak GiB | streamed s | peak GiB | laspy copy s "
+        "| peak GiB | in memory / copy | streamed / copy |"
+    )
+    md.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
+        off, on, cp = r["stream_off"], r["stream_on"], r["laspy_copy"]
         md.append(
-            f"| {r['points']:,} | {r['seconds']:.1f} | {r['Mpts_per_s']:.2f} | "
-            f"{r['peak_rss_gib']:.2f} |"
+            f"| {r['points']:,} | {off['seconds']:.1f} | {off['peak_rss_gib']:.2f} "
+            f"| {on['seconds']:.1f} | {on['peak_rss_gib']:.2f} | {cp['seconds']:.1f} "
+            f"| {cp['peak_rss_gib']:.2f} | {off['seconds'] / cp['seconds']:.1f}x "
+            f"| {on['seconds'] / cp['seconds']:.1f}x |"
         )
     md.append("")
-    save_results("predict_quick" if quick else "predict", results, "\n".join(md) + "\n")
+    if drows:
+        single = next(r for r in rows if r["points"] == drows[0]["points"])
+        md.append(f"## Out of core on a dask cluster ({drows[0]['points']:,} points)")
+        md.append("")
+        md.append(
+            "`predict --scheduler ADDRESS` against a `LocalCluster` of "
+            "single-threaded worker processes on this machine; peak GiB of the "
+            "command (client) and of the largest worker; bytes compared with "
+            "the single-process `--stream on` output of the same scan."
+        )
+        md.append("")
+        md.append(
+            "| run | seconds | vs one process | command peak GiB | worker peak GiB "
+            "| same LAS bytes | same CSV bytes |"
+        )
+        md.append("|---|---:|---:|---:|---:|---|---|")
+        t1 = single["stream_on"]["seconds"]
+        md.append(
+            f"| one process | {t1:.1f} | 1.00x | "
+            f"{single['stream_on']['peak_rss_gib']:.2f} | - | - | - |"
+        )
+        for r in drows:
+            md.append(
+                f"| dask, {r['workers']} worker{'s' * (r['workers'] > 1)} | "
+                f"{r['seconds']:.1f} | {r['seconds'] / t1:.2f}x | "
+                f"{r['peak_rss_gib']:.2f} | {r['worker_peak_rss_gib']:.2f} | "
+                f"{r['same_las_bytes']} | {r['same_csv_bytes']} |"
+            )
+        md.append("")
+    return "\n".join(md) + "\n"
+
+
+def main(quick: bool = False) -> dict:
+    info = print_machine()
+    counts = [1_000_000, 5_000_000] if quick else [1_000_000, 10_000_000, 30_000_000]
+    profile_n = 5_000_000
+    dask_n = 5_000_000 if quick else 10_000_000
+    results = {"machine": info, "quick": quick}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        model, train = train_default_model(tmp)
+        results["model"] = train
+        scans = make_scans(tmp, sorted(set(counts) | {profile_n}))
+        prof = stage_profile(scans[profile_n][0], model, tmp)
+        results["stages"] = prof
+        print(json.dumps(prof, indent=1))
+        rows = whole_command(scans, counts, model, tmp)
+        results["predict"] = rows
+        drows = []
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            print("dask.distributed missing: no dask rows")
+        else:
+            drows = dask_rows(scans[dask_n][0], model, tmp)
+        results["dask"] = drows
+    md = _markdown(info, train, prof, rows, drows, quick)
+    save_results("predict_quick" if quick else "predict", results, md)
     return results
 
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--quick", action="store_true", help="1 and 5 M points")
+    mode.add_argument(
+        "--full", action="store_true", help="1, 10 and 30 M points (the default)"
+    )
     main(ap.parse_args().quick)
