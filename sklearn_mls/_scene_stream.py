@@ -138,49 +138,94 @@ def _disk_array(path, shape, dtype=np.float64):
 
 
 class DiskVector:
-    """A per-point array in a ``.npy`` file, mapped only while it is read or
-    written, so its pages leave this process' memory after each access (the
-    file, not the process, holds the scan's per-point state). Picklable: a
-    worker sharing the file system opens the same file."""
+    """A per-point array in a ``.npy`` file, of which only the rows being
+    read or written are mapped, a window of at most ``block_bytes`` at a
+    time: the file, not the process, holds the scan's per-point state, so
+    the memory used does not grow with the scan. ``v[a:b]`` and
+    ``v[rows]`` (an integer array) read a copy; ``v[a:b] = x`` and
+    ``v[rows] = x`` write. Picklable: a worker sharing the file system
+    opens the same file."""
 
-    def __init__(self, path, shape, dtype, fill=0):
+    def __init__(self, path, shape, dtype, fill=0, block_bytes=8 << 20):
         self.path, self.dtype = str(path), np.dtype(dtype)
         self.shape = tuple(int(v) for v in np.atleast_1d(shape))
-        self._empty = np.full(self.shape, fill, dtype=self.dtype)[:0]
-        if not self._empty.size and 0 in self.shape:
+        self._row = self.dtype.itemsize * int(np.prod(self.shape[1:]))
+        self._block = max(1, int(block_bytes) // max(self._row, 1))
+        self.offset = 0
+        if 0 in self.shape:
             return
         m = np.lib.format.open_memmap(
             self.path, mode="w+", dtype=self.dtype, shape=self.shape
         )
-        offset = m.offset
+        self.offset = m.offset
         del m  # a new file reads as zeros; other fills are written in blocks
         if fill:
-            n = int(np.prod(self.shape))
-            block = np.full(min(n, 1 << 20), fill, dtype=self.dtype)
+            block = np.full((self._block, *self.shape[1:]), fill, dtype=self.dtype)
             with open(self.path, "r+b") as f:
-                f.seek(offset)
-                for a in range(0, n, block.size):
-                    block[: min(block.size, n - a)].tofile(f)
-
-    def _map(self, mode):
-        if 0 in self.shape:
-            return np.zeros(self.shape, dtype=self.dtype)
-        return np.load(self.path, mmap_mode=mode)
+                f.seek(self.offset)
+                for a in range(0, self.shape[0], self._block):
+                    block[: min(self._block, self.shape[0] - a)].tofile(f)
 
     def __len__(self):
         return self.shape[0]
 
+    def _window(self, a, b, mode):
+        return np.memmap(
+            self.path,
+            dtype=self.dtype,
+            mode=mode,
+            offset=self.offset + a * self._row,
+            shape=(b - a, *self.shape[1:]),
+        )
+
+    def _runs(self, rows):
+        """Order of ``rows`` and its runs falling in one block each."""
+        order = np.argsort(rows, kind="stable")
+        blocks = rows[order] // self._block
+        cuts = np.flatnonzero(np.diff(blocks)) + 1
+        return order, np.concatenate([[0], cuts, [rows.size]])
+
+    def _rows(self, key):
+        if isinstance(key, slice):
+            a, b, step = key.indices(self.shape[0])
+            if step == 1:
+                return a, max(a, b)
+        rows = np.asarray(key)
+        if rows.dtype == bool:
+            rows = np.flatnonzero(rows)
+        return rows.astype(np.int64, copy=False).reshape(-1)
+
     def __getitem__(self, key):
-        m = self._map("r")
-        out = np.array(m[key])
-        del m
+        rows = self._rows(key)
+        if isinstance(rows, tuple):
+            a, b = rows
+            out = np.empty((b - a, *self.shape[1:]), dtype=self.dtype)
+            for s in range(a, b, self._block):
+                t = min(s + self._block, b)
+                out[s - a : t - a] = self._window(s, t, "r")
+            return out
+        out = np.empty((rows.size, *self.shape[1:]), dtype=self.dtype)
+        order, runs = self._runs(rows)
+        for i, j in zip(runs[:-1], runs[1:]):
+            sel = order[i:j]
+            lo, hi = int(rows[sel].min()), int(rows[sel].max()) + 1
+            out[sel] = self._window(lo, hi, "r")[rows[sel] - lo]
         return out
 
     def __setitem__(self, key, value):
-        m = self._map("r+")
-        m[key] = value
-        m.flush()
-        del m
+        rows = self._rows(key)
+        if isinstance(rows, tuple):
+            rows = np.arange(*rows)
+        value = np.asarray(value, dtype=self.dtype)
+        per_row = value.ndim > 0 and value.shape[0] == rows.size
+        order, runs = self._runs(rows)
+        for i, j in zip(runs[:-1], runs[1:]):
+            sel = order[i:j]
+            lo, hi = int(rows[sel].min()), int(rows[sel].max()) + 1
+            m = self._window(lo, hi, "r+")
+            m[rows[sel] - lo] = value[sel] if per_row else value
+            m.flush()
+            del m
 
     def count_nonzero(self, block=1 << 22):
         """Non-zero entries, read in blocks of rows."""

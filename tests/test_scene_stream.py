@@ -226,3 +226,28 @@ def test_streamed_never_writes_over_its_input_and_writes_whole_files(
     with pytest.raises(OSError, match="No space left"):
         _run(path, tmp_path, gf, ConnectedComponentSegmenter(), chunk_size=30_000)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
+
+
+@pytest.mark.parametrize(
+    "shape, dtype, fill", [((1000,), np.int64, -1), ((777, 3), "f8", 0)]
+)
+def test_disk_vector_reads_and_writes_like_an_array(tmp_path, shape, dtype, fill):
+    """Scattered and sliced reads and writes, through windows of a few rows
+    (``block_bytes=256``), give what an in-memory array holds."""
+    from sklearn_mls._scene_stream import DiskVector
+
+    rng = np.random.default_rng(0)
+    v = DiskVector(tmp_path / "v.npy", shape, dtype, fill=fill, block_bytes=256)
+    ref = np.full(shape, fill, dtype=dtype)
+    for _ in range(20):
+        rows = rng.choice(shape[0], 50, replace=False)
+        values = rng.integers(0, 100, (50, *shape[1:])).astype(dtype)
+        v[rows], ref[rows] = values, values
+        a, b = sorted(rng.integers(0, shape[0], 2))
+        v[a:b], ref[a:b] = 7, 7
+        np.testing.assert_array_equal(v[rows[::-1]], ref[rows[::-1]])
+    np.testing.assert_array_equal(v[:], ref)
+    np.testing.assert_array_equal(v[5:300], ref[5:300])
+    np.testing.assert_array_equal(np.load(tmp_path / "v.npy"), ref)
+    assert v.count_nonzero(64) == np.count_nonzero(ref)
+    assert len(DiskVector(tmp_path / "e.npy", 0, bool)[:]) == 0
