@@ -295,13 +295,18 @@ def whole_command(scans, counts, model, tmp):
     return rows
 
 
+def scans_points(path):
+    from sklearn_mls.datasets._io import las_header
+
+    return int(las_header(path)["point_count"])
+
+
 def dask_rows(scan, model, tmp, workers=(1, 2)):
     """``predict --scheduler`` on LocalClusters of 1 and 2 worker processes;
     outputs compared byte for byte with the single-process streamed run."""
     from dask.distributed import Client, LocalCluster
 
-    n = int(scan.stem.split("_")[-1])
-    ref = tmp / f"out_{n}_on.laz"
+    ref = tmp / f"out_{scan.stem.split('_')[-1]}_on.laz"
     ref_bytes = (
         ref.read_bytes(),
         ref.with_name(ref.stem + "_objects.csv").read_bytes(),
@@ -326,6 +331,7 @@ def dask_rows(scan, model, tmp, workers=(1, 2)):
                 out.with_name(out.stem + "_objects.csv").read_bytes(),
             )
             r.update(
+                points=scans_points(scan),
                 workers=w,
                 worker_peak_rss_gib=max(worker_peak.values()),
                 same_las_bytes=got[0] == ref_bytes[0],
