@@ -160,3 +160,21 @@ def test_cli_scheduler_gives_the_bytes_of_one_process(files, tmp_path, cluster):
     assert out["memory"][0][start:] == out["stream"][0][start:]
     argv = ["predict", str(files["scan"]), "--model", "m", "-o", "x.laz"]
     assert main(argv + ["--scheduler", "tcp://x:1", "--stream", "off"]) == 2
+
+
+def test_cli_predict_streams_above_its_own_threshold(files):
+    """``predict --stream auto`` goes out of core above 5 million points
+    (``segment``: 30 million); ``--scheduler`` always does."""
+    from sklearn_mls._cli import build_parser
+    from sklearn_mls._cli._common import PREDICT_STREAM_ABOVE, use_stream
+
+    base = [str(files["scan"]), "--model", "m", "-o", "x.laz"]
+    args = build_parser().parse_args(["predict", *base])
+    assert args.stream_above == PREDICT_STREAM_ABOVE == 5_000_000
+    assert not use_stream(args)  # the 20 m scene is far below
+    args.stream_above = 1000
+    assert use_stream(args)
+    seg = build_parser().parse_args(["segment", str(files["scan"]), "-o", "out"])
+    assert seg.stream_above == 30_000_000
+    args = build_parser().parse_args(["predict", *base, "--scheduler", "tcp://h:1"])
+    assert use_stream(args)

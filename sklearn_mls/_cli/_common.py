@@ -159,19 +159,24 @@ def add_segmentation_args(p):
 
 
 STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
+# predict in memory needs about 0.5 GiB + 0.25 GiB per million points; out of
+# core it stays under 1 GiB at any size (benchmarks/bench_predict.py)
+PREDICT_STREAM_ABOVE = 5_000_000
 
 
-def add_stream_args(p):
-    """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core scans)."""
+def add_stream_args(p, above=STREAM_ABOVE):
+    """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core
+    scans); ``--stream auto`` streams scans of more than ``above`` points."""
     p.add_argument(
         "--stream",
         choices=("auto", "on", "off"),
         default="auto",
         help=(
             "process the scan out of core, a few tiles in memory at a time, with "
-            f"the same results as in memory; auto: above {STREAM_ABOVE:,} points"
+            f"the same results as in memory; auto: above {above:,} points"
         ),
     )
+    p.set_defaults(stream_above=above)
     p.add_argument(
         "--chunk-size", type=int, default=2_000_000, help="points read at a time"
     )
@@ -222,7 +227,8 @@ def use_stream(args):
         return True
     if args.stream != "auto":
         return args.stream == "on"
-    return scan_header(args.scan)["point_count"] > STREAM_ABOVE
+    above = getattr(args, "stream_above", STREAM_ABOVE)
+    return scan_header(args.scan)["point_count"] > above
 
 
 def add_model_args(p):

@@ -36,6 +36,7 @@ from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
     EXIT_CODES,
+    PREDICT_STREAM_ABOVE,
     HelpFormatter,
     Progress,
     add_common_args,
@@ -114,7 +115,7 @@ def add_parser(sub):
     )
     add_unit_arg(p, objects=True)
     add_segmentation_args(p)
-    add_stream_args(p)
+    add_stream_args(p, above=PREDICT_STREAM_ABOVE)
     add_scheduler_arg(p)
     add_common_args(p, random_state=False)
     p.set_defaults(func=run)
