@@ -181,6 +181,8 @@ class DiskVector:
     def _runs(self, rows):
         """Order of ``rows`` and its runs falling in one block each."""
         order = np.argsort(rows, kind="stable")
+        if not rows.size:
+            return order, np.zeros(1, dtype=np.int64)
         blocks = rows[order] // self._block
         cuts = np.flatnonzero(np.diff(blocks)) + 1
         return order, np.concatenate([[0], cuts, [rows.size]])

@@ -251,3 +251,7 @@ def test_disk_vector_reads_and_writes_like_an_array(tmp_path, shape, dtype, fill
     np.testing.assert_array_equal(np.load(tmp_path / "v.npy"), ref)
     assert v.count_nonzero(64) == np.count_nonzero(ref)
     assert len(DiskVector(tmp_path / "e.npy", 0, bool)[:]) == 0
+    none = np.zeros(0, dtype=np.int64)
+    assert v[none].shape == (0, *shape[1:])
+    v[none] = 3  # writes nothing
+    np.testing.assert_array_equal(v[:], ref)
