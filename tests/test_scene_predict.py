@@ -178,3 +178,21 @@ def test_cli_predict_streams_above_its_own_threshold(files):
     assert seg.stream_above == 30_000_000
     args = build_parser().parse_args(["predict", *base, "--scheduler", "tcp://h:1"])
     assert use_stream(args)
+
+
+def test_cli_scheduler_without_dask_distributed(files, tmp_path, monkeypatch, capsys):
+    """Without dask.distributed, ``--scheduler`` is a one-line error (exit 2)
+    that names the extra to install, and nothing is written."""
+    import sys
+
+    monkeypatch.setitem(sys.modules, "dask.distributed", None)
+    out = tmp_path / "out.laz"
+    argv = [
+        "predict",
+        str(files["scan"]),
+        "--model",
+        str(files["root"] / "model.skmls"),
+    ]
+    assert main(argv + ["-o", str(out), "-q", "--scheduler", "tcp://h:1"]) == 2
+    assert "sklearn-mls[dask]" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

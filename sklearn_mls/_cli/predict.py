@@ -352,8 +352,16 @@ def _run_streamed(args, model, paths, prog):
                 chunk_size=args.chunk_size, bucket_size=args.bucket_size,
                 scheduler=args.scheduler, verbose=prog.verbose,
             )  # fmt: skip
+        except ImportError as exc:  # --scheduler without dask.distributed
+            raise CLIError(str(exc)) from None
         except (ValueError, OSError) as exc:
-            raise CLIError(f"prediction failed: {exc}") from None
+            hint = ""
+            if args.scheduler and isinstance(exc, OSError):
+                hint = (
+                    f" (the workers of {args.scheduler} must reach it and see "
+                    "the scan and the output folder at the same paths)"
+                )
+            raise CLIError(f"prediction failed: {exc}{hint}") from None
     labels = res["labels"]
     prog.done(
         f": {res['points']:,} points (unit {unit:g} m), "
