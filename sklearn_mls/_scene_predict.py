@@ -7,10 +7,11 @@ point by point) while its memory stays bounded whatever the scan's size:
 1. the ground flag and segment of every point come from
    :func:`~sklearn_mls._scene_stream.label_scan` (spill to buckets, ground,
    components, rules), held in files of the work folder;
-2. the segments' points are gathered, in one pass over the scan, into a
-   segment-ordered file (file order within a segment, as in memory);
+2. the segments' points are gathered from the spill buckets (the scan is not
+   decoded again) into a segment-ordered file, with their scan indices;
 3. the segments are classified in batches (at most ``batch_size`` segments
-   and about ``batch_points`` points at a time), read back from that file;
+   and about ``batch_points`` points at a time), read back from that file
+   and put in file order within each segment, as in memory;
    only the per-segment results (class, probability, rule, centroid, size)
    stay in memory;
 4. the scan is read again, chunk by chunk, and written out with each
@@ -55,12 +56,15 @@ def _batches(offsets, batch_size, batch_points):
     return out
 
 
-def _classify_batch(bounds, model, points, offsets, unit, min_probability):
+def _classify_batch(bounds, model, points, index, offsets, unit, min_probability):
     """Class, probability, rule, centroid and size of the segments
-    ``bounds[0] .. bounds[1] - 1``, their points read from ``points``."""
+    ``bounds[0] .. bounds[1] - 1``, their points read from ``points`` and
+    put in file order (``index``) within each segment."""
     a, b = bounds
     off = offsets[a : b + 1]
-    segments = SegmentArray(points[off[0] : off[-1]] * unit, off - off[0])
+    rows = slice(off[0], off[-1])
+    order = np.lexsort((index[rows], np.repeat(np.arange(b - a), np.diff(off))))
+    segments = SegmentArray(points[rows][order] * unit, off - off[0])
     labels, probs, rules = classify_segments(
         model, segments, batch_size=b - a, min_probability=min_probability
     )
@@ -68,29 +72,34 @@ def _classify_batch(bounds, model, points, offsets, unit, min_probability):
     return labels, probs, rules, centroid, size
 
 
-def _gather_segments(path, labelled, offsets, work, chunk_size, verbose):
-    """The segments' points (x, y, z), segment by segment, in a file."""
-    from .datasets._io import iter_las_chunks
-
-    points = DiskVector(Path(work) / "segment_points.npy", (int(offsets[-1]), 3), "f8")
+def _gather_segments(labelled, offsets, work, verbose):
+    """The segments' points (x, y, z), segment by segment, and their scan
+    indices, in two files; read from the spill buckets, so within a segment
+    the points are in bucket order (:func:`_classify_batch` sorts them)."""
+    n_kept = int(offsets[-1])
+    points = DiskVector(Path(work) / "segment_points.npy", (n_kept, 3), "f8")
+    index = DiskVector(Path(work) / "segment_index.npy", n_kept, np.int64)
     cursor = offsets[:-1].copy()
-    for chunk in progress(
-        iter_las_chunks(path, chunk_size, attributes=None),
-        verbose=verbose,
-        desc="gather",
-    ):
-        pos = _positions(labelled.segments_of(chunk.start, chunk.stop), cursor)
+    buckets = labelled.buckets
+    for key in progress(sorted(buckets.counts), verbose=verbose, desc="gather"):
+        xyz, idx = buckets.read(key)
+        pos = _positions(labelled.segments_at(idx), cursor)
         m = pos >= 0
         if m.any():
-            points[pos[m]] = chunk.points[m]
-    return points
+            points[pos[m]] = xyz[m]
+            index[pos[m]] = idx[m]
+    return points, index
 
 
-def _classify(model, points, offsets, unit, min_probability, batches, mapper, verbose):
+def _classify(
+    model, gathered, offsets, unit, min_probability, batches, mapper, verbose
+):
     """Per-segment results of every batch, concatenated in segment order."""
+    points, index = gathered
     done = mapper(
-        _classify_batch, batches, model, points, offsets, unit, min_probability
-    )
+        _classify_batch, batches, model, points, index, offsets, unit,
+        min_probability,
+    )  # fmt: skip
     parts = list(progress(done, verbose=verbose, desc="classify", total=len(batches)))
     if not parts:
         empty = np.zeros(0, dtype=str)
@@ -242,10 +251,10 @@ def predict_into(
         sizes = labelled.sizes(chunk_size)
         offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
         np.cumsum(sizes, out=offsets[1:])
-        points = _gather_segments(path, labelled, offsets, work, chunk_size, verbose)
+        gathered = _gather_segments(labelled, offsets, work, verbose)
         batches = _batches(offsets, batch_size, batch_points)
         labels, probs, rules, centroid, size = _classify(
-            model, points, offsets, float(unit), min_probability, batches,
+            model, gathered, offsets, float(unit), min_probability, batches,
             mapper, verbose,
         )  # fmt: skip
         names, n_ground, n_kept = _write_classes(

@@ -302,8 +302,9 @@ class _Components:
         self.width = (self.hi - self.lo).max(axis=1)
         self.strip_xyz = self.strip_comp = self.stats = None
 
-    def roots(self, start, stop):
-        c = self.comp[start:stop]
+    def roots(self, key):
+        """Root component of the points ``key`` (a slice or scan indices)."""
+        c = self.comp[key]
         if self.n == 0:
             return c
         return np.where(c >= 0, self.root[np.maximum(c, 0)], -1)
@@ -413,24 +414,31 @@ class ScanLabels:
     """Ground flag and segment of every point of a streamed scan, on disk.
 
     Made by :func:`label_scan`. ``n`` points, ``header`` (of the scan),
-    ``n_segments``; ``ground[a:b]`` and :meth:`segments_of` read a block of
-    points in file order; :meth:`sizes` gives every segment's point count.
+    ``n_segments``, ``buckets`` (the spilled points: ``counts`` and
+    ``read(key)``, as :func:`label_scan` left them); ``ground[a:b]``,
+    :meth:`segments_of` and :meth:`segments_at` read the labels of a block
+    of points or of given points; :meth:`sizes` gives every segment's point
+    count.
     """
 
-    def __init__(self, header, ground, comps, rank, over, n_seg):
-        self.header, self.ground = header, ground
+    def __init__(self, header, ground, comps, rank, over, n_seg, buckets=None):
+        self.header, self.ground, self.buckets = header, ground, buckets
         self.comps, self.rank, self.over = comps, rank, over
         self.n, self.n_segments = len(ground), int(n_seg)
 
     def segments_of(self, start, stop):
         """Segment of the points ``start .. stop - 1`` (-1: none)."""
+        return self.segments_at(slice(start, stop))
+
+    def segments_at(self, key):
+        """Segment of the points ``key``: a slice or scan indices (-1: none)."""
+        c1 = self.comps[0].roots(key)
         if self.n_segments == 0:
-            return np.full(stop - start, -1, dtype=np.int64)
-        c1 = self.comps[0].roots(start, stop)
+            return np.full(c1.shape[0], -1, dtype=np.int64)
         out = np.where(c1 >= 0, self.rank[np.maximum(c1, 0)], -1)
         if len(self.comps) > 1:
             # points of oversized components take their refined part
-            c2 = self.comps[1].roots(start, stop)
+            c2 = self.comps[1].roots(key)
             split = (c1 >= 0) & self.over[np.maximum(c1, 0)]
             out = np.where(split, self.rank[self.comps[0].n + np.maximum(c2, 0)], out)
         return out
@@ -498,7 +506,7 @@ def label_scan(
     for c in comps:
         c.finish()
     rank, over, n_seg = _rules(seg, comps)
-    return ScanLabels(header, ground, comps, rank, over, n_seg)
+    return ScanLabels(header, ground, comps, rank, over, n_seg, buckets)
 
 
 def _rules(seg, comps):
