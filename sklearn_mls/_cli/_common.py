@@ -159,8 +159,9 @@ def add_segmentation_args(p):
 
 
 STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
-# predict in memory needs about 0.5 GiB + 0.25 GiB per million points; out of
-# core it stays under 1 GiB at any size (benchmarks/bench_predict.py)
+# predict in memory peaks at about 0.55 GiB + 0.14 GiB per million points
+# (1.9 GiB at 10 M, 4.6 GiB at 30 M); out of core under 1 GiB at any size
+# (benchmarks/bench_predict.py)
 PREDICT_STREAM_ABOVE = 5_000_000
 
 
