@@ -404,9 +404,13 @@ def _markdown(info, train, prof, rows, drows, quick):
         md.append("")
         md.append(
             "`predict --scheduler ADDRESS` against a `LocalCluster` of "
-            "single-threaded worker processes on this machine; peak GiB of the "
-            "command (client) and of the largest worker; bytes compared with "
-            "the single-process `--stream on` output of the same scan."
+            "single-threaded worker processes on this machine, a fresh one per "
+            "row (cold: each worker imports the package and loads the compiled "
+            "kernels on its first task); peak GiB of the command (client) and of "
+            "the largest worker; bytes compared with the single-process "
+            "`--stream on` output of the same scan. The client still spills, "
+            "gathers and writes the scan: only the ground filter, the "
+            "components and the classification run on the workers."
         )
         md.append("")
         md.append(
