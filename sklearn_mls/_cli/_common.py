@@ -159,19 +159,25 @@ def add_segmentation_args(p):
 
 
 STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
+# predict in memory peaks at about 0.55 GiB + 0.14 GiB per million points
+# (1.9 GiB at 10 M, 4.6 GiB at 30 M); out of core under 1 GiB at any size
+# (benchmarks/bench_predict.py)
+PREDICT_STREAM_ABOVE = 5_000_000
 
 
-def add_stream_args(p):
-    """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core scans)."""
+def add_stream_args(p, above=STREAM_ABOVE):
+    """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core
+    scans); ``--stream auto`` streams scans of more than ``above`` points."""
     p.add_argument(
         "--stream",
         choices=("auto", "on", "off"),
         default="auto",
         help=(
             "process the scan out of core, a few tiles in memory at a time, with "
-            f"the same results as in memory; auto: above {STREAM_ABOVE:,} points"
+            f"the same results as in memory; auto: above {above:,} points"
         ),
     )
+    p.set_defaults(stream_above=above)
     p.add_argument(
         "--chunk-size", type=int, default=2_000_000, help="points read at a time"
     )
@@ -180,6 +186,21 @@ def add_stream_args(p):
         type=float,
         default=50.0,
         help="edge of the on-disk buckets (metres) when streaming",
+    )
+
+
+def add_scheduler_arg(p):
+    """``--scheduler ADDRESS``: the out-of-core path on a dask cluster."""
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help=(
+            "run the out-of-core path (implies --stream on) on the dask.distributed "
+            "cluster at ADDRESS (e.g. tcp://host:8786); its workers must see the "
+            "scan, the output folder and this package; the same outputs as one "
+            "process"
+        ),
     )
 
 
@@ -199,10 +220,16 @@ def scan_header(path):
 
 
 def use_stream(args):
-    """Whether ``--stream`` (``auto``: by the header's point count) is on."""
+    """Whether ``--stream`` (``auto``: by the header's point count, on with
+    ``--scheduler``) is on."""
+    if getattr(args, "scheduler", None):
+        if args.stream == "off":
+            raise CLIError("--scheduler runs the out-of-core path: drop --stream off")
+        return True
     if args.stream != "auto":
         return args.stream == "on"
-    return scan_header(args.scan)["point_count"] > STREAM_ABOVE
+    above = getattr(args, "stream_above", STREAM_ABOVE)
+    return scan_header(args.scan)["point_count"] > above
 
 
 def add_model_args(p):
