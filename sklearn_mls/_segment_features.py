@@ -235,12 +235,16 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     The union of what classifies street objects from mobile lidar, each part
     switchable and each usable on its own (coordinates in metres, z up). The
     default is the global shape part and the surface part: in
-    ``benchmarks/bench_real.py`` the surface part lifted real mobile lidar
-    (LiDARNet) and simulated-to-real transfer, while the other parts gained
-    nothing on LiDARNet and lost in transfer between scanners (airborne
-    DALES to LiDARNet, simulated to real), where the height and width
-    profiles of one viewpoint do not carry over; they help within one
-    airborne or simulated data set and are options:
+    ``benchmarks/bench_real.py`` and ``benchmarks/bench_sim2real.py`` the
+    surface part lifted real mobile lidar (LiDARNet), real airborne lidar
+    (DALES) and simulated-to-real street scans, while the other parts gained
+    nothing on LiDARNet and lost in transfer between scanners, where the
+    height and width profiles of one viewpoint do not carry over; they help
+    within one airborne or simulated data set and are options. Between an
+    airborne and a mobile scanner with no target labels, the surface part
+    does not carry over either (an aircraft sees roofs, a street scanner
+    sides): there ``surface_k=0`` (the shape part alone) transfers far
+    better:
 
     - ``shape``: the global shape features of
       :class:`~sklearn_mls.GlobalShapeFeatures` (height, principal
