@@ -140,6 +140,16 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
           stop (``ValueError`` when it is the first round), with the warning.
 
         A chance round after that many rounds stops boosting, as in SAMME.
+
+        The same number of rounds guards the other early stop: a learner
+        that fits the few labelled target samples perfectly (target error 0)
+        ends boosting, as in SAMME, yet says little about the rest of the
+        target domain. Unless ``on_chance="stop"``, pooled boosting is then
+        fit too and kept, with the warning, when its weighted error on the
+        labelled target samples is no larger; otherwise the TrAdaBoost
+        ensemble stays. On real DALES -> LiDARNet objects with 1 to 10
+        labelled target objects per class this is what made TrAdaBoost score
+        as well as pooled AdaBoost (``benchmarks/bench_transfer.py``).
         ``fit_strategy_`` records what was fit.
 
     random_state : int, RandomState instance or None, default=None
@@ -197,7 +207,8 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
     fit_strategy_ : {"tradaboost", "tradaboost-balanced", "pooled"}
         What the ensemble is: TrAdaBoost as asked, TrAdaBoost restarted with
         balanced source and target weight, or pooled boosting (see
-        ``on_chance``).
+        ``on_chance``: after a collapse, or after an early stop on a learner
+        perfect on the target when pooled boosting fits the target as well).
 
     n_features_in_ : int
         Number of features seen during :term:`fit`.
@@ -219,9 +230,10 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
     are left out too (TrAdaBoost is supervised); at least one labelled target
     sample is needed.
 
-    The thesis' Algorithm 1 exactly (no restart, no fallback) is
-    ``on_chance="stop"`` with ``source_weight=1.0`` and the correction of
-    choice; only the warning is added.
+    The thesis' Algorithm 1 exactly (no restart, no fallback, a stop on a
+    learner perfect on the target kept as it is) is ``on_chance="stop"`` with
+    ``source_weight=1.0`` and the correction of choice; only the warning on a
+    chance round is added.
 
     References
     ----------
@@ -381,6 +393,9 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             pooled = strategy == "pooled"
             chance_round = self._boost_all(X, y, w, is_source, pooled=pooled)
             self.fit_strategy_ = strategy
+            if n_source and not pooled and self._perfect_too_early(plan):
+                self._prefer_pooled_if_as_good(X, y, sample_weight, is_source, plan)
+                break
             early = chance_round is not None and chance_round < self._min_rounds()
             if not (n_source and early):
                 break
@@ -421,6 +436,66 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             warnings.warn(f"{what}; {action}.", TransferLearningWarning, stacklevel=3)
         self.target_weight_share_ = 1.0 - self.source_weight_share_
         return self
+
+    def _perfect_too_early(self, plan):
+        """Whether TrAdaBoost stopped on a learner perfect on the target before
+        :meth:`_min_rounds` rounds, with pooled boosting left to fall back to:
+        a few labelled target samples are easily fit perfectly by a learner
+        that is poor on the rest of the target domain."""
+        n_kept = len(self.estimators_)
+        return (
+            plan[-1][0] == "pooled"
+            and 0 < n_kept < self._min_rounds()
+            and self.estimator_errors_[n_kept - 1] == 0
+        )
+
+    def _fitted_state(self):
+        names = (
+            "estimators_",
+            "estimator_weights_",
+            "estimator_errors_",
+            "source_errors_",
+            "correction_factors_",
+            "source_weight_share_",
+            "_first_share",
+            "fit_strategy_",
+        )
+        return {name: getattr(self, name) for name in names}
+
+    def _prefer_pooled_if_as_good(self, X, y, sample_weight, is_source, plan):
+        """After a TrAdaBoost that stopped early on a learner perfect on the
+        target: fit pooled boosting and keep it (with a warning) when its
+        weighted error on the labelled target samples is no larger; keep the
+        TrAdaBoost ensemble otherwise (the source then contradicts the
+        target)."""
+        is_target = ~is_source
+        w_t = sample_weight[is_target]
+
+        def target_error():
+            wrong = self.predict(X[is_target]) != y[is_target]
+            return float(np.average(wrong, weights=w_t))
+
+        n_kept, tra_error = len(self.estimators_), target_error()
+        tradaboost = self._fitted_state()
+        w = sample_weight.copy()
+        w[is_source] *= self._source_factor(plan[-1][1], w, is_source)
+        self._boost_all(X, y, w / w.sum(), is_source, pooled=True)
+        self.fit_strategy_ = "pooled"
+        pooled_error = target_error()
+        if pooled_error > tra_error:
+            for name, value in tradaboost.items():
+                setattr(self, name, value)
+            return
+        warnings.warn(
+            f"MultiClassTrAdaBoostClassifier ({tradaboost['fit_strategy_']}): "
+            f"the learner of round {n_kept} fits the {len(w_t)} labelled target "
+            f"samples perfectly, so boosting stopped after {n_kept} round(s), "
+            f"fewer than {self._min_rounds()}; falling back to pooled boosting "
+            "(SAMME over source and target samples alike), whose weighted error "
+            f"on the labelled target samples is no larger ({pooled_error:.3f}).",
+            TransferLearningWarning,
+            stacklevel=4,
+        )
 
     def _min_rounds(self):
         """Rounds a fit must keep before a chance round counts as a collapse."""

@@ -240,13 +240,33 @@ def test_worse_than_chance_thesis_mode_raises_and_warns():
         MultiClassTrAdaBoostClassifier(n_estimators=5, on_chance="stop").fit(
             X, y, sample_domain=sd
         )
-    # the same data with a small initial source weight fits, without warning
+    # with a small initial source weight round 1 fits the target perfectly;
+    # pooled boosting at that source weight does too, and is kept
     clf = MultiClassTrAdaBoostClassifier(n_estimators=5, source_weight=0.01)
+    with pytest.warns(TransferLearningWarning, match="20 labelled target samples"):
+        clf.fit(X, y, sample_domain=sd)
+    assert clf.score(X[200:], y[200:]) == 1.0
+    assert clf.fit_strategy_ == "pooled"
+
+
+def test_perfect_on_targets_kept_when_pooled_fits_them_worse():
+    # the source contradicts the target on 0 < x < 0.5: pooled boosting
+    # follows it there, TrAdaBoost's early stop is kept, silently
+    rng = np.random.RandomState(0)
+    X = rng.uniform(-1, 1, size=(220, 1))
+    y = (X[:, 0] > 0).astype(int)
+    y[:200] = (X[:200, 0] > 0.5).astype(int)
+    sd = np.r_[np.ones(200, int), -np.ones(20, int)]
+    clf = MultiClassTrAdaBoostClassifier(
+        n_estimators=20, source_weight=0.1, random_state=0
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("error", TransferLearningWarning)
         clf.fit(X, y, sample_domain=sd)
-    assert clf.score(X[200:], y[200:]) == 1.0
-    assert clf.fit_strategy_ == "tradaboost"
+    assert clf.fit_strategy_ == "tradaboost" and len(clf.estimators_) == 2
+    assert clf.estimator_errors_[1] == 0 and clf.estimator_errors_[2] == 1
+    assert np.isnan(clf.source_weight_share_[2])
+    assert clf.score(X[200:], y[200:]) == pytest.approx(0.9)
 
 
 @pytest.mark.parametrize(
@@ -263,6 +283,33 @@ def test_worse_than_chance_restarts_or_falls_back(on_chance, strategy):
     assert ("pooled boosting" if on_chance == "pooled" else "same total") in msg
     assert clf.fit_strategy_ == strategy
     assert len(clf.estimators_) >= 1
+
+
+def test_perfect_on_few_targets_falls_back_to_pooled_when_as_good():
+    """A learner perfect on 6 target samples stops TrAdaBoost at round 1;
+    pooled boosting fits those targets as well, so it is kept, with a
+    warning; the thesis' Algorithm 1 keeps the single learner, silently."""
+    rng = np.random.RandomState(0)
+    X = rng.uniform(-1, 1, size=(206, 2))
+    y = (X[:, 0] + 0.3 * rng.normal(size=206) > 0).astype(int)
+    y[200:] = (X[200:, 0] > 0).astype(int)  # the noise-free target concept
+    sd = np.r_[np.ones(200, int), -np.ones(6, int)]
+    clf = MultiClassTrAdaBoostClassifier(n_estimators=50, random_state=0)
+    with pytest.warns(TransferLearningWarning, match="fits the 6 labelled target"):
+        clf.fit(X, y, sample_domain=sd)
+    assert clf.fit_strategy_ == "pooled" and len(clf.estimators_) > 1
+    pooled = AdaBoostClassifier(
+        DecisionTreeClassifier(max_depth=2), n_estimators=50, random_state=0
+    ).fit(X, y)
+    np.testing.assert_array_equal(clf.estimator_weights_, pooled.estimator_weights_)
+    thesis = MultiClassTrAdaBoostClassifier(
+        n_estimators=50, on_chance="stop", random_state=0
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TransferLearningWarning)
+        thesis.fit(X, y, sample_domain=sd)
+    assert thesis.fit_strategy_ == "tradaboost" and len(thesis.estimators_) == 1
+    assert thesis.estimator_errors_[0] == 0
 
 
 def _collapse_data(seed=2):
