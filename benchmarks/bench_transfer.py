@@ -11,19 +11,24 @@ same features:
   with its defaults (pooled fallback on a collapse);
 - ``TrAdaBoost thesis``: the thesis' Algorithm 1 as written
   (``on_chance="stop"``);
-- ``DomainAdaptiveClassifier``: the negative-transfer guard, given the test
-  objects' features as unlabelled target samples (a transductive setting: the
-  user passes every segment of the target scan);
-- ``self-training``: ``DomainAdaptiveClassifier(methods=["self_training"])``
-  with the same unlabelled samples.
+- ``DomainAdaptiveClassifier``: the negative-transfer guard exactly as
+  ``train SOURCE --target T`` builds it
+  (:func:`~sklearn_mls.pipeline.make_transfer_classifier`), given every test
+  object as an unlabelled target sample (the user's unlabelled scan, the data
+  to be classified: ``--unlabelled``);
+- ``self-training``: ``make_transfer_classifier("self-training")`` with the
+  same unlabelled samples.
 
 Scenarios: real DALES (airborne) -> LiDARNet (mobile) on car, pole,
-tree ~ bush (skipped without ``../shared/data``), and simulated Lynx -> HDL-64E
-(``make_street_objects``) on five shared classes.
+tree ~ bush, and simulated HDL-64E objects (``make_street_objects``) ->
+real LiDARNet on car, pedestrian, pole, tree ~ bush (both skipped without
+``../shared/data``; ``--scenarios`` picks).
 
-The feature step is :func:`featurize` (one place): ``GlobalShapeFeatures``
-today; ``--features segment`` switches to ``SegmentFeatures`` when the package
-has it. Run ``python benchmarks/bench_transfer.py [--quick]``; results go to
+The feature step is :func:`featurize` (one place): by default the package's
+default segment-classifier features, taken from
+:func:`~sklearn_mls.pipeline.make_segment_classifier` at run time, so a rerun
+follows the library's default. Run
+``python benchmarks/bench_transfer.py [--quick]``; results go to
 ``benchmarks/results/transfer[_quick].{md,json}`` and a learning-curve plot.
 """
 
@@ -41,13 +46,18 @@ from sklearn.tree import DecisionTreeClassifier
 from benchmarks._common import DATA, RESULTS, machine_info, save_results
 from sklearn_mls import (
     UNLABELED_STR,
-    DomainAdaptiveClassifier,
     MultiClassTrAdaBoostClassifier,
     TransferLearningWarning,
 )
 
 SHARED = {"car": "car", "pole": "pole", "tree": "tree", "bush": "tree"}
-SIM_CLASSES = ["car", "pedestrian", "pole", "traffic_sign", "tree"]
+SIM_SHARED = {
+    "car": "car",
+    "pedestrian": "pedestrian",
+    "pole": "pole",
+    "tree": "tree",
+    "bush": "tree",
+}
 METHODS = [
     "source-only",
     "target-only RF",
@@ -60,13 +70,35 @@ METHODS = [
 ]
 
 
-def featurize(segments, kind="shape"):
-    """The one feature step of the benchmark (segments -> 2-D features)."""
+def featurize(source, target, kind="default"):
+    """The one feature step of the benchmark: source and target segments ->
+    2-D features. ``"default"`` is the feature step of the package's default
+    segment classifier (:func:`~sklearn_mls.pipeline.make_segment_classifier`
+    without its scaler and classifier), fit on both domains together as
+    ``train SOURCE --target TARGET`` does, so a rerun follows the default."""
     import sklearn_mls
+    from sklearn_mls.pipeline import make_segment_classifier
 
-    if kind == "segment":
-        return sklearn_mls.SegmentFeatures().fit_transform(segments)
-    return sklearn_mls.GlobalShapeFeatures().fit_transform(segments)
+    if kind == "default":
+        step = make_segment_classifier(random_state=0)[:-2]
+    elif kind == "segment":
+        step = sklearn_mls.SegmentFeatures()
+    else:
+        step = sklearn_mls.GlobalShapeFeatures()
+    both = type(source).concatenate([source, target])
+    F = step.fit_transform(both)
+    return F[: len(source)], F[len(source) :], str(step)
+
+
+def _guard(method, seed):
+    """The final step of ``train --target --method METHOD`` (CLI defaults)."""
+    from sklearn_mls.pipeline import make_transfer_classifier
+
+    return make_transfer_classifier(method, random_state=seed, n_jobs=1)[-1]
+
+
+def _macro_f1(y_true, y_pred):
+    return f1_score(y_true, y_pred, average="macro")
 
 
 def _rf(seed):
@@ -94,12 +126,12 @@ def run_methods(Fs, ys, Fl, yl, Fu, Fte, seed):
         "TrAdaBoost thesis": lambda: MultiClassTrAdaBoostClassifier(
             on_chance="stop", random_state=seed
         ).fit(X, y, sample_domain=sd),
-        "DomainAdaptiveClassifier": lambda: DomainAdaptiveClassifier(
-            random_state=seed
-        ).fit(Xu, yu, sample_domain=sdu),
-        "self-training": lambda: DomainAdaptiveClassifier(
-            methods=["self_training"], random_state=seed
-        ).fit(Xu, yu, sample_domain=sdu),
+        "DomainAdaptiveClassifier": lambda: _guard("auto", seed).fit(
+            Xu, yu, sample_domain=sdu
+        ),
+        "self-training": lambda: _guard("self-training", seed).fit(
+            Xu, yu, sample_domain=sdu
+        ),
     }
     out, notes = {}, {}
     for name, fit in fits.items():
@@ -133,7 +165,7 @@ def curves(name, Fs, ys, Ft, yt, ks, n_draws, log):
                 ]
             )
             te = np.setdiff1d(np.arange(len(yt)), tl)
-            unl = rng.choice(te, min(60, len(te)), replace=False)
+            unl = te  # the user classifies the whole unlabelled target
             t0 = time.perf_counter()
             pred, notes = run_methods(Fs, ys, Ft[tl], yt[tl], Ft[unl], Ft[te], draw)
             for m in METHODS:
@@ -167,12 +199,17 @@ def load_real():
 
 
 def load_simulated(quick):
-    from sklearn_mls.datasets import make_street_objects
+    """Simulated HDL-64E objects (source) and real LiDARNet objects (target)."""
+    from sklearn_mls.datasets import load_lidarnet, make_street_objects
 
-    n_s, n_t = (20, 30) if quick else (40, 50)
-    Xs, ys = make_street_objects(n_s, SIM_CLASSES, sensor="lynx", random_state=0)
-    Xt, yt = make_street_objects(n_t, SIM_CLASSES, sensor="hdl64e", random_state=1)
-    return Xs, np.asarray(ys), Xt, np.asarray(yt)
+    classes = ["car", "pedestrian", "pole", "tree"]
+    Xs, ys = make_street_objects(
+        20 if quick else 50, classes, sensor="hdl64e", random_state=0
+    )
+    L = load_lidarnet(DATA / "lidarnet-v1")
+    lt = np.flatnonzero(np.isin(L.target, list(SIM_SHARED)))
+    yt = np.array([SIM_SHARED[c] for c in L.target[lt]])
+    return Xs, np.asarray(ys), L.data[lt], yt
 
 
 def _table(title, rows, ks):
@@ -211,7 +248,7 @@ def _plot(all_rows, ks, path):
     return path
 
 
-def tradaboost_pfh(k=5, n_draws=3):
+def tradaboost_pfh(k=5, n_draws=5):
     """TrAdaBoost's collapse on PFH + bag-of-features (real data): pooled
     AdaBoost vs TrAdaBoost default vs the thesis' Algorithm 1, same features."""
     from sklearn_mls import BagOfFeaturesEncoder, PFHExtractor, RaggedArray
@@ -238,18 +275,28 @@ def tradaboost_pfh(k=5, n_draws=3):
         ada = AdaBoostClassifier(
             DecisionTreeClassifier(max_depth=2), n_estimators=200, random_state=draw
         ).fit(X, y)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", TransferLearningWarning)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", TransferLearningWarning)
             tra = MultiClassTrAdaBoostClassifier(random_state=draw)
             tra.fit(X, y, sample_domain=sd)
-            thesis = MultiClassTrAdaBoostClassifier(on_chance="stop", random_state=draw)
-            thesis.fit(X, y, sample_domain=sd)
-        for name, m in zip(rows, (ada, tra, thesis)):
-            rows[name].append(f1_score(yt[te], m.predict(Ft[te]), average="macro"))
+        warned = any(issubclass(w.category, TransferLearningWarning) for w in caught)
+        rows["pooled AdaBoost"].append(_macro_f1(yt[te], ada.predict(Ft[te])))
+        rows["TrAdaBoost default"].append(_macro_f1(yt[te], tra.predict(Ft[te])))
+        thesis = MultiClassTrAdaBoostClassifier(on_chance="stop", random_state=draw)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", TransferLearningWarning)
+                thesis.fit(X, y, sample_domain=sd)
+            rows["TrAdaBoost thesis"].append(_macro_f1(yt[te], thesis.predict(Ft[te])))
+            how = f"{len(thesis.estimators_)} rounds"
+        except ValueError:  # Algorithm 1 refuses a chance-level first round
+            rows["TrAdaBoost thesis"].append(np.nan)
+            how = "refused to fit (round 1 at chance on the target)"
+        share = tra.source_weight_share_[~np.isnan(tra.source_weight_share_)]
         notes.append(
             f"draw {draw}: default {tra.fit_strategy_} ({len(tra.estimators_)} "
-            f"rounds), thesis {len(thesis.estimators_)} rounds, predicted classes "
-            f"{len(np.unique(thesis.predict(Ft[te])))}"
+            f"rounds, source weight share {share[0]:.2f} -> {share[-1]:.3f}"
+            f"{', warned' if warned else ''}); thesis {how}"
         )
     lines = [
         f"## TrAdaBoost on PFH + bag of features (DALES -> LiDARNet, k={k})",
@@ -259,14 +306,14 @@ def tradaboost_pfh(k=5, n_draws=3):
     ]
     for name, v in rows.items():
         lines.append(
-            f"| {name} | {np.mean(v):.3f} +- {np.std(v):.3f} | "
+            f"| {name} | {np.nanmean(v):.3f} +- {np.nanstd(v):.3f} | "
             + ", ".join(f"{x:.3f}" for x in v)
             + " |"
         )
     return lines + ["", *[f"- {n}" for n in notes], ""]
 
 
-def main(quick=False, features="shape", pfh=False):
+def main(quick=False, features="default", pfh=False, scenarios=("real", "sim")):
     info = machine_info()
     if pfh:  # only the PFH + BoF TrAdaBoost comparison
         t0 = time.perf_counter()
@@ -285,15 +332,18 @@ def main(quick=False, features="shape", pfh=False):
         logs.append(msg)
 
     t0 = time.perf_counter()
-    scenarios = {}
-    if (DATA / "dales-objects").exists() and (DATA / "lidarnet-v1").exists():
-        scenarios["DALES -> LiDARNet (real)"] = load_real()
-    else:
-        log("real scenario skipped: ../shared/data is absent")
-    scenarios["Lynx -> HDL-64E (simulated)"] = load_simulated(quick)
-    all_rows = {}
-    for name, (Xs, ys, Xt, yt) in scenarios.items():
-        Fs, Ft = featurize(Xs, features), featurize(Xt, features)
+    loaders = {
+        "real": ("DALES -> LiDARNet (real)", load_real),
+        "sim": ("simulated HDL-64E -> LiDARNet (real target)", load_simulated),
+    }
+    all_rows, step = {}, ""
+    if not ((DATA / "dales-objects").exists() and (DATA / "lidarnet-v1").exists()):
+        log("scenarios skipped: ../shared/data is absent")
+        scenarios = ()
+    for key in scenarios:
+        name, load = loaders[key]
+        Xs, ys, Xt, yt = load() if key == "real" else load(quick)
+        Fs, Ft, step = featurize(Xs, Xt, features)
         c, n = np.unique(yt, return_counts=True)
         log(f"{name}: source {len(ys)}, target {len(yt)} {dict(zip(c, n.tolist()))}")
         all_rows[name] = curves(name, Fs, ys, Ft, yt, ks, n_draws, log)
@@ -302,11 +352,11 @@ def main(quick=False, features="shape", pfh=False):
     md = [
         "# Transfer learning curves (macro-F1 on unseen target objects)",
         "",
-        f"features={features}, draws={n_draws} (mean +- std), "
+        f"features={features} ({step}), draws={n_draws} (mean +- std), "
         f"total {time.perf_counter() - t0:.0f} s; "
         f"python {info['python']}, scikit-learn {info['scikit-learn']}, "
         f"{info['cpu_count']} CPUs. DomainAdaptiveClassifier and self-training "
-        "also get up to 60 test objects as unlabelled target samples.",
+        "also get every test object as an unlabelled target sample.",
         "",
     ]
     for name, rows in all_rows.items():
@@ -332,11 +382,16 @@ def main(quick=False, features="shape", pfh=False):
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="k = 1, 3, 5; fewer sims")
-    p.add_argument("--features", choices=["shape", "segment"], default="shape")
+    p.add_argument(
+        "--features", choices=["default", "shape", "segment"], default="default"
+    )
+    p.add_argument(
+        "--scenarios", nargs="+", choices=["real", "sim"], default=["real", "sim"]
+    )
     p.add_argument(
         "--pfh",
         action="store_true",
         help="only TrAdaBoost on PFH + BoF (real), to transfer_pfh.md",
     )
     a = p.parse_args()
-    main(a.quick, a.features, a.pfh)
+    main(a.quick, a.features, a.pfh, a.scenarios)
