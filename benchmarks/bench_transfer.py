@@ -29,7 +29,8 @@ default segment-classifier features, taken from
 :func:`~sklearn_mls.pipeline.make_segment_classifier` at run time, so a rerun
 follows the library's default. Run
 ``python benchmarks/bench_transfer.py [--quick]``; results go to
-``benchmarks/results/transfer[_quick].{md,json}`` and a learning-curve plot.
+``benchmarks/results/transfer[_quick][_sim].{md,json}`` and a learning-curve
+plot (``_sim`` when only the simulated scenario runs).
 """
 
 from __future__ import annotations
@@ -347,7 +348,7 @@ def main(quick=False, features="default", pfh=False, scenarios=("real", "sim")):
         c, n = np.unique(yt, return_counts=True)
         log(f"{name}: source {len(ys)}, target {len(yt)} {dict(zip(c, n.tolist()))}")
         all_rows[name] = curves(name, Fs, ys, Ft, yt, ks, n_draws, log)
-    suffix = "_quick" if quick else ""
+    suffix = ("_quick" if quick else "") + ("_sim" if scenarios == ["sim"] else "")
     plot = _plot(all_rows, list(ks), RESULTS / f"transfer{suffix}.png")
     md = [
         "# Transfer learning curves (macro-F1 on unseen target objects)",
