@@ -314,8 +314,84 @@ def tradaboost_pfh(k=5, n_draws=5):
     return lines + ["", *[f"- {n}" for n in notes], ""]
 
 
-def main(quick=False, features="default", pfh=False, scenarios=("real", "sim")):
+#: the guard's candidates, one family (and source weight) at a time
+GUARD_CANDIDATES = [
+    ("target_only", None),
+    ("pooled", 0.3),
+    ("pooled", 1.0),
+    ("pooled", None),
+    ("align", 1.0),
+    ("coral", 1.0),
+    ("tradaboost", None),
+    ("self_training", 0.3),
+]
+
+
+def guard_candidates(ks=(3, 5), n_draws=3):
+    """What the guard chose vs every candidate scored on the unseen target
+    objects (DALES -> LiDARNet, default features, every test object
+    unlabelled): how much the choice by cross-validation on 3k labelled
+    target objects loses against the best candidate."""
+    from sklearn_mls.pipeline import make_transfer_classifier
+
+    Xs, ys, Xt, yt = load_real()
+    Fs, Ft, _ = featurize(Xs, Xt)
+    names = [f"{m} {'' if w is None else w}".strip() for m, w in GUARD_CANDIDATES]
+    lines = [
+        "## The guard's choice vs each candidate (DALES -> LiDARNet, macro-F1)",
+        "",
+        "Each candidate alone (its family, one source weight; self-training "
+        "picks source weight 0 or 0.3 by its own CV) refit on every sample with "
+        "the guard's seed; `guard` is `make_transfer_classifier()`'s choice.",
+        "",
+        "| k | " + " | ".join(["guard", *names]) + " |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
+    for k in ks:
+        scores, picks = {n: [] for n in ["guard", *names]}, []
+        for draw in range(n_draws):
+            rng = np.random.RandomState(draw)
+            tl = np.concatenate(
+                [
+                    rng.choice(np.flatnonzero(yt == c), k, replace=False)
+                    for c in np.unique(yt)
+                ]
+            )
+            te = np.setdiff1d(np.arange(len(yt)), tl)
+            X = np.r_[Fs, Ft[tl], Ft[te]]
+            y = np.r_[ys, yt[tl], np.full(len(te), UNLABELED_STR)].astype(object)
+            sd = np.r_[np.ones(len(ys), int), -np.ones(len(tl) + len(te), int)]
+            guard = _guard("auto", draw).fit(X, y, sample_domain=sd)
+            scores["guard"].append(_macro_f1(yt[te], guard.predict(Ft[te])))
+            picks.append(f"{guard.best_method_} {guard.best_params_}")
+            for name, (method, w) in zip(names, GUARD_CANDIDATES):
+                one = make_transfer_classifier(random_state=draw, n_jobs=1)[-1]
+                one.set_params(methods=[method], source_weights=[w], cv=2, n_repeats=1)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", TransferLearningWarning)
+                    one.fit(X, y, sample_domain=sd)
+                scores[name].append(_macro_f1(yt[te], one.predict(Ft[te])))
+        cells = [
+            f"{np.mean(v):.3f} ({', '.join(f'{x:.3f}' for x in v)})"
+            for v in scores.values()
+        ]
+        lines.append(f"| {k} | " + " | ".join(cells) + " |")
+        lines.append(f"| | guard chose: {'; '.join(picks)} |" + " |" * len(names))
+    return lines + [""]
+
+
+def main(
+    quick=False, features="default", pfh=False, scenarios=("real", "sim"), guard=False
+):
     info = machine_info()
+    if guard:  # only the guard's choice vs each candidate
+        t0 = time.perf_counter()
+        lines = guard_candidates()
+        lines[1:1] = ["", f"total {time.perf_counter() - t0:.0f} s", ""]
+        save_results(
+            "transfer_guard", {"info": info, "markdown": lines}, "\n".join(lines)
+        )
+        return
     if pfh:  # only the PFH + BoF TrAdaBoost comparison
         t0 = time.perf_counter()
         lines = tradaboost_pfh()
@@ -394,5 +470,10 @@ if __name__ == "__main__":
         action="store_true",
         help="only TrAdaBoost on PFH + BoF (real), to transfer_pfh.md",
     )
+    p.add_argument(
+        "--guard",
+        action="store_true",
+        help="only the guard's choice vs each candidate (real), to transfer_guard.md",
+    )
     a = p.parse_args()
-    main(a.quick, a.features, a.pfh, a.scenarios)
+    main(a.quick, a.features, a.pfh, a.scenarios, a.guard)
