@@ -134,11 +134,17 @@ def _cli(capsys, *argv):
 
 
 def _predict(capsys, tmp_path, model):
-    # the model is loaded before the scan is read
+    # a small valid scan: the command gets as far as loading the model
+    from sklearn_mls.datasets import write_las
+
+    scan = tmp_path / "scan.las"
+    if not scan.exists():
+        rng = np.random.default_rng(0)
+        write_las(scan, rng.uniform(0, 10, size=(200, 3)))
     return _cli(
         capsys,
         "predict",
-        tmp_path / "no.las",
+        scan,
         "--model",
         model,
         "-o",
