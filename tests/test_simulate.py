@@ -533,3 +533,27 @@ def test_scene_clutter_is_labelled_other():
     assert (table.loc[inst, "label"] == "other").all()
     with pytest.raises(ValueError, match="clutter"):
         make_street_scene(length=5.0, clutter=1)
+
+
+def test_building_base_clutter_scans_on_the_ground(monkeypatch):
+    # building parts with depth (corners, bays, annexes): scanned,
+    # deterministic for a seed, standing on the ground
+    from sklearn_mls.datasets import _sim_clutter
+
+    kind = "building_base"
+    k1, m1 = _sim_clutter.build_clutter(np.random.default_rng(5), kind)
+    k2, m2 = _sim_clutter.build_clutter(np.random.default_rng(5), kind)
+    assert k1 == k2 == kind and np.array_equal(m1.rows, m2.rows)
+    assert m1.length > 0 and m1.width > 0 and m1.height > 0
+    monkeypatch.setattr(_sim_clutter, "CLUTTER_KINDS", {kind: 1.0})
+    X, y, meta = make_street_objects(
+        {"other": 6}, random_state=1, return_metadata=True, **_NO_EFFECTS
+    )
+    again, _ = make_street_objects({"other": 6}, random_state=1, **_NO_EFFECTS)
+    assert set(meta["kind"]) == {kind} and X.lengths.min() >= 20
+    assert np.array_equal(X.points, again.points)
+    for i in range(len(X)):
+        z = X[i][:, 2]
+        assert z.min() > -0.05 and z.min() < 0.5  # on the ground, not below
+        # a piece with depth: its footprint is not a thin line
+        assert np.ptp(X[i][:, :2], axis=0).min() > 0.3

@@ -1,7 +1,8 @@
 """Background clutter for the simulated scanner: the ``other`` class.
 
 Real street scans are mostly things no classifier was trained for: long
-walls and facades seen in part, fences, hedges and bushes, bins, benches,
+walls and facades seen in part, the low parts of buildings with their
+corners and depth, fences, hedges and bushes, bins, benches,
 parked bicycles, bus shelters, utility cabinets, bollards, barriers, and
 fragments of objects cut by the edge of the scan. A model trained only on
 the named classes forces all of them into one of those; training with this
@@ -49,6 +50,7 @@ CLUTTER_KINDS = {
     "fragment": 0.06,
     "vegetation": 0.18,
     "group": 0.15,
+    "building_base": 0.4,
 }
 
 # classes whose cut-off pieces are clutter (vehicles stay vehicles when cut)
@@ -323,6 +325,56 @@ def _vegetation(rng):
     return Model.from_extent(rows)
 
 
+def _building_base(rng):
+    """A building part with depth: a corner, a bay or an annex, mostly low.
+
+    What segmentation keeps of a building close to the street: the lower
+    floors (the upper ones cut away by the view or split off) with the
+    return walls that give the piece its depth, window ledges, a plinth and
+    steps before a door.
+    """
+    b = _B()
+    L = float(np.exp(rng.uniform(np.log(2.5), np.log(12.0))))
+    D = rng.uniform(1.0, 5.0)
+    u = rng.random()  # mostly low: the upper floors out of the view
+    H = rng.uniform(
+        *((0.8, 2.0) if u < 0.5 else (2.0, 3.5) if u < 0.75 else (3.5, 8.0))
+    )
+    t = rng.uniform(0.2, 0.5)
+    refl = rng.uniform(0.15, 0.7)
+    b.box((0, 0, H / 2), (L / 2, t / 2, H / 2), refl)
+    shape = rng.choice(["corner", "bay", "block"], p=[0.5, 0.25, 0.25])
+    ends = [rng.choice([-1.0, 1.0])] if shape == "corner" else [-1.0, 1.0]
+    for s in ends:  # return walls going back from the front face
+        b.box((s * (L / 2 - t / 2), -D / 2, H / 2), (t / 2, D / 2, H / 2), refl)
+    if shape == "block":  # a closed annex: its roof within the view
+        b.box((0, -D + t / 2, H / 2), (L / 2, t / 2, H / 2), refl)
+        b.box((0, -D / 2, H - 0.05), (L / 2, D / 2, 0.05), rng.uniform(0.1, 0.5))
+    if rng.random() < 0.5:  # a protruding plinth
+        ph = rng.uniform(0.2, 0.6)
+        b.box((0, 0.05, ph / 2), (L / 2 + 0.03, t / 2 + 0.08, ph / 2), refl * 0.8)
+    n_win = int(rng.integers(0, max(1, int(L / 2.0)) + 1))
+    sill = rng.uniform(0.6, 1.1)
+    xs = rng.uniform(-L / 2 + 0.6, L / 2 - 0.6, size=n_win)
+    ws = rng.uniform(0.6, 1.4, size=n_win)
+    glass = rng.uniform(0.03, 0.15), rng.uniform(0.3, 0.8)
+    for z in np.arange(sill, H - 0.3, 3.0):  # one row of windows per storey
+        top = min(H - 0.1, z + 1.3)
+        for x, w in zip(xs, ws):  # the glass above a ledge
+            b.box(
+                (x, t / 2 + 0.001, (z + top) / 2), (w / 2, 0.01, (top - z) / 2), *glass
+            )
+            b.box((x, t / 2 + 0.06, z), (w / 2 + 0.05, 0.08, 0.03), refl)
+    if rng.random() < 0.35:  # steps before a door
+        w = rng.uniform(1.0, 3.0)
+        x = rng.uniform(-L / 2 + w / 2, L / 2 - w / 2) if w < L else 0.0
+        for k in range(int(rng.integers(1, 4))):
+            h = 0.17 * (k + 1)
+            d = 0.3 * (3 - k)
+            b.box((x, t / 2 + d / 2, h / 2), (w / 2, d / 2, h / 2), 0.4)
+    return Model.from_extent(b.rows())
+
+
 _GROUP_OF = ("pole", "traffic_sign", "trunk", "tree", "street_light", "lamp_post")
 _GROUP_CLUTTER = ("bush", "bin", "bench", "cabinet", "bollards", "bikes", "hedge")
 
@@ -362,6 +414,7 @@ _BUILDERS = {
     "fragment": _fragment,
     "vegetation": _vegetation,
     "group": _group,
+    "building_base": _building_base,
 }
 
 

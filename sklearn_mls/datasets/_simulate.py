@@ -713,8 +713,8 @@ def make_street_objects(
 
     Besides the named classes (:data:`CLASSES`), the simulator draws
     background clutter as the class ``"other"`` (:data:`OTHER`): long walls
-    and facades seen in part, fences, hedges and bushes, bins, benches,
-    parked bicycles, bus shelters, cabinets, bollards, barriers and pieces of
+    and facades, low building corners, fences, hedges, bushes, bins, benches,
+    bicycles, bus shelters, cabinets, bollards, barriers and pieces of
     non-vehicle objects cut by the scan's edge, the things that fill a real
     scan and that a classifier must be able to reject.
 
