@@ -153,19 +153,21 @@ def run_methods(Fs, ys, Fl, yl, Fu, Fte, seed):
     return out, notes
 
 
+def draw_labelled(yt, k, draw):
+    """``k`` labelled target objects per class (draw ``draw``) and the rest."""
+    rng = np.random.RandomState(draw)
+    tl = np.concatenate(
+        [rng.choice(np.flatnonzero(yt == c), k, replace=False) for c in np.unique(yt)]
+    )
+    return tl, np.setdiff1d(np.arange(len(yt)), tl)
+
+
 def curves(name, Fs, ys, Ft, yt, ks, n_draws, log):
     rows = {m: {} for m in METHODS}
     for k in ks:
         scores = {m: [] for m in METHODS}
         for draw in range(n_draws):
-            rng = np.random.RandomState(draw)
-            tl = np.concatenate(
-                [
-                    rng.choice(np.flatnonzero(yt == c), k, replace=False)
-                    for c in np.unique(yt)
-                ]
-            )
-            te = np.setdiff1d(np.arange(len(yt)), tl)
+            tl, te = draw_labelled(yt, k, draw)
             unl = te  # the user classifies the whole unlabelled target
             t0 = time.perf_counter()
             pred, notes = run_methods(Fs, ys, Ft[tl], yt[tl], Ft[unl], Ft[te], draw)
@@ -260,14 +262,7 @@ def tradaboost_pfh(k=5, n_draws=5):
     rows = {"pooled AdaBoost": [], "TrAdaBoost default": [], "TrAdaBoost thesis": []}
     notes = []
     for draw in range(n_draws):
-        rng = np.random.RandomState(draw)
-        tl = np.concatenate(
-            [
-                rng.choice(np.flatnonzero(yt == c), k, replace=False)
-                for c in np.unique(yt)
-            ]
-        )
-        te = np.setdiff1d(np.arange(len(yt)), tl)
+        tl, te = draw_labelled(yt, k, draw)
         bof = BagOfFeaturesEncoder(n_words=50, random_state=draw)
         bof.fit(RaggedArray.concatenate([Ds, Dt[tl]]))
         Fs, Ft = bof.transform(Ds), bof.transform(Dt)
@@ -350,14 +345,7 @@ def guard_candidates(ks=(3, 5), n_draws=3):
     for k in ks:
         scores, picks = {n: [] for n in ["guard", *names]}, []
         for draw in range(n_draws):
-            rng = np.random.RandomState(draw)
-            tl = np.concatenate(
-                [
-                    rng.choice(np.flatnonzero(yt == c), k, replace=False)
-                    for c in np.unique(yt)
-                ]
-            )
-            te = np.setdiff1d(np.arange(len(yt)), tl)
+            tl, te = draw_labelled(yt, k, draw)
             X = np.r_[Fs, Ft[tl], Ft[te]]
             y = np.r_[ys, yt[tl], np.full(len(te), UNLABELED_STR)].astype(object)
             sd = np.r_[np.ones(len(ys), int), -np.ones(len(tl) + len(te), int)]
