@@ -25,6 +25,7 @@ from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from ._jit import njit
+from .utils._dask import local_map
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
@@ -769,8 +770,6 @@ def fit_predict_buckets(ground_filter, buckets, lo, hi, out, *, mapper=None, ver
     verbose : int, default=0
         Progress bars.
     """
-    from .utils._dask import local_map
-
     mapper = mapper or local_map
     gf = ground_filter
     gf._validate_params()

@@ -51,6 +51,7 @@ from ._components import (
 from ._ground import fit_predict_buckets
 from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
+from .utils._dask import local_map
 from .utils._progress import progress
 
 __all__ = ["segment_las", "label_scan", "ScanLabels", "DiskVector"]
@@ -466,7 +467,6 @@ def label_scan(
     sharing ``work``'s file system. Returns a :class:`ScanLabels`.
     """
     from .datasets._io import iter_las_chunks
-    from .utils._dask import local_map
 
     mapper = mapper or local_map
     seg = segmenter
