@@ -179,6 +179,7 @@ def make_segment_classifier(
     device="cpu",
     final_estimator=None,
     open_set=True,
+    min_probability=0.25,
 ):
     """Build the segment classifier ``sklearn-mls train`` fits.
 
@@ -214,6 +215,17 @@ def make_segment_classifier(
         far from every training segment in feature space get ``"unknown"``.
         Measured in 5-fold cross-validation on real LiDARNet objects, it
         rejected none of them (macro-F1 unchanged, 0.970).
+    min_probability : float in [0, 1], default=0.25
+        Probability rule of the :class:`~sklearn_mls.OpenSetClassifier`
+        (``open_set=True`` only): a segment whose most likely class has a
+        probability below this gets ``"unknown"``. It only acts on models
+        with many classes (a 4-class model's top probability is never below
+        0.25). A model trained on simulated HDL-64E objects (16 classes and
+        ``other``) spreads its votes on segments it has not seen the like
+        of, such as pieces of a building; on real street frames this rule
+        took the per-point vehicle F1 from 0.630 to 0.646 (pooled over five
+        frames, mean of 5 simulator seeds), and on the SemanticKITTI frame
+        from 0.76 to 0.80. ``0`` turns it off.
 
     Returns
     -------
@@ -248,7 +260,9 @@ def make_segment_classifier(
             from ._open_set import OpenSetClassifier
 
             final_estimator = OpenSetClassifier(
-                final_estimator, random_state=random_state
+                final_estimator,
+                min_probability=min_probability,
+                random_state=random_state,
             )
     return make_pipeline(*steps, StandardScaler(), final_estimator)
 
