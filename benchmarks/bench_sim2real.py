@@ -73,8 +73,19 @@ def make_shape_only_model(random_state=0):
     return model
 
 
+def make_no_probability_rule_model(random_state=0):
+    """The default without its open-set probability rule
+    (``min_probability=0``), the peer that shows what the rule does."""
+    model = make_model(random_state)
+    model.set_params(opensetclassifier__min_probability=0.0)
+    return model
+
+
 # extra models scored on the CLI-default training set of every seed
-PEER_MODELS = {"former default (shape part only)": make_shape_only_model}
+PEER_MODELS = {
+    "former default (shape part only)": make_shape_only_model,
+    "default without the probability rule": make_no_probability_rule_model,
+}
 PEER_VARIANT = "cli-default (other x5)"
 
 
