@@ -49,6 +49,30 @@ def test_default_model_fits_and_predicts():
     np.testing.assert_array_equal(again.predict_proba(X), proba)
 
 
+def test_default_model_rejects_spread_votes():
+    # many look-alike classes: the forest's votes on an object spread over
+    # them, and the default probability rule answers "unknown" where the most
+    # likely class has less than 0.25 of them
+    rng = np.random.default_rng(0)
+    X, y = [], []
+    for c in range(6):
+        for _ in range(6):
+            X.append(rng.normal(size=(60, 3)) * [1.0, 1.0, 1.0] + [0, 0, 1])
+            y.append(f"blob{c}")
+    X, y = SegmentArray.from_list(X), np.array(y)
+    model = make_segment_classifier(random_state=0).fit(X, y)
+    assert model[-1].min_probability == 0.25
+    Xt = SegmentArray.from_list(
+        [rng.normal(size=(60, 3)) + [0, 0, 1] for _ in range(20)]
+    )
+    top = model.predict_proba(Xt).max(axis=1)
+    pred = model.predict(Xt)
+    assert (top < 0.25).any()
+    np.testing.assert_array_equal(pred == "unknown", top < 0.25)
+    off = make_segment_classifier(random_state=0, min_probability=0.0).fit(X, y)
+    assert "unknown" not in off.predict(Xt)
+
+
 @pytest.mark.parametrize(
     "features, first",
     [
