@@ -27,6 +27,7 @@ __all__ = [
     "CLASSIFIERS",
     "Progress",
     "add_common_args",
+    "add_file_command",
     "add_model_args",
     "add_segmentation_args",
     "build_model",
@@ -71,6 +72,21 @@ class HelpFormatter(argparse.HelpFormatter):
         if text.startswith("exit codes:"):
             return "".join(indent + line for line in text.splitlines(keepends=True))
         return super()._fill_text(text, width, indent)
+
+
+def add_file_command(sub, name, *, help, description):
+    """The parser of a subcommand that reads or writes files.
+
+    Every such subcommand ends its ``--help`` with :data:`EXIT_CODES`, kept as
+    written by :class:`HelpFormatter`.
+    """
+    return sub.add_parser(
+        name,
+        help=help,
+        description=description,
+        epilog=EXIT_CODES,
+        formatter_class=HelpFormatter,
+    )
 
 
 #: LAS classes never used as object labels (ASPRS codes and names).

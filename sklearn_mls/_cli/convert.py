@@ -19,11 +19,12 @@ from .._persist import (
 )
 from ..utils._atomic import SameFileError, check_outputs
 from . import CLIError
-from ._common import EXIT_CODES, HelpFormatter
+from ._common import add_file_command
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "convert",
         help="rewrite an old (pickle) model file in the current format",
         description=(
@@ -32,8 +33,6 @@ def add_parser(sub):
             "--trust-pickle only for a file from a source you trust (your own "
             "training runs). Re-training the model is the alternative."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument("model", metavar="OLD", help="a model file of the pickle format")
     p.add_argument("-o", "--output", required=True, metavar="NEW", help="new file")

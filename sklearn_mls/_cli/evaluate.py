@@ -19,9 +19,8 @@ import numpy as np
 from ..pipeline import TRANSFER_METHODS
 from . import CLIError
 from ._common import (
-    EXIT_CODES,
-    HelpFormatter,
     Progress,
+    add_file_command,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -33,7 +32,8 @@ from ._common import (
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "evaluate",
         help="cross-validated per-class report (optionally with transfer)",
         description=(
@@ -45,8 +45,6 @@ def add_parser(sub):
             "source data is always in training, only the target is folded and "
             "scored."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument("data", help="labelled target data: object folder or LAS/LAZ")
     p.add_argument(

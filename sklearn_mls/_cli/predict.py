@@ -35,11 +35,10 @@ from .._open_set import classify_segments
 from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
-    EXIT_CODES,
     PREDICT_STREAM_ABOVE,
-    HelpFormatter,
     Progress,
     add_common_args,
+    add_file_command,
     add_scheduler_arg,
     add_segmentation_args,
     add_stream_args,
@@ -70,7 +69,8 @@ CSV_COLUMNS = (
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "predict",
         help="classify the objects of a LAS/LAZ scan or a folder of object files",
         description=(
@@ -83,8 +83,6 @@ def add_parser(sub):
             "file: file,class,probability,rule. Objects the model rejects, or "
             "below --min-probability, get class 'unknown'."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument(
         "scan",

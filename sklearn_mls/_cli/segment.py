@@ -38,8 +38,7 @@ import numpy as np
 
 from . import CLIError
 from ._common import (
-    EXIT_CODES,
-    HelpFormatter,
+    add_file_command,
     add_stream_args,
     output_files,
     replaceable_folder,
@@ -50,7 +49,8 @@ _ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "segment",
         help="remove the ground of a LAS/LAZ scan and cut it into object segments",
         description=(
@@ -58,8 +58,6 @@ def add_parser(sub):
             "the rest into connected components (objects) and write the segments "
             "(one .npz) and a copy of the scan with ground class and segment ids."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument("scan", help="input LAS or LAZ file")
     p.add_argument(

@@ -17,17 +17,17 @@ import numpy as np
 
 from . import CLIError
 from ._common import (
-    EXIT_CODES,
-    HelpFormatter,
     Progress,
     add_common_args,
+    add_file_command,
     output_files,
     replaceable_folder,
 )
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "simulate",
         help="write a simulated street scan (LAS/LAZ) or labelled object files",
         description=(
@@ -37,8 +37,6 @@ def add_parser(sub):
             "instance as the segment_id dimension; 'objects' writes one file per "
             "object into a sub-folder per class (the layout 'train' reads)."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument("what", choices=("scene", "objects"), help="what to simulate")
     p.add_argument(

@@ -24,9 +24,8 @@ import numpy as np
 from ..pipeline import TRANSFER_METHODS
 from . import CLIError
 from ._common import (
-    EXIT_CODES,
-    HelpFormatter,
     Progress,
+    add_file_command,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -39,7 +38,8 @@ from ._common import (
 
 
 def add_parser(sub):
-    p = sub.add_parser(
+    p = add_file_command(
+        sub,
         "train",
         help="train a classifier on labelled objects or a classified scan",
         description=(
@@ -50,8 +50,6 @@ def add_parser(sub):
             "segments, each labelled by the majority class of its points "
             "(ground, road and unclassified segments are skipped)."
         ),
-        epilog=EXIT_CODES,
-        formatter_class=HelpFormatter,
     )
     p.add_argument("data", help="folder of object files, or a classified LAS/LAZ")
     p.add_argument(
