@@ -89,6 +89,17 @@ def add_parser(sub):
     return p
 
 
+def _simulate(make, args, *params, **kwargs):
+    """``make(*params, **kwargs)`` with the ``--random-state`` and ``--clutter``
+    of ``args``; a parameter the simulator refuses is a :class:`CLIError`."""
+    try:
+        return make(
+            *params, random_state=args.random_state, clutter=args.clutter, **kwargs
+        )
+    except (ValueError, TypeError) as exc:
+        raise CLIError(str(exc)) from None
+
+
 def _scene(args, progress):
     from ..datasets import make_street_scene, write_las
 
@@ -96,15 +107,9 @@ def _scene(args, progress):
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"a scene is written as .las or .laz, got {out.name!r}")
     progress.step(f"simulating a {args.length:g} m street ({args.sensor or 'lynx'})")
-    try:
-        scene = make_street_scene(
-            length=args.length,
-            sensor=args.sensor or "lynx",
-            random_state=args.random_state,
-            clutter=args.clutter,
-        )
-    except (ValueError, TypeError) as exc:
-        raise CLIError(str(exc)) from None
+    scene = _simulate(
+        make_street_scene, args, length=args.length, sensor=args.sensor or "lynx"
+    )
     progress.done(f": {len(scene.points):,} points, {len(scene.objects)} objects")
     progress.step(f"writing {out}")
     with output_files({"-o": out}) as tmp:
@@ -128,15 +133,7 @@ def _objects(args, progress):
     if OTHER in counts:
         counts[OTHER] = 5 * args.n_per_class if args.n_other is None else args.n_other
     progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
-    try:
-        X, y = make_street_objects(
-            counts,
-            sensor=sensor,
-            random_state=args.random_state,
-            clutter=args.clutter,
-        )
-    except (ValueError, TypeError) as exc:
-        raise CLIError(str(exc)) from None
+    X, y = _simulate(make_street_objects, args, counts, sensor=sensor)
     progress.done(f": {len(X)} objects, {X.n_points:,} points")
     progress.step(f"writing {args.file_format} files under {out}/")
     counts = {}
