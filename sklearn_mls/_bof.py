@@ -12,7 +12,7 @@ from sklearn.cluster import MiniBatchKMeans
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted
 
-from ._segments import RaggedArray, _from_blocks, _numeric_block
+from ._segments import RaggedArray, _first_bad_row, _from_blocks
 from .base import SegmentInputMixin
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
@@ -45,16 +45,15 @@ def check_descriptors(X, *, estimator=None, input_name="X", n_features=None):
             f"array of shape {X.shape}. Wrap one set as [descriptors]."
         )
     elif isinstance(X, Iterable) and not isinstance(X, (str, bytes, dict)):
-        blocks = []
-        for i, b in enumerate(X):
-            a = _numeric_block(b, i, input_name)
+
+        def check_set(a, i):
             if a.ndim != 2 and not (a.ndim == 1 and a.size == 0):
                 raise ValueError(
                     f"{input_name}: segment {i} must be a 2-D array (n_descriptors, "
                     f"n_features), got shape {a.shape}."
                 )
-            blocks.append(a)
-        R = _from_blocks(RaggedArray, blocks, input_name)
+
+        R = _from_blocks(RaggedArray, X, input_name, check_set)
     else:
         raise TypeError(
             f"{input_name} must be a RaggedArray or a list of 2-D descriptor arrays, "
@@ -68,15 +67,13 @@ def check_descriptors(X, *, estimator=None, input_name="X", n_features=None):
             f"{input_name}: segment {i} has descriptors with {R.n_columns} features, "
             f"but {name} was fitted with {n_features} features."
         )
-    if R.n_rows:
-        finite = np.isfinite(R.data).all(axis=1)
-        if not finite.all():
-            row = int(np.flatnonzero(~finite)[0])
-            i = int(np.searchsorted(R.offsets, row, side="right") - 1)
-            raise ValueError(
-                f"{input_name}: segment {i} has non-finite descriptor values "
-                f"(descriptor {row - R.offsets[i]}) for {name}."
-            )
+    bad = _first_bad_row(R, np.isfinite(R.data).all(axis=1)) if R.n_rows else None
+    if bad is not None:
+        i, row = bad
+        raise ValueError(
+            f"{input_name}: segment {i} has non-finite descriptor values "
+            f"(descriptor {row}) for {name}."
+        )
     return R
 
 

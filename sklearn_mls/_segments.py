@@ -425,12 +425,32 @@ def _numeric_block(block, i, input_name, dtype=float):
         ) from None
 
 
-def _from_blocks(cls, blocks, input_name):
-    """``cls.from_list(blocks)``, its ``ValueError`` prefixed with ``input_name``."""
+def _from_blocks(cls, items, input_name, check, dtype=float):
+    """``cls`` from a collection of per-segment arrays.
+
+    Each item becomes a numeric array of ``dtype`` and is passed to
+    ``check(a, i)`` (which raises for a bad segment ``i``); the
+    ``ValueError`` of ``cls.from_list`` is prefixed with ``input_name``.
+    """
+    blocks = []
+    for i, item in enumerate(items):
+        a = _numeric_block(item, i, input_name, dtype)
+        check(a, i)
+        blocks.append(a)
     try:
         return cls.from_list(blocks)
     except ValueError as exc:
         raise ValueError(f"{input_name}: {exc}") from None
+
+
+def _first_bad_row(ragged, ok):
+    """Segment and in-segment row of the first ``False`` of ``ok`` (one flag
+    per row of ``ragged``): ``(i, row)``, or ``None`` when all are ``True``."""
+    if ok.all():
+        return None
+    row = int(np.flatnonzero(~ok)[0])
+    i = int(np.searchsorted(ragged.offsets, row, side="right") - 1)
+    return i, row - int(ragged.offsets[i])
 
 
 def _bad_segment_error(input_name, i, problem, estimator):
@@ -503,10 +523,8 @@ def check_segments(
     elif isinstance(X, (Sequence, np.ndarray)) or (
         isinstance(X, Iterable) and not isinstance(X, (str, bytes, dict))
     ):
-        items = list(X)
-        arrays = []
-        for i, s in enumerate(items):
-            a = _numeric_block(s, i, input_name, float if dtype is None else dtype)
+
+        def check_points(a, i):
             if a.ndim != 2:
                 if a.size == 0:
                     raise _bad_segment_error(
@@ -525,8 +543,10 @@ def check_segments(
                     f"has {a.shape[1]} columns; at least 3 (x, y, z) are needed",
                     estimator,
                 )
-            arrays.append(a)
-        seg = _from_blocks(SegmentArray, arrays, input_name)
+
+        seg = _from_blocks(
+            SegmentArray, X, input_name, check_points, float if dtype is None else dtype
+        )
     else:
         raise TypeError(
             f"{input_name} must be a SegmentArray or a list of (n_points, d) arrays, "
@@ -559,13 +579,9 @@ def check_segments(
             )
         xyz = seg.points[:, :3]
         if not np.isfinite(xyz).all():  # fast global test; locate only on failure
-            row = int(np.flatnonzero(~np.isfinite(xyz).all(axis=1))[0])
-            i = int(np.searchsorted(seg.offsets, row, side="right") - 1)
+            i, row = _first_bad_row(seg, np.isfinite(xyz).all(axis=1))
             raise _bad_segment_error(
-                input_name,
-                i,
-                f"has non-finite coordinates (point {row - seg.offsets[i]})",
-                estimator,
+                input_name, i, f"has non-finite coordinates (point {row})", estimator
             )
     if dtype is not None and seg.dtype != np.dtype(dtype):
         seg = seg.astype(dtype)
