@@ -29,6 +29,7 @@ from torch.utils.data import Subset
 
 from .._domain import DomainAwareMixin, check_sample_domain, unlabeled_mask
 from ..utils._sklearn import Interval, StrOptions, validate_parameter_constraints
+from ._data import rotation_vote
 from ._device import resolve_device
 from ._domain_loader import DomainDataset, _is_grid_source, make_domain_loader
 from ._layers import CDANModule, MLPFeatures, _PendingModule, grl_coefficient
@@ -706,13 +707,11 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
         Xc = self._check_X(X, reset=False)
         vote = self.vote if vote is None else vote
         n_rot = int(getattr(Xc, "n_rotations", 1)) if _is_grid_source(Xc) else 1
-        if not vote or n_rot <= 1:
-            return super().predict_proba(DomainDataset(Xc))
-        proba = sum(
-            super(CDANClassifier, self).predict_proba(DomainDataset(Xc, rotation=r))
-            for r in range(n_rot)
+        return rotation_vote(
+            super().predict_proba,
+            lambda r: DomainDataset(Xc, rotation=r),
+            n_rot if vote and n_rot > 1 else 1,
         )
-        return proba / n_rot
 
     def predict(self, X, vote=None):
         """Class labels (from ``classes_``) of any samples."""

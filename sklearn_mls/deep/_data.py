@@ -271,6 +271,18 @@ class VoxelDataset(Dataset):
         return x[0], y[0]
 
 
+def rotation_vote(predict_proba, dataset, n_rotations):
+    """Soft vote over test-time rotations.
+
+    The mean of ``predict_proba(dataset(r))`` for ``r`` in
+    ``range(n_rotations)``; ``n_rotations=1`` is rotation 0 alone.
+    """
+    proba = predict_proba(dataset(0))
+    for r in range(1, n_rotations):
+        proba = proba + predict_proba(dataset(r))
+    return proba / n_rotations
+
+
 def make_voxel_loader(
     dataset, *, batch_size=32, shuffle=False, random_state=None, **kwargs
 ):

@@ -27,7 +27,7 @@ from skorch.callbacks import EarlyStopping, EpochScoring
 from skorch.utils import is_dataset, to_device
 from torch.utils.data import DataLoader, Subset
 
-from ._data import VoxelDataset, as_grid_source, voxel_collate
+from ._data import VoxelDataset, as_grid_source, rotation_vote, voxel_collate
 from ._device import resolve_device
 from ._modules import VoxNetModule
 
@@ -587,12 +587,10 @@ class VoxNetFeaturizer(
         src = self._validate_X(X, reset=False)
         vote = self.vote if vote is None else vote
         n_rot = src.n_rotations if vote else 1
-        proba = None
         with _torch_threads(self.n_threads):
-            for r in range(n_rot):
-                p = super().predict_proba(VoxelDataset(src, rotation=r))
-                proba = p if proba is None else proba + p
-        return proba / n_rot
+            return rotation_vote(
+                super().predict_proba, lambda r: VoxelDataset(src, rotation=r), n_rot
+            )
 
     def predict(self, X, vote=None):
         """Class labels ``(n,)`` (``classes_`` entries); see :meth:`predict_proba`."""
