@@ -43,13 +43,12 @@ from numbers import Integral, Real
 import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, ClusterMixin
-from sklearn.utils.validation import validate_data
 
 from ._jit import njit
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, _fit_context
-from .utils._spatial import POINT_DTYPES, check_scan_points
+from .utils._spatial import validate_scan_points
 
 __all__ = [
     "ConnectedComponentSegmenter",
@@ -652,7 +651,7 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
         self
         """
         t0 = time.perf_counter()
-        X = check_scan_points(self, validate_data(self, X, dtype=POINT_DTYPES))
+        X = validate_scan_points(self, X)
         unit = float(self.unit)
         distances = [("max_distance", self.max_distance)]
         if self.refine:

@@ -22,14 +22,14 @@ from joblib import Parallel, delayed
 from scipy import ndimage
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted
 
 from ._jit import njit
 from .utils._dask import local_map
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, StrOptions, _fit_context
-from .utils._spatial import POINT_DTYPES, check_scan_points
+from .utils._spatial import validate_scan_points
 
 __all__ = [
     "GroundFilter",
@@ -549,7 +549,7 @@ class GroundFilter(BaseEstimator):
         -------
         self
         """
-        X = check_scan_points(self, validate_data(self, X, dtype=POINT_DTYPES))
+        X = validate_scan_points(self, X)
         self._warn_precision(X, stacklevel=5)  # under fit's _fit_context
         xy, z = _xy_z(X)
         shape, tile, kw = self._start_fit(xy.min(axis=0), xy.max(axis=0))
@@ -698,7 +698,7 @@ class GroundFilter(BaseEstimator):
     def _fitted_points(self, X):
         """x-y and heights of the points ``X`` given to a fitted filter."""
         check_is_fitted(self)
-        X = validate_data(self, X, dtype=POINT_DTYPES, reset=False)
+        X = validate_scan_points(self, X, reset=False)
         self._warn_precision(X, stacklevel=5)  # the caller of predict & co
         return _xy_z(X)
 

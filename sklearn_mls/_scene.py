@@ -25,13 +25,12 @@ import time
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin, clone
-from sklearn.utils.validation import validate_data
 
 from ._components import ConnectedComponentSegmenter
 from ._ground import GroundFilter
 from ._segments import SegmentArray
 from .utils._sklearn import HasMethods, StrOptions, _fit_context
-from .utils._spatial import POINT_DTYPES, check_scan_points
+from .utils._spatial import validate_scan_points
 
 __all__ = [
     "AIRBORNE_DENSITY",
@@ -134,7 +133,7 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
         -------
         self
         """
-        X = check_scan_points(self, validate_data(self, X, dtype=POINT_DTYPES))
+        X = validate_scan_points(self, X)
         n = X.shape[0]
         t0 = time.perf_counter()
         if isinstance(self.ground_filter, str):

@@ -14,9 +14,10 @@ reference in the tests; both use the one bit interleaving,
 segment stages (Morton keys per segment, grid k nearest neighbours, PCA
 normals, voxel keypoints) are in :mod:`sklearn_mls.utils._spatial_kernels`.
 
-:func:`check_scan_points` refuses a one-column scan; :func:`n_threads` is the
-one rule by which the estimators that run threads themselves map their
-``n_jobs`` to a thread count (:func:`numba_threads` applies it).
+:func:`validate_scan_points` validates a scan (refusing one column);
+:func:`n_threads` is the one rule by which the estimators that run threads
+themselves map their ``n_jobs`` to a thread count (:func:`numba_threads`
+applies it).
 """
 
 from __future__ import annotations
@@ -24,16 +25,17 @@ from __future__ import annotations
 from contextlib import contextmanager
 
 import numpy as np
+from sklearn.utils.validation import validate_data
 
 from ._morton import spread_bits
 
 __all__ = [
     "POINT_DTYPES",
-    "check_scan_points",
     "morton_codes",
     "morton_order",
     "n_threads",
     "numba_threads",
+    "validate_scan_points",
 ]
 
 POINT_DTYPES = [np.float64, np.float32]  # dtypes a scan is validated to
@@ -169,8 +171,14 @@ def morton_order(points, cell=None, origin=None):
     return np.argsort(codes).astype(np.int64, copy=False)
 
 
-def check_scan_points(estimator, X):
-    """Refuse one-column input: a scan is x, y (, z, ...) per row."""
+def validate_scan_points(estimator, X, *, reset=True):
+    """Validate the scan ``X`` at an estimator's entry.
+
+    ``sklearn.utils.validation.validate_data`` to a float array of
+    :data:`POINT_DTYPES` (``reset`` as there: ``True`` in ``fit``, ``False``
+    after), refusing one-column input: a scan is x, y (, z, ...) per row.
+    """
+    X = validate_data(estimator, X, dtype=POINT_DTYPES, reset=reset)
     if X.shape[1] < 2:
         raise ValueError(
             f"{type(estimator).__name__}: X has 1 column (1 feature(s)); points "
