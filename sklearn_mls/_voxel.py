@@ -208,13 +208,18 @@ class _StoredGrids(_GridContainer):
     def n_rotations(self):
         return 1
 
-    @staticmethod
-    def _unrotated(indices, rotations, message):
-        """``indices`` as a flat int64 array; ``ValueError(message)`` when any
-        of ``rotations`` is not 0."""
+    #: The ``ValueError`` message of a ``batch`` that asks for a rotation.
+    _rotation_error = "these grids are unrotated: only rotation 0 is held."
+
+    def batch(self, indices, rotations=0, n_jobs=None):
+        """Dense grids of the samples ``indices`` (rotation 0 only)."""
         if np.any(np.asarray(rotations) != 0):
-            raise ValueError(message)
-        return np.asarray(indices, dtype=np.int64).ravel()
+            raise ValueError(self._rotation_error)
+        return self._dense(np.asarray(indices, dtype=np.int64).ravel())
+
+    def _dense(self, idx):
+        """Dense float32 ``(len(idx), *grid_shape)`` grids of the samples ``idx``."""
+        raise NotImplementedError
 
 
 class LazyVoxelGrids(_GridContainer):
@@ -315,14 +320,12 @@ class SparseVoxelGrids(_StoredGrids):
         """Number of stored (non-zero) voxels."""
         return int(self.offsets[-1])
 
-    def batch(self, indices, rotations=0, n_jobs=None):
-        """Dense grids of the samples ``indices`` (rotation 0 only)."""
-        idx = self._unrotated(
-            indices,
-            rotations,
-            "SparseVoxelGrids hold unrotated grids only; use "
-            "VoxelGridTransformer(output='lazy') for rotations.",
-        )
+    _rotation_error = (
+        "SparseVoxelGrids hold unrotated grids only; use "
+        "VoxelGridTransformer(output='lazy') for rotations."
+    )
+
+    def _dense(self, idx):
         size = int(np.prod(self._grid_shape))
         out = np.zeros((idx.size, size), dtype=np.float32)
         starts = self.offsets[idx]

@@ -83,13 +83,12 @@ class DenseGrids(_StoredGrids):
     def _take(self, idx):
         return DenseGrids(self.X[idx], self._grid_shape, self._flat_cube)
 
-    def batch(self, indices, rotations=0, n_jobs=None):
-        idx = self._unrotated(
-            indices,
-            rotations,
-            "rotations of in-memory grids are not exact; pass the "
-            "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead.",
-        )
+    _rotation_error = (
+        "rotations of in-memory grids are not exact; pass the "
+        "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead."
+    )
+
+    def _dense(self, idx):
         X = self.X
         if (
             type(X) is np.ndarray
