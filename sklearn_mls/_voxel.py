@@ -128,13 +128,13 @@ class VoxelGridSpec:
         cen = _CENTERING[self.centering]
         clip = self.out_of_grid == "clip"
         pts = segments.points
-        grid = (pts, segments.offsets, indices, c, s, g, res, fit, cen)
+        tasks = (pts, segments.offsets, indices, c, s, g, res, fit, cen)
         with numba_threads(n_threads(self.n_jobs)):
             if self.occupancy == "free_space":
                 cols = np.asarray(self.sensor_columns, dtype=np.int64)
-                _k.voxelize_free_space(*grid, clip, cols, out)
+                _k.voxelize_free_space(tasks, clip, cols, out)
             else:
-                _k.voxelize_counts(*grid, _OCCUPANCY[self.occupancy], clip, out)
+                _k.voxelize_counts(tasks, _OCCUPANCY[self.occupancy], clip, out)
         return out
 
 

@@ -51,18 +51,28 @@ def _rotated(points, p, cx, cy, cz, x0, y0, z0, c, s):
     return c * x - s * y, s * x + c * y, z
 
 
+#: The x, y, z columns of the points.
+_XYZ = (0, 1, 2)
+
+
 @njit(cache=True, inline="always")
-def _grid_coords(points, p, cols, frame, c, s, half):
+def _grid_coords(points, p, cols, frame, c, s):
     """Continuous grid coordinates ``u`` of columns ``cols`` of point ``p``
     (steps 1 and 4; ``frame`` is :func:`_task_frame`'s result)."""
-    x0, y0, z0, cx, cy, cz, inv, hz = frame
+    x0, y0, z0, cx, cy, cz, inv, half, hz = frame
     xr, yr, z = _rotated(points, p, cols[0], cols[1], cols[2], x0, y0, z0, c, s)
     return (xr - cx) * inv + half, (yr - cy) * inv + half, (z - cz) * inv + hz
 
 
 @njit(cache=True, inline="always")
-def _task(points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, res, g):
-    """Point range, rotation and :func:`_task_frame` of task ``t``."""
+def _task(tasks, t):
+    """Point range, rotation and :func:`_task_frame` of task ``t``.
+
+    ``tasks`` is ``(points, offsets, seg_idx, cos_a, sin_a, grid_size,
+    resolution, fit, centering)``: ``seg_idx[t]`` is the segment of task
+    ``t``, ``cos_a[t]``, ``sin_a[t]`` its rotation.
+    """
+    points, offsets, seg_idx, cos_a, sin_a, g, res, fit, centering = tasks
     sgi = seg_idx[t]
     lo = offsets[sgi]
     hi = offsets[sgi + 1]
@@ -74,7 +84,7 @@ def _task(points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, res, g):
 
 @njit(cache=True)
 def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
-    """Centre (cx, cy, cz), inverse voxel size, z offset for one task."""
+    """Centre (cx, cy, cz), inverse voxel size, x-y and z offsets of one task."""
     x0 = points[lo, 0]
     y0 = points[lo, 1]
     z0 = points[lo, 2]
@@ -106,8 +116,9 @@ def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
         r = ext / (grid_size - 1) if ext > 0 else 1.0
     else:
         r = resolution
-    hz = 0.0 if centering == BOTTOM else 0.5 * grid_size
-    return x0, y0, z0, cx, cy, cz, 1.0 / r, hz
+    half = 0.5 * grid_size
+    hz = 0.0 if centering == BOTTOM else half
+    return x0, y0, z0, cx, cy, cz, 1.0 / r, half, hz
 
 
 @njit(cache=True)
@@ -125,36 +136,19 @@ def _cell(u, g, clip):
 
 
 @njit(parallel=True, cache=True)
-def voxelize_counts(
-    points,
-    offsets,
-    seg_idx,
-    cos_a,
-    sin_a,
-    grid_size,
-    resolution,
-    fit,
-    centering,
-    occupancy,
-    clip,
-    out,
-):
+def voxelize_counts(tasks, occupancy, clip, out):
     """Hit or density grids: ``out[t, 0]`` for task ``t`` (zero-filled).
 
-    ``seg_idx[t]`` is the segment of task ``t``; ``cos_a[t]``, ``sin_a[t]``
-    its rotation. ``occupancy`` is ``HIT`` (1 where any point falls) or
-    ``DENSITY`` (point count divided by the task's largest count).
+    ``tasks`` as for :func:`_task`. ``occupancy`` is ``HIT`` (1 where any
+    point falls) or ``DENSITY`` (point count divided by the task's largest
+    count).
     """
-    g = grid_size
-    half = 0.5 * g
-    xyz = (0, 1, 2)
-    for t in prange(seg_idx.shape[0]):
-        lo, hi, c, s, frame = _task(
-            points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, resolution, g
-        )
+    points, g = tasks[0], tasks[5]
+    for t in prange(tasks[2].shape[0]):
+        lo, hi, c, s, frame = _task(tasks, t)
         grid = out[t, 0]
         for p in range(lo, hi):
-            ux, uy, uz = _grid_coords(points, p, xyz, frame, c, s, half)
+            ux, uy, uz = _grid_coords(points, p, _XYZ, frame, c, s)
             i, j, k = _cell(ux, g, clip), _cell(uy, g, clip), _cell(uz, g, clip)
             if i < 0 or j < 0 or k < 0:
                 continue
@@ -254,41 +248,24 @@ def _traverse(ax, ay, az, bx, by, bz, g, passes, ei, ej, ek):
 
 
 @njit(parallel=True, cache=True)
-def voxelize_free_space(
-    points,
-    offsets,
-    seg_idx,
-    cos_a,
-    sin_a,
-    grid_size,
-    resolution,
-    fit,
-    centering,
-    clip,
-    sensor_cols,
-    out,
-):
+def voxelize_free_space(tasks, clip, sensor_cols, out):
     """Free-space-aware grids (VoxNet's density model with a flat prior).
 
-    Each point casts a ray from its sensor position (columns
-    ``sensor_cols``, same frame as x, y, z) to itself. With ``h`` hits and
-    ``m`` passes (rays through without a hit) a voxel holds
-    ``(h - m) / (h + m + 2)``: the Beta(1, 1) posterior mean of the
+    ``tasks`` as for :func:`_task`. Each point casts a ray from its sensor
+    position (columns ``sensor_cols``, same frame as x, y, z) to itself.
+    With ``h`` hits and ``m`` passes (rays through without a hit) a voxel
+    holds ``(h - m) / (h + m + 2)``: the Beta(1, 1) posterior mean of the
     occupancy probability, ``2 * mu - 1`` so that an unobserved voxel is 0,
     an observed-free one negative and an occupied one positive.
     """
-    g = grid_size
-    half = 0.5 * g
-    xyz = (0, 1, 2)
-    for t in prange(seg_idx.shape[0]):
-        lo, hi, c, s, frame = _task(
-            points, offsets, seg_idx, cos_a, sin_a, t, centering, fit, resolution, g
-        )
+    points, g = tasks[0], tasks[5]
+    for t in prange(tasks[2].shape[0]):
+        lo, hi, c, s, frame = _task(tasks, t)
         hits = out[t, 0]
         passes = np.zeros((g, g, g), dtype=np.float32)
         for p in range(lo, hi):
-            ux, uy, uz = _grid_coords(points, p, xyz, frame, c, s, half)
-            vx, vy, vz = _grid_coords(points, p, sensor_cols, frame, c, s, half)
+            ux, uy, uz = _grid_coords(points, p, _XYZ, frame, c, s)
+            vx, vy, vz = _grid_coords(points, p, sensor_cols, frame, c, s)
             i, j, k = _cell(ux, g, clip), _cell(uy, g, clip), _cell(uz, g, clip)
             inside = i >= 0 and j >= 0 and k >= 0
             if inside:
