@@ -83,13 +83,12 @@ class DenseGrids(_StoredGrids):
     def _take(self, idx):
         return DenseGrids(self.X[idx], self._grid_shape, self._flat_cube)
 
-    def batch(self, indices, rotations=0, n_jobs=None):
-        idx = self._unrotated(
-            indices,
-            rotations,
-            "rotations of in-memory grids are not exact; pass the "
-            "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead.",
-        )
+    _rotation_error = (
+        "rotations of in-memory grids are not exact; pass the "
+        "LazyVoxelGrids of VoxelGridTransformer(n_rotations=...) instead."
+    )
+
+    def _dense(self, idx):
         X = self.X
         if (
             type(X) is np.ndarray
@@ -269,6 +268,18 @@ class VoxelDataset(Dataset):
     def __getitem__(self, item):
         x, y = self.get_batch([int(item)])
         return x[0], y[0]
+
+
+def rotation_vote(predict_proba, dataset, n_rotations):
+    """Soft vote over test-time rotations.
+
+    The mean of ``predict_proba(dataset(r))`` for ``r`` in
+    ``range(n_rotations)``; ``n_rotations=1`` is rotation 0 alone.
+    """
+    proba = predict_proba(dataset(0))
+    for r in range(1, n_rotations):
+        proba = proba + predict_proba(dataset(r))
+    return proba / n_rotations
 
 
 def make_voxel_loader(
