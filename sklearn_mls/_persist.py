@@ -373,9 +373,40 @@ def _allowed(name, loaders):
     return bool(loaders)
 
 
+# Importing skops lists scikit-learn's estimators, walking and importing every
+# subpackage of scikit-learn, among them its array-API wrappers for torch and
+# dask, which import those libraries when installed (seconds, and not needed
+# to load a model). The walk leaves sklearn.externals out of the list, so
+# skops trusts the same types when the wrappers are not importable meanwhile.
+_NOT_WALKED = tuple(
+    f"sklearn.externals.array_api_compat.{name}" for name in ("torch", "dask", "cupy")
+)
+
+
+def _skops_io():
+    """:mod:`skops.io`, imported without torch and dask.
+
+    While skops is first imported, the array-API wrappers of
+    ``_NOT_WALKED`` that are not imported yet read as missing
+    (``sys.modules[name] = None``); they are importable again afterwards.
+    """
+    if "skops.io" in sys.modules:
+        return sys.modules["skops.io"]
+    hidden = [name for name in _NOT_WALKED if name not in sys.modules]
+    for name in hidden:
+        sys.modules[name] = None
+    try:
+        import skops.io as sio
+    finally:
+        for name in hidden:
+            if name in sys.modules and sys.modules[name] is None:
+                del sys.modules[name]
+    return sio
+
+
 def _audit(blob):
     """The types of a skops blob beyond skops' defaults: (allowed, refused)."""
-    import skops.io as sio
+    sio = _skops_io()
 
     untrusted = sio.get_untrusted_types(data=blob)
     with zipfile.ZipFile(io.BytesIO(blob)) as zf:
@@ -594,7 +625,7 @@ def save_model(model, path, *, metadata=None, compress=3):
     >>> model.predict([[1]]), header["classes"]
     (array(['b'], dtype='<U1'), ['a', 'b'])
     """
-    import skops.io as sio
+    sio = _skops_io()
 
     if isinstance(compress, bool) or compress not in range(10):
         raise ValueError(f"compress must be an integer in [0, 9], got {compress!r}.")
@@ -666,21 +697,34 @@ def _read_exact(fh, n, path, what):
 
 
 def _load_estimator(blob, path):
-    import skops.io as sio
+    """The estimator of a skops blob, built only when the policy allows
+    every type it names.
+
+    skops is given the types of the schema that the policy allows as
+    trusted (beyond its defaults) and refuses any other, before it builds
+    anything; only then (a refused file) are the types sorted into allowed
+    and refused for the message, which needs a second pass over the blob.
+    """
+    sio = _skops_io()
+    from skops.io.exceptions import UntrustedTypesFoundException
 
     try:
-        allowed, refused = _audit(blob)
-    except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
-        raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
-    if refused:
+        with zipfile.ZipFile(io.BytesIO(blob)) as zf:
+            nodes = _schema_nodes(zf)
+        trusted = [name for name, loaders in nodes.items() if _allowed(name, loaders)]
+        return sio.loads(blob, trusted=trusted)
+    except UntrustedTypesFoundException as exc:
+        refused = _audit(blob)[1]
+        if not refused:  # pragma: no cover - skops refused a type it listed
+            raise ModelFileError(
+                f"{path}: the model payload is damaged ({exc})."
+            ) from None
         raise ModelFileError(
             f"{path} holds types that a model file may not load: "
             f"{', '.join(refused)}. Only classes defined in sklearn_mls and "
             "scikit-learn and the NumPy and SciPy types skops stores are built; "
             "the file was not made by save_model or was tampered with."
-        )
-    try:
-        return sio.loads(blob, trusted=allowed)
+        ) from None
     except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
         raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
 

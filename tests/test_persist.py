@@ -445,6 +445,46 @@ def test_info_and_load_agree(tmp_path, capsys, monkeypatch):
     assert str(exc.value) == f"{path}: {problem}."
 
 
+# ---------------------------------------------------------- light loading
+_LOAD_IN_A_CHILD = """
+import json, sys
+from sklearn_mls._persist import _NOT_WALKED, load_model
+model, _ = load_model(sys.argv[1])
+from skops.io import _trusted_types
+print(json.dumps({
+    "trusted": _trusted_types.SKLEARN_ESTIMATOR_TYPE_NAMES,
+    "heavy": sorted({m.split(".")[0] for m in sys.modules} & {
+        "torch", "skorch", "dask", "distributed", "matplotlib"}),
+    "hidden_left": [n for n in _NOT_WALKED if n in sys.modules],
+    "prediction": model.predict([[0.0, 0.0, 0.0]]).tolist(),
+}))
+"""
+
+
+def _child_json(code, *args):
+    import subprocess
+
+    out = subprocess.run(
+        [sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_load_imports_no_torch_and_trusts_what_skops_trusts(tmp_path):
+    model, _ = _model()
+    path = save_model(model, tmp_path / "m.mls")
+    got = _child_json(_LOAD_IN_A_CHILD, path)
+    assert got["heavy"] == [] and got["hidden_left"] == []
+    assert got["prediction"] == model.predict([[0.0, 0.0, 0.0]]).tolist()
+    # skops imported the usual way (its walk imports torch): the same list
+    plain = _child_json(
+        "import json; from skops.io import _trusted_types as t; "
+        "print(json.dumps({'trusted': t.SKLEARN_ESTIMATOR_TYPE_NAMES}))"
+    )
+    assert got["trusted"] == plain["trusted"] and len(plain["trusted"]) > 100
+
+
 # -------------------------------------------------------- tampered files
 def test_skops_part_calling_eval_is_refused(tmp_path, capsys):
     marker = tmp_path / "ran"
