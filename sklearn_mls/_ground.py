@@ -55,10 +55,30 @@ def _min_raster(ix, iy, z, nx, ny):
     return out
 
 
+@njit(cache=True, nogil=True)
+def _cell_of(g, n):
+    """Cell of grid coordinate ``g`` (``floor``, clipped to ``0 .. n - 1``)."""
+    return min(max(np.int64(np.floor(g)), 0), n - 1)
+
+
+@njit(cache=True, nogil=True)
+def _cell_index(xy, ox, oy, cell, nx, ny):
+    ix = np.empty(xy.shape[0], dtype=np.int64)
+    iy = np.empty(xy.shape[0], dtype=np.int64)
+    for k in range(xy.shape[0]):
+        ix[k] = _cell_of((xy[k, 0] - ox) / cell, nx)
+        iy[k] = _cell_of((xy[k, 1] - oy) / cell, ny)
+    return ix, iy
+
+
 def cell_index(xy, origin, cell, shape):
     """Column and row of each point's cell (clipped to the grid)."""
-    ij = np.floor((xy - origin) / cell).astype(np.int64)
     ny, nx = shape
+    if isinstance(xy, np.ndarray) and xy.dtype == np.float64 and xy.ndim == 2:
+        # one pass, no temporaries; the same arithmetic as below
+        o = np.asarray(origin, dtype=np.float64)
+        return _cell_index(xy, float(o[0]), float(o[1]), float(cell), nx, ny)
+    ij = np.floor((xy - origin) / cell).astype(np.int64)
     np.clip(ij[:, 0], 0, nx - 1, out=ij[:, 0])
     np.clip(ij[:, 1], 0, ny - 1, out=ij[:, 1])
     return ij[:, 0], ij[:, 1]
@@ -151,26 +171,57 @@ def fill_surface(zmin, ground_cells, k=8, reach=3):
 
 @njit(cache=True, nogil=True)
 def _bilinear(surface, gx, gy):
-    ny, nx = surface.shape
     out = np.empty(gx.shape[0])
     for k in range(gx.shape[0]):
-        u = gx[k] - 0.5
-        v = gy[k] - 0.5
-        i0 = int(np.floor(u))
-        j0 = int(np.floor(v))
-        fu = u - i0
-        fv = v - j0
-        i1 = i0 + 1
-        j1 = j0 + 1
-        i0 = min(max(i0, 0), nx - 1)
-        i1 = min(max(i1, 0), nx - 1)
-        j0 = min(max(j0, 0), ny - 1)
-        j1 = min(max(j1, 0), ny - 1)
-        fu = min(max(fu, 0.0), 1.0)
-        fv = min(max(fv, 0.0), 1.0)
-        a = surface[j0, i0] * (1 - fu) + surface[j0, i1] * fu
-        b = surface[j1, i0] * (1 - fu) + surface[j1, i1] * fu
-        out[k] = a * (1 - fv) + b * fv
+        out[k] = _bilinear_at(surface, gx[k], gy[k])
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _bilinear_at(surface, gx, gy):
+    """The cell-centred raster ``surface`` at grid coordinates ``gx, gy``."""
+    ny, nx = surface.shape
+    u = gx - 0.5
+    v = gy - 0.5
+    i0 = int(np.floor(u))
+    j0 = int(np.floor(v))
+    fu = u - i0
+    fv = v - j0
+    i1 = i0 + 1
+    j1 = j0 + 1
+    i0 = min(max(i0, 0), nx - 1)
+    i1 = min(max(i1, 0), nx - 1)
+    j0 = min(max(j0, 0), ny - 1)
+    j1 = min(max(j1, 0), ny - 1)
+    fu = min(max(fu, 0.0), 1.0)
+    fv = min(max(fv, 0.0), 1.0)
+    a = surface[j0, i0] * (1 - fu) + surface[j0, i1] * fu
+    b = surface[j1, i0] * (1 - fu) + surface[j1, i1] * fu
+    return a * (1 - fv) + b * fv
+
+
+@njit(cache=True, nogil=True)
+def _raster_labels(xy, z, ox, oy, cell, surface, slopes, tight, params):
+    """1 (ground) / 0 of each point against one terrain raster, in one pass:
+    :meth:`GroundFilter._predict` with :func:`sample_surface` and
+    :func:`cell_index`, the same arithmetic in the same order. ``params``:
+    threshold, slope scaling, unit and the tight limit (NaN: none)."""
+    threshold, scaling, unit, limit = params[0], params[1], params[2], params[3]
+    ny, nx = surface.shape
+    out = np.empty(xy.shape[0], dtype=np.int64)
+    for k in range(xy.shape[0]):
+        gx = (xy[k, 0] - ox) / cell
+        gy = (xy[k, 1] - oy) / cell
+        h = z[k] - _bilinear_at(surface, gx, gy)
+        allowed = (threshold + scaling * _bilinear_at(slopes, gx, gy)) / unit
+        # as np.minimum: a NaN ``allowed`` stays NaN
+        if (
+            not np.isnan(limit)
+            and tight[_cell_of(gy, ny), _cell_of(gx, nx)]
+            and allowed > limit
+        ):
+            allowed = limit
+        out[k] = 1 if abs(h) <= allowed else 0
     return out
 
 
@@ -552,7 +603,10 @@ class GroundFilter(BaseEstimator):
         X = check_scan_points(self, validate_data(self, X, dtype=POINT_DTYPES))
         self._warn_precision(X, stacklevel=5)  # under fit's _fit_context
         xy, z = _xy_z(X)
-        shape, tile, kw = self._start_fit(xy.min(axis=0), xy.max(axis=0))
+        # column by column: several times faster than reducing over axis 0
+        lo = np.array([xy[:, 0].min(), xy[:, 1].min()])
+        hi = np.array([xy[:, 0].max(), xy[:, 1].max()])
+        shape, tile, kw = self._start_fit(lo, hi)
         cells = cell_index(xy, self.origin_, self.cell_, shape)
         if tile is None:
             self.surface_, self.slope_, self.object_cells_ = fit_terrain(
@@ -641,6 +695,18 @@ class GroundFilter(BaseEstimator):
         return height, slope, self.object_cells_[iy, ix]
 
     def _predict(self, xy, z):
+        if self.tiles_ is None and xy.dtype == z.dtype == np.float64:
+            limit = np.nan
+            if self.object_threshold is not None:
+                limit = self.object_threshold / self.unit
+            params = np.array(
+                [self.threshold, self.slope_scaling, self.unit, limit], dtype=float
+            )
+            o = np.asarray(self.origin_, dtype=np.float64)
+            return _raster_labels(
+                xy, z, float(o[0]), float(o[1]), float(self.cell_),
+                self.surface_, self.slope_, self.object_cells_, params,
+            )  # fmt: skip
         terrain, s, tight = self._terrain(xy)
         h = z - terrain
         allowed = (self.threshold + self.slope_scaling * s) / self.unit

@@ -320,6 +320,34 @@ def test_ground_filter_predict_and_height(street):
     assert (feet == gf.labels_).mean() > 0.999
 
 
+@pytest.mark.parametrize(
+    "params", [{}, {"object_threshold": None}, {"unit": 0.3048, "slope_scaling": 2}]
+)
+def test_ground_filter_one_pass_labels_are_the_array_formula(street, params):
+    from sklearn_mls._ground import cell_index
+
+    X = street.points / params.get("unit", 1.0)
+    gf = GroundFilter(**params).fit(X)
+    xy, z = X[:, :2], X[:, 2]
+    # the cells, as the array formula gives them
+    ij = np.floor((xy - gf.origin_) / gf.cell_).astype(np.int64)
+    ny, nx = gf.surface_.shape
+    ix, iy = cell_index(xy, gf.origin_, gf.cell_, (ny, nx))
+    np.testing.assert_array_equal(ix, np.clip(ij[:, 0], 0, nx - 1))
+    np.testing.assert_array_equal(iy, np.clip(ij[:, 1], 0, ny - 1))
+    # the labels, from the sampled terrain with array arithmetic
+    terrain, slope, tight = gf._terrain(xy)
+    allowed = (gf.threshold + gf.slope_scaling * slope) / gf.unit
+    if gf.object_threshold is not None:
+        allowed = np.where(
+            tight, np.minimum(allowed, gf.object_threshold / gf.unit), allowed
+        )
+    expected = (np.abs(z - terrain) <= allowed).astype(np.int64)
+    assert 0 < expected.sum() < len(expected)
+    np.testing.assert_array_equal(gf.labels_, expected)
+    np.testing.assert_array_equal(gf.predict(X[::3]), expected[::3])
+
+
 @pytest.mark.parametrize("tile_size", [6.0, 15.0])
 def test_ground_filter_tiled_equals_one_raster(street, tile_size):
     one = GroundFilter(tile_size=None).fit(street.points)
