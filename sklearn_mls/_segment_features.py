@@ -173,17 +173,21 @@ def _even_subsample(seg, max_points):
     """
     off = np.asarray(seg.offsets, dtype=np.int64)
     lens = np.diff(off)
-    if not np.any(lens > max_points):
+    big = np.flatnonzero(lens > max_points)
+    if not big.size:
         return seg
-    ids = _ids(off)
-    xyz = seg.points[:, :3]
-    order = np.lexsort((xyz[:, 2], xyz[:, 1], xyz[:, 0], ids))
-    rank = np.arange(len(order)) - off[:-1][ids[order]]
-    stride = -(-lens // max_points)  # ceil
-    keep = np.sort(order[rank % stride[ids[order]] == 0])
-    counts = np.bincount(ids[keep], minlength=len(lens))
+    xyz = seg.points
+    keep = np.ones(len(xyz), dtype=bool)
+    counts = lens.copy()
+    for i in big:  # only the large segments are sorted, each on its own
+        a, b = off[i], off[i + 1]
+        order = np.lexsort((xyz[a:b, 2], xyz[a:b, 1], xyz[a:b, 0]))
+        taken = order[:: -(-(b - a) // max_points)]  # stride: ceil
+        keep[a:b] = False
+        keep[a + taken] = True
+        counts[i] = taken.size
     new_off = np.concatenate(([0], np.cumsum(counts)))
-    return SegmentArray(seg.points[keep], new_off, seg.columns)
+    return SegmentArray(xyz[np.flatnonzero(keep)], new_off, seg.columns)
 
 
 def _surface_features(seg, k, max_points, n_jobs):

@@ -201,6 +201,26 @@ def test_surface_part_of_large_segments_uses_an_even_subsample():
     np.testing.assert_allclose(full.transform(X)[1], est.transform(X)[1])
 
 
+def test_even_subsample_is_every_mth_point_in_xyz_order():
+    from sklearn_mls._segment_features import _even_subsample
+
+    rng = np.random.default_rng(5)
+    # coarse coordinates: ties in x, in (x, y) and whole duplicate points
+    parts = [np.round(rng.normal(size=(n, 3)), 1) for n in (3000, 40, 2049, 700)]
+    X = SegmentArray.from_list(parts)
+    sub = _even_subsample(X, 700)
+    # the rule over all points at once: (x, y, z) order within each segment
+    off = X.offsets
+    ids = np.repeat(np.arange(len(parts)), np.diff(off))
+    order = np.lexsort((X.points[:, 2], X.points[:, 1], X.points[:, 0], ids))
+    rank = np.arange(len(order)) - off[:-1][ids[order]]
+    stride = -(-np.diff(off) // 700)
+    keep = np.sort(order[rank % stride[ids[order]] == 0])
+    np.testing.assert_array_equal(sub.points, X.points[keep])
+    np.testing.assert_array_equal(np.diff(sub.offsets), np.bincount(ids[keep]))
+    assert np.diff(sub.offsets).tolist() == [600, 40, 683, 700]
+
+
 def test_surface_k_must_give_a_neighbourhood(objects):
     X, _ = objects
     with pytest.raises(ValueError, match="surface_k must be 0"):
