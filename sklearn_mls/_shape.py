@@ -26,6 +26,21 @@ _FEATURES = (
 )
 
 
+def _segment_min_max(values, ids, offsets):
+    """Smallest and largest of ``values`` in each segment (``inf`` / ``-inf``
+    where empty)."""
+    n = len(offsets) - 1
+    lens = np.diff(offsets)
+    if n and lens.min() > 0 and offsets[0] == 0:
+        # contiguous segments: one reduction per segment, not one per point
+        start = np.asarray(offsets[:-1], dtype=np.intp)
+        return np.minimum.reduceat(values, start), np.maximum.reduceat(values, start)
+    lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
+    np.minimum.at(lo, ids, values)
+    np.maximum.at(hi, ids, values)
+    return lo, hi
+
+
 def _shape_features(points, offsets, with_count):
     """Vectorised per-segment features over the flat arrays (no Python loop)."""
     n = len(offsets) - 1
@@ -51,10 +66,7 @@ def _shape_features(points, offsets, with_count):
     scattering = l3 / denom
     verticality = np.abs(evecs[:, 2, 2])  # |z| of the principal axis
 
-    zmin = np.full(n, np.inf)
-    zmax = np.full(n, -np.inf)
-    np.minimum.at(zmin, ids, xyz[:, 2])
-    np.maximum.at(zmax, ids, xyz[:, 2])
+    zmin, zmax = _segment_min_max(xyz[:, 2], ids, offsets)
     height = zmax - zmin
 
     # horizontal extents along the principal horizontal axes
@@ -63,12 +75,8 @@ def _shape_features(points, offsets, with_count):
     ca, sa = np.cos(angle)[ids], np.sin(angle)[ids]
     u = c[:, 0] * ca + c[:, 1] * sa
     v = -c[:, 0] * sa + c[:, 1] * ca
-    umin, umax = np.full(n, np.inf), np.full(n, -np.inf)
-    vmin, vmax = np.full(n, np.inf), np.full(n, -np.inf)
-    np.minimum.at(umin, ids, u)
-    np.maximum.at(umax, ids, u)
-    np.minimum.at(vmin, ids, v)
-    np.maximum.at(vmax, ids, v)
+    umin, umax = _segment_min_max(u, ids, offsets)
+    vmin, vmax = _segment_min_max(v, ids, offsets)
     ext_a, ext_b = umax - umin, vmax - vmin
     major, minor = np.maximum(ext_a, ext_b), np.minimum(ext_a, ext_b)
 

@@ -221,6 +221,22 @@ def test_even_subsample_is_every_mth_point_in_xyz_order():
     assert np.diff(sub.offsets).tolist() == [600, 40, 683, 700]
 
 
+def test_segment_min_max_equals_the_per_point_reduction():
+    from sklearn_mls._shape import _segment_min_max
+
+    rng = np.random.default_rng(6)
+    values = np.round(rng.normal(size=50), 1)
+    values[[3, 4, 20]] = [0.0, -0.0, -0.0]
+    for offsets in ([0, 10, 11, 50], [0, 10, 10, 50]):  # the second: one empty
+        offsets = np.array(offsets)
+        ids = np.repeat(np.arange(3), np.diff(offsets))
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        np.minimum.at(lo, ids, values)
+        np.maximum.at(hi, ids, values)
+        got = _segment_min_max(values, ids, offsets)
+        assert got[0].tobytes() == lo.tobytes() and got[1].tobytes() == hi.tobytes()
+
+
 def test_surface_k_must_give_a_neighbourhood(objects):
     X, _ = objects
     with pytest.raises(ValueError, match="surface_k must be 0"):

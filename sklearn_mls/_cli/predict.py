@@ -249,7 +249,8 @@ def _run_memory(args, model, paths, prog):
     prog.step(f"reading and segmenting {args.scan}")
     scan = read_scan(args.scan)
     unit = resolve_unit(args.unit, scan.header)
-    xyz_m = scan.points * unit
+    # metres; a scan in metres is used as it is (x * 1.0 is x: no copy)
+    xyz_m = scan.points if unit == 1.0 else scan.points * unit
     segments, index, ground, _, preset = segment_scan(args, xyz_m, prog, args.n_jobs)
     prog.done(
         f": {len(scan.points):,} points (unit {unit:g} m), {int(ground.sum()):,} "
