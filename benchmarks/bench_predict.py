@@ -31,8 +31,15 @@ The model is the command line's default, trained on simulated objects:
 The scans are one simulated street (``simulate scene``) repeated end to end
 along x and cut to the point count.
 
-Run: ``python benchmarks/bench_predict.py [--quick | --full]`` (``--full``,
-the default, takes about half an hour on two cores).
+With ``--reference DIR`` (a checkout of the package, e.g. the main
+branch), the whole command is also run from that checkout's package on the
+same scans and model, just before this one's: both times, their ratios to
+the laspy copy of the same row, whether both wrote the same LAS and CSV
+bytes, and the start-up of each (importing the command line, loading the
+model, the heavy packages imported by then).
+
+Run: ``python benchmarks/bench_predict.py [--quick | --full] [--reference
+DIR]`` (``--full``, the default, takes about half an hour on two cores).
 """
 
 from __future__ import annotations
@@ -80,6 +87,30 @@ print(json.dumps(dict(seconds=time.perf_counter() - t0, peak_rss_gib=peak_rss_gi
 """
 
 
+_STARTUP = r"""
+import json, sys, time
+sys.path.insert(0, {root!r})
+t0 = time.perf_counter()
+from sklearn_mls._cli import build_parser
+build_parser()
+t1 = time.perf_counter()
+from sklearn_mls._persist import load_model
+load_model({model!r})
+t2 = time.perf_counter()
+heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{
+    "torch", "skorch", "dask", "distributed", "matplotlib", "pytest"}})
+print(json.dumps(dict(parser_s=t1 - t0, load_model_s=t2 - t1, heavy=heavy)))
+"""
+
+
+def startup(model, root=None):
+    """The command's fixed start-up in a child process: importing the
+    command line (every subcommand's module) and loading the model, and
+    the heavy packages imported by then."""
+    root = str(root or HERE.parent)
+    return _child(_STARTUP.format(root=root, model=str(model)))
+
+
 def _child(code):
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if res.returncode != 0:
@@ -87,9 +118,11 @@ def _child(code):
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def _cli(argv):
-    """Run the command line in a child process; its time and peak memory."""
-    return _child(_CHILD.format(bench=str(HERE), root=str(HERE.parent), argv=argv))
+def _cli(argv, root=None):
+    """Run the command line in a child process (the package of the checkout
+    ``root``, this one by default); its time and peak memory."""
+    root = str(root or HERE.parent)
+    return _child(_CHILD.format(bench=str(HERE), root=root, argv=argv))
 
 
 def laspy_copy(src, dst, chunk=2_000_000):
@@ -274,20 +307,43 @@ def stage_profile(scan_path, model_path, tmp):
     }
 
 
-def whole_command(scans, counts, model, tmp):
-    """Rows per scan: ``predict --stream off``, ``--stream on``, laspy copy."""
+def _outputs(out, keep=False):
+    """The LAS and CSV bytes of a ``predict -o out`` run; the files are
+    removed unless ``keep``."""
+    csv = out.with_name(out.stem + "_objects.csv")
+    got = (out.read_bytes(), csv.read_bytes())
+    if not keep:
+        out.unlink()
+        csv.unlink()
+    return got
+
+
+def whole_command(scans, counts, model, tmp, reference=None):
+    """Rows per scan: ``predict --stream off``, ``--stream on``, laspy copy;
+    with ``reference`` (a checkout of the package, e.g. the main branch)
+    also its command on the same scan, just before, and whether both give
+    the same bytes."""
     rows = []
     for n in counts:
         path, n_pts = scans[n]
         row = {"points": n_pts}
         for mode in ("off", "on"):
             out = tmp / f"out_{n}_{mode}.laz"
-            argv = ["predict", str(path), "--model", str(model), "-o", str(out)]
-            r = _cli(argv + ["-q", "--stream", mode])
+            argv = ["predict", str(path), "--model", str(model), "-q"]
+            argv += ["--stream", mode, "-o"]
+            if reference:
+                ref = _cli(argv + [str(tmp / "reference.laz")], root=reference)
+                ref_bytes = _outputs(tmp / "reference.laz")
+            r = _cli(argv + [str(out)])
             row[f"stream_{mode}"] = r
-            if mode == "off":
-                out.unlink()
-                out.with_name(out.stem + "_objects.csv").unlink()
+            # the streamed output stays for the dask rows
+            got = _outputs(out, keep=mode == "on")
+            if reference:
+                ref.update(
+                    same_las_bytes=got[0] == ref_bytes[0],
+                    same_csv_bytes=got[1] == ref_bytes[1],
+                )
+                row[f"reference_{mode}"] = ref
         row["laspy_copy"] = laspy_copy(path, tmp / "peer.laz")
         (tmp / "peer.laz").unlink()
         rows.append(row)
@@ -342,7 +398,49 @@ def dask_rows(scan, model, tmp, workers=(1, 2)):
     return rows
 
 
-def _markdown(info, train, prof, rows, drows, quick):
+def _reference_md(rows, boot, reference):
+    md = [f"## Against a reference checkout ({reference['label']})", ""]
+    md.append(
+        "The same command from the package of another checkout (`--reference "
+        "DIR`), run just before this one on the same scan and model: seconds "
+        "(ratio to laspy's copy of the scan, measured in the same row) and "
+        "whether both wrote the same bytes."
+    )
+    md.append("")
+    md.append(
+        "| points | mode | reference s | this s | reference / copy | this / copy "
+        "| same LAS bytes | same CSV bytes |"
+    )
+    md.append("|---:|---|---:|---:|---:|---:|---|---|")
+    for r in rows:
+        cp = r["laspy_copy"]["seconds"]
+        for mode in ("off", "on"):
+            ref, this = r[f"reference_{mode}"], r[f"stream_{mode}"]
+            md.append(
+                f"| {r['points']:,} | --stream {mode} | {ref['seconds']:.1f} "
+                f"| {this['seconds']:.1f} | {ref['seconds'] / cp:.1f}x "
+                f"| {this['seconds'] / cp:.1f}x | {ref['same_las_bytes']} "
+                f"| {ref['same_csv_bytes']} |"
+            )
+    md.append("")
+    md.append(
+        "Start-up in a child process: importing the command line (every "
+        "subcommand) and loading the default model; heavy packages imported "
+        "by then."
+    )
+    md.append("")
+    md.append("| package | import + parser s | load_model s | heavy packages |")
+    md.append("|---|---:|---:|---|")
+    for name, b in boot.items():
+        md.append(
+            f"| {name} | {b['parser_s']:.2f} | {b['load_model_s']:.2f} "
+            f"| {', '.join(b['heavy']) or 'none'} |"
+        )
+    md.append("")
+    return md
+
+
+def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     st = prof["seconds"]
     n = prof["points"]
     md = [f"# `sklearn-mls predict`{' (quick)' if quick else ''}", ""]
@@ -398,6 +496,8 @@ def _markdown(info, train, prof, rows, drows, quick):
             f"| {on['seconds'] / cp['seconds']:.1f}x |"
         )
     md.append("")
+    if reference:
+        md += _reference_md(rows, boot, reference)
     if drows:
         single = next(r for r in rows if r["points"] == drows[0]["points"])
         md.append(f"## Out of core on a dask cluster ({drows[0]['points']:,} points)")
@@ -434,7 +534,9 @@ def _markdown(info, train, prof, rows, drows, quick):
     return "\n".join(md) + "\n"
 
 
-def main(quick: bool = False) -> dict:
+def main(quick: bool = False, reference=None) -> dict:
+    """``reference``: ``{"root": checkout folder, "label": its name}`` or
+    ``None``."""
     info = print_machine()
     counts = [1_000_000, 5_000_000] if quick else [1_000_000, 10_000_000, 30_000_000]
     profile_n = 5_000_000
@@ -448,8 +550,14 @@ def main(quick: bool = False) -> dict:
         prof = stage_profile(scans[profile_n][0], model, tmp)
         results["stages"] = prof
         print(json.dumps(prof, indent=1))
-        rows = whole_command(scans, counts, model, tmp)
+        root = reference and reference["root"]
+        rows = whole_command(scans, counts, model, tmp, reference=root)
         results["predict"] = rows
+        boot = {"this": startup(model)}
+        if reference:
+            boot = {reference["label"]: startup(model, root), **boot}
+        results["startup"] = boot
+        results["reference"] = reference
         drows = []
         try:
             import dask.distributed  # noqa: F401
@@ -458,7 +566,7 @@ def main(quick: bool = False) -> dict:
         else:
             drows = dask_rows(scans[dask_n][0], model, tmp)
         results["dask"] = drows
-    md = _markdown(info, train, prof, rows, drows, quick)
+    md = _markdown(info, train, prof, rows, drows, quick, boot, reference)
     save_results("predict_quick" if quick else "predict", results, md)
     return results
 
@@ -470,4 +578,18 @@ if __name__ == "__main__":
     mode.add_argument(
         "--full", action="store_true", help="1, 10 and 30 M points (the default)"
     )
-    main(ap.parse_args().quick)
+    ap.add_argument(
+        "--reference",
+        metavar="DIR",
+        default=None,
+        help=(
+            "a checkout of the package (e.g. the main branch) whose command "
+            "is run beside this one, outputs compared byte for byte"
+        ),
+    )
+    a = ap.parse_args()
+    ref = None
+    if a.reference:
+        root = Path(a.reference).resolve()
+        ref = {"root": str(root), "label": root.name}
+    main(a.quick, ref)
