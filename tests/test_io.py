@@ -584,3 +584,31 @@ def test_segment_labels_majority_purity_and_non_object_classes():
     assert keep.tolist() == [1]  # car 3/4 of its points, tree 2/3
     with pytest.raises(ValueError, match="min_purity"):
         segment_labels(codes, index, 4, names, min_purity=2)
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_compiled_coordinate_passes_equal_the_array_arithmetic(tmp_path, suffix):
+    import laspy
+
+    from sklearn_mls.datasets import _io
+
+    rng = np.random.default_rng(7)
+    n = _io._KERNEL_POINTS + 11  # past the size that takes the kernels
+    scale, offset = np.array([0.001, 0.01, 0.002]), np.array([500.0, -20.0, 3.0])
+    ints = rng.integers(-(10**6), 10**6, size=(n, 3))
+    pts = ints * scale + offset
+    pts[:20] += 0.5 * scale  # half-way values: rounded half to even
+    pts[20:40] = -pts[20:40]
+    path = tmp_path / f"p{suffix}"
+    write_las(path, pts, scale=scale, offset=offset)
+    raw = laspy.read(path)
+    stored = np.column_stack([np.asarray(raw.points.array[d]) for d in "XYZ"])
+    np.testing.assert_array_equal(stored, np.round((pts - offset) / scale))
+    got = read_las(path, attributes=None).points
+    expected = stored * raw.header.scales + raw.header.offsets
+    assert got.tobytes() == expected.tobytes()
+    # a small record takes the numpy path: the same values
+    small = read_las(path, attributes=None).points[:100]
+    write_las(tmp_path / f"s{suffix}", small, scale=scale, offset=offset)
+    again = read_las(tmp_path / f"s{suffix}", attributes=None).points
+    assert again.tobytes() == small.tobytes()

@@ -197,9 +197,21 @@ def _check_las_size(path, header):
         )
 
 
+#: records of at least this many points go through the compiled kernels
+_KERNEL_POINTS = 1 << 16
+
+
 def _points_of(pts, header):
     """Scaled ``(n, 3)`` float64 coordinates, filled column by column (no
-    per-axis float temporaries, no stacking copy)."""
+    per-axis float temporaries, no stacking copy); one compiled pass for
+    large records."""
+    if len(pts) >= _KERNEL_POINTS:
+        from ._las_kernels import scaled_points
+
+        arr = pts.array
+        scales = np.asarray(header.scales, dtype=np.float64)
+        offsets = np.asarray(header.offsets, dtype=np.float64)
+        return scaled_points(arr["X"], arr["Y"], arr["Z"], scales, offsets)
     out = np.empty((len(pts), 3))
     for axis, dim in enumerate("XYZ"):
         col = out[:, axis]
@@ -447,7 +459,16 @@ def _fill_record(rec, pts, values):
     own setter. ``None`` values are skipped.
     """
     arr = rec.array
-    if pts is not None:
+    if pts is not None and len(pts) >= _KERNEL_POINTS:
+        from ._las_kernels import quantise_points
+
+        quantise_points(
+            np.asarray(pts, dtype=np.float64),
+            np.asarray(rec.offsets, dtype=np.float64),
+            np.asarray(rec.scales, dtype=np.float64),
+            arr["X"], arr["Y"], arr["Z"],
+        )  # fmt: skip
+    elif pts is not None:
         buf = np.empty(min(len(pts), _BLOCK))
         for axis, dim in enumerate("XYZ"):
             off, scale, field = rec.offsets[axis], rec.scales[axis], arr[dim]

@@ -1,0 +1,39 @@
+"""Compiled passes over LAS point records: coordinates scaled and quantised.
+
+Each kernel does in one pass, point by point, the arithmetic numpy does
+axis by axis (the same operations in the same order, hence the same
+values), without the full-size temporaries. :mod:`._io` uses them for large
+records only; it imports this module (and numba) on first use.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._jit import njit
+
+__all__ = ["scaled_points", "quantise_points"]
+
+
+@njit(cache=True, nogil=True)
+def scaled_points(ix, iy, iz, scales, offsets):
+    """``(n, 3)`` float64 ``X * scale + offset`` of the integer fields."""
+    n = ix.shape[0]
+    out = np.empty((n, 3))
+    sx, sy, sz = scales[0], scales[1], scales[2]
+    ox, oy, oz = offsets[0], offsets[1], offsets[2]
+    for k in range(n):
+        out[k, 0] = ix[k] * sx + ox
+        out[k, 1] = iy[k] * sy + oy
+        out[k, 2] = iz[k] * sz + oz
+    return out
+
+
+@njit(cache=True, nogil=True)
+def quantise_points(pts, offsets, scales, fx, fy, fz):
+    """Fill the integer fields with ``round((x - offset) / scale)`` (half
+    to even, as :func:`numpy.round`); ``pts`` are finite and in range."""
+    for k in range(pts.shape[0]):
+        fx[k] = np.rint((pts[k, 0] - offsets[0]) / scales[0])
+        fy[k] = np.rint((pts[k, 1] - offsets[1]) / scales[1])
+        fz[k] = np.rint((pts[k, 2] - offsets[2]) / scales[2])
