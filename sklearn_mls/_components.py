@@ -239,6 +239,48 @@ def _xyz3(points):
     return out
 
 
+@njit(cache=True, nogil=True)
+def _shift_and_top_cells(xyz, inv_c):
+    """Shift ``xyz`` in place by its per-axis minimum; the largest cell
+    index ``floor(x / c) + 2`` per axis."""
+    n = xyz.shape[0]
+    lo = xyz[0].copy()
+    for k in range(1, n):
+        for j in range(3):
+            if xyz[k, j] < lo[j]:
+                lo[j] = xyz[k, j]
+    top = np.zeros(3, dtype=np.int64)
+    for k in range(n):
+        for j in range(3):
+            xyz[k, j] -= lo[j]
+            cell = np.int64(np.floor(xyz[k, j] * inv_c)) + 2
+            if cell > top[j]:
+                top[j] = cell
+    return top
+
+
+@njit(cache=True, nogil=True)
+def _cell_keys(xyz, inv_c, ny, nz):
+    """Grid key ``(cx * ny + cy) * nz + cz`` of each point's cell."""
+    key = np.empty(xyz.shape[0], dtype=np.int64)
+    for k in range(xyz.shape[0]):
+        cx = np.int64(np.floor(xyz[k, 0] * inv_c)) + 2
+        cy = np.int64(np.floor(xyz[k, 1] * inv_c)) + 2
+        cz = np.int64(np.floor(xyz[k, 2] * inv_c)) + 2
+        key[k] = (cx * ny + cy) * nz + cz
+    return key
+
+
+@njit(cache=True, nogil=True)
+def _gather_shifted(xyz, order, shift):
+    """``xyz[order] + shift``."""
+    out = np.empty((order.shape[0], 3))
+    for i in range(order.shape[0]):
+        for j in range(3):
+            out[i, j] = xyz[order[i], j] + shift
+    return out
+
+
 def radius_components(xyz, radius):
     """Connected components of the radius graph of ``xyz``.
 
@@ -261,21 +303,19 @@ def radius_components(xyz, radius):
         return np.empty(0, dtype=np.int64), 0
     radius = float(radius)
     c = radius / math.sqrt(3.0) * (1.0 - 1e-9)
-    xyz -= xyz.min(axis=0)
-    cells = np.floor(xyz * (1.0 / c)).astype(np.int64)
-    cells += 2  # margin: offsets of -2 never wrap into another column
-    nx, ny, nz = (int(v) + 3 for v in cells.max(axis=0))
+    # cells: floor((xyz - min) / c) + 2 (margin: offsets of -2 never wrap
+    # into another column)
+    nx, ny, nz = (int(v) + 3 for v in _shift_and_top_cells(xyz, 1.0 / c))
     if float(nx) * ny * nz >= 2.0**62:
         raise ValueError(
             f"the point cloud's extent is too large for radius {radius} "
             "(grid keys overflow); use tiles (tile_size=...)."
         )
-    key = (cells[:, 0] * ny + cells[:, 1]) * nz + cells[:, 2]
-    del cells
+    key = _cell_keys(xyz, 1.0 / c, ny, nz)
     order = np.argsort(key, kind="stable")
     key = key[order]
-    xyz = xyz[order]
-    xyz += 2 * c  # the same margin in coordinates: cell k spans [k c, (k+1) c)
+    # the same margin in coordinates: cell k spans [k c, (k+1) c)
+    xyz = _gather_shifted(xyz, order, 2 * c)
     first = np.empty(n, dtype=bool)
     first[0] = True
     np.not_equal(key[1:], key[:-1], out=first[1:])
