@@ -67,9 +67,16 @@ import json, sys, time
 sys.path.insert(0, {bench!r}); sys.path.insert(0, {root!r})
 from _common import peak_rss_gib
 from sklearn_mls._cli import main
+
+def cpu_s():  # CPU seconds of this process, every thread
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
 t0 = time.perf_counter()
 rc = main({argv!r})
-print(json.dumps(dict(rc=rc, seconds=time.perf_counter() - t0, peak_rss_gib=peak_rss_gib())))
+print(json.dumps(dict(rc=rc, seconds=time.perf_counter() - t0, cpu_s=cpu_s(),
+                      peak_rss_gib=peak_rss_gib())))
 """
 
 
@@ -78,12 +85,19 @@ import json, sys, time
 sys.path.insert(0, {bench!r})
 from _common import peak_rss_gib
 import laspy
+
+def cpu_s():  # CPU seconds of this process, every thread
+    import resource
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
 t0 = time.perf_counter()
 with laspy.open({src!r}) as r:
     with laspy.open({dst!r}, mode="w", header=r.header, do_compress=True) as w:
         for points in r.chunk_iterator({chunk}):
             w.write_points(points)
-print(json.dumps(dict(seconds=time.perf_counter() - t0, peak_rss_gib=peak_rss_gib())))
+print(json.dumps(dict(seconds=time.perf_counter() - t0, cpu_s=cpu_s(),
+                      peak_rss_gib=peak_rss_gib())))
 """
 
 
@@ -318,34 +332,49 @@ def _outputs(out, keep=False):
     return got
 
 
-def whole_command(scans, counts, model, tmp, reference=None):
+def _fastest(runs):
+    """The run of least wall time, with the others' times beside it."""
+    best = dict(min(runs, key=lambda r: r["seconds"]))
+    best["all_seconds"] = [r["seconds"] for r in runs]
+    return best
+
+
+def whole_command(scans, counts, model, tmp, reference=None, repeat=1):
     """Rows per scan: ``predict --stream off``, ``--stream on``, laspy copy;
     with ``reference`` (a checkout of the package, e.g. the main branch)
     also its command on the same scan, just before, and whether both give
-    the same bytes."""
+    the same bytes. Each run ``repeat`` times, interleaved; the fastest of
+    each is kept (the others' times beside it)."""
     rows = []
     for n in counts:
         path, n_pts = scans[n]
-        row = {"points": n_pts}
-        for mode in ("off", "on"):
-            out = tmp / f"out_{n}_{mode}.laz"
-            argv = ["predict", str(path), "--model", str(model), "-q"]
-            argv += ["--stream", mode, "-o"]
-            if reference:
-                ref = _cli(argv + [str(tmp / "reference.laz")], root=reference)
-                ref_bytes = _outputs(tmp / "reference.laz")
-            r = _cli(argv + [str(out)])
-            row[f"stream_{mode}"] = r
-            # the streamed output stays for the dask rows
-            got = _outputs(out, keep=mode == "on")
-            if reference:
-                ref.update(
-                    same_las_bytes=got[0] == ref_bytes[0],
-                    same_csv_bytes=got[1] == ref_bytes[1],
-                )
-                row[f"reference_{mode}"] = ref
-        row["laspy_copy"] = laspy_copy(path, tmp / "peer.laz")
-        (tmp / "peer.laz").unlink()
+        runs = {}
+        for i in range(repeat):
+            for mode in ("off", "on"):
+                out = tmp / f"out_{n}_{mode}.laz"
+                argv = ["predict", str(path), "--model", str(model), "-q"]
+                argv += ["--stream", mode, "-o"]
+                if reference:
+                    ref = _cli(argv + [str(tmp / "reference.laz")], root=reference)
+                    ref_bytes = _outputs(tmp / "reference.laz")
+                r = _cli(argv + [str(out)])
+                runs.setdefault(f"stream_{mode}", []).append(r)
+                # the last streamed output stays for the dask rows
+                got = _outputs(out, keep=mode == "on" and i == repeat - 1)
+                if reference:
+                    ref.update(
+                        same_las_bytes=got[0] == ref_bytes[0],
+                        same_csv_bytes=got[1] == ref_bytes[1],
+                    )
+                    runs.setdefault(f"reference_{mode}", []).append(ref)
+            runs.setdefault("laspy_copy", []).append(laspy_copy(path, tmp / "peer.laz"))
+            (tmp / "peer.laz").unlink()
+        row = {"points": n_pts, "repeat": repeat}
+        for key, rs in runs.items():
+            row[key] = _fastest(rs)
+            if key.startswith("reference"):
+                for same in ("same_las_bytes", "same_csv_bytes"):
+                    row[key][same] = all(r[same] for r in rs)
         rows.append(row)
         print(row, flush=True)
     return rows
@@ -402,31 +431,34 @@ def _reference_md(rows, boot, reference):
     md = [f"## Against a reference checkout ({reference['label']})", ""]
     md.append(
         "The same command from the package of another checkout (`--reference "
-        "DIR`), run just before this one on the same scan and model: seconds "
-        "(ratio to laspy's copy of the scan, measured in the same row) and "
-        "whether both wrote the same bytes."
+        "DIR`), run just before this one on the same scan and model "
+        f"({rows[0]['repeat']} interleaved runs each, the fastest kept): wall "
+        "seconds, CPU seconds of the child process (every thread), the wall "
+        "time's ratio to laspy's copy of the scan (fastest of as many runs in "
+        "the same rounds) and whether both wrote the same bytes in every run."
     )
     md.append("")
     md.append(
-        "| points | mode | reference s | this s | reference / copy | this / copy "
-        "| same LAS bytes | same CSV bytes |"
+        "| points | mode | reference s | this s | reference CPU s | this CPU s "
+        "| reference / copy | this / copy | same LAS bytes | same CSV bytes |"
     )
-    md.append("|---:|---|---:|---:|---:|---:|---|---|")
+    md.append("|---:|---|---:|---:|---:|---:|---:|---:|---|---|")
     for r in rows:
         cp = r["laspy_copy"]["seconds"]
         for mode in ("off", "on"):
             ref, this = r[f"reference_{mode}"], r[f"stream_{mode}"]
             md.append(
                 f"| {r['points']:,} | --stream {mode} | {ref['seconds']:.1f} "
-                f"| {this['seconds']:.1f} | {ref['seconds'] / cp:.1f}x "
+                f"| {this['seconds']:.1f} | {ref['cpu_s']:.1f} "
+                f"| {this['cpu_s']:.1f} | {ref['seconds'] / cp:.1f}x "
                 f"| {this['seconds'] / cp:.1f}x | {ref['same_las_bytes']} "
                 f"| {ref['same_csv_bytes']} |"
             )
     md.append("")
     md.append(
-        "Start-up in a child process: importing the command line (every "
-        "subcommand) and loading the default model; heavy packages imported "
-        "by then."
+        "Start-up in a child process (the fastest of as many runs): importing "
+        "the command line (every subcommand) and loading the default model; "
+        "heavy packages imported by then."
     )
     md.append("")
     md.append("| package | import + parser s | load_model s | heavy packages |")
@@ -534,7 +566,7 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     return "\n".join(md) + "\n"
 
 
-def main(quick: bool = False, reference=None) -> dict:
+def main(quick: bool = False, reference=None, repeat=1) -> dict:
     """``reference``: ``{"root": checkout folder, "label": its name}`` or
     ``None``."""
     info = print_machine()
@@ -551,11 +583,16 @@ def main(quick: bool = False, reference=None) -> dict:
         results["stages"] = prof
         print(json.dumps(prof, indent=1))
         root = reference and reference["root"]
-        rows = whole_command(scans, counts, model, tmp, reference=root)
+        rows = whole_command(scans, counts, model, tmp, reference=root, repeat=repeat)
         results["predict"] = rows
-        boot = {"this": startup(model)}
-        if reference:
-            boot = {reference["label"]: startup(model, root), **boot}
+        boot = {"this": [], reference["label"]: []} if reference else {"this": []}
+        for _ in range(repeat):
+            for name in boot:
+                boot[name].append(startup(model, root if name != "this" else None))
+        boot = {
+            name: min(b, key=lambda r: r["parser_s"] + r["load_model_s"])
+            for name, b in boot.items()
+        }
         results["startup"] = boot
         results["reference"] = reference
         drows = []
@@ -587,9 +624,16 @@ if __name__ == "__main__":
             "is run beside this one, outputs compared byte for byte"
         ),
     )
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run each whole command N times, interleaved; the fastest is kept",
+    )
     a = ap.parse_args()
     ref = None
     if a.reference:
         root = Path(a.reference).resolve()
         ref = {"root": str(root), "label": root.name}
-    main(a.quick, ref)
+    main(a.quick, ref, a.repeat)
