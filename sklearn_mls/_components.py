@@ -705,7 +705,9 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
             what=f"{name}={value} m",
             stacklevel=4,
         )
-        xyz = _xyz3(X)
+        # read only here (radius_components works on its own copy)
+        three = X.dtype == np.float64 and X.ndim == 2 and X.shape[1] == 3
+        xyz = X if three and X.flags.c_contiguous else _xyz3(X)
         radius = float(self.max_distance) / unit
         if self.tile_size is None:
             labels, k = radius_components(xyz, radius)
