@@ -93,7 +93,8 @@ class _Buckets:
     def read(self, key):
         """Points (n, 3) and file indices of one bucket, in file order."""
         rec = np.fromfile(self._path(key), dtype=_RECORD)
-        xyz = np.column_stack([rec["x"], rec["y"], rec["z"]])
+        # the records as rows of four 8-byte words: x, y, z, then the index
+        xyz = np.ascontiguousarray(rec.view(np.float64).reshape(-1, 4)[:, :3])
         return xyz, rec["i"].copy()
 
     def bounds(self, key):
@@ -483,7 +484,9 @@ def label_scan(
     ):
         xyz = chunk.points
         buckets.add(xyz, np.arange(chunk.start, chunk.stop, dtype=np.int64))
-        lo, hi = np.minimum(lo, xyz.min(axis=0)), np.maximum(hi, xyz.max(axis=0))
+        # column by column: several times faster than reducing over axis 0
+        lo = np.minimum(lo, [xyz[:, j].min() for j in range(3)])
+        hi = np.maximum(hi, [xyz[:, j].max() for j in range(3)])
         n, header = chunk.stop, chunk.header
     if n == 0:
         raise ValueError(f"{path}: the scan has no points")
