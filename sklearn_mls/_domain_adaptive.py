@@ -34,7 +34,15 @@ from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
 __all__ = ["DomainAdaptiveClassifier"]
 
 #: candidate families, simplest first (the tie-break order)
-METHODS = ("target_only", "pooled", "align", "coral", "tradaboost", "self_training")
+METHODS = (
+    "target_only",
+    "source_only",
+    "pooled",
+    "align",
+    "coral",
+    "tradaboost",
+    "self_training",
+)
 
 
 class _TargetScaler(BaseEstimator):
@@ -110,6 +118,8 @@ def _fit_candidate(method, params, base, d, seed):
         est.set_params(random_state=seed)
     if method == "target_only":
         return est.fit(X[d.tgt], y[d.tgt])
+    if method == "source_only":
+        return est.fit(X[d.src], y[d.src])
     if method == "pooled":
         idx = np.r_[d.src, d.tgt]
         w = _pool_weights(len(d.src), len(d.tgt), params["source_weight"])
@@ -160,13 +170,21 @@ def _cv_score(method, params, base, d, folds, seed, labels):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TransferLearningWarning)
+            # the source-only model does not see the target: fit it once
+            fixed = (
+                _fit_candidate(method, params, base, d, seed)
+                if method == "source_only"
+                else None
+            )
             for r, splits in enumerate(folds):
                 pred = np.empty(len(d.tgt), dtype=d.y.dtype)
                 for i, (train, test) in enumerate(splits):
-                    sub = d.subset(d.tgt[train])
-                    model = _fit_candidate(
-                        method, params, base, sub, seed + 1000 * r + i
-                    )
+                    model = fixed
+                    if model is None:
+                        sub = d.subset(d.tgt[train])
+                        model = _fit_candidate(
+                            method, params, base, sub, seed + 1000 * r + i
+                        )
                     pred[test] = model.predict(d.X[d.tgt[test]])
                 scores.append(
                     f1_score(
@@ -195,6 +213,9 @@ class DomainAdaptiveClassifier(
     candidates, simplest first:
 
     - ``"target_only"``: the base estimator on the labelled target samples;
+    - ``"source_only"``: the base estimator on the source samples alone (the
+      labelled target samples only score it): for target labels too few or
+      too unrepresentative to add to the source;
     - ``"pooled"``: source and target together, the source's total weight
       ``source_weight`` times the target's (one candidate per entry of
       ``source_weights``; ``None`` weights every sample 1);
@@ -224,7 +245,7 @@ class DomainAdaptiveClassifier(
         ``RandomForestClassifier(n_estimators=100)``.
     methods : sequence of str, default=None
         The candidate families to try, among ``"target_only"``,
-        ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
+        ``"source_only"``, ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
         ``"self_training"``; ``None`` means all.
     source_weights : sequence of float or None, default=(0.3, 1.0, None)
         Total source weight relative to the total labelled target weight, one

@@ -130,6 +130,31 @@ def test_tiny_targets_choose_sensibly(k):
     assert f1_score(yte, clf.predict(Xte), average="macro") > 0.8
 
 
+def test_source_only_is_fit_once_and_chosen_when_target_labels_cannot_train():
+    """One labelled target sample per class: target-only never predicts the
+    held-out sample's class (leave-one-out), the source alone does."""
+    X, y, sd, Xte, yte = _domains(k=1, shift=0.0)
+    clf = _small(methods=["target_only", "source_only"]).fit(X, y, sample_domain=sd)
+    res = clf.cv_results_
+    assert list(res["method"]) == ["target_only", "source_only"]
+    assert list(res["complexity"]) == [0, 1]
+    assert res["mean_test_score"][0] == 0.0
+    assert clf.best_method_ == "source_only" and clf.best_params_ == {}
+    src = sd > 0
+    only = RandomForestClassifier(20, random_state=0)
+    only.set_params(random_state=clf.best_estimator_.random_state)
+    only.fit(X[src], y[src])
+    np.testing.assert_array_equal(clf.predict(Xte), only.predict(Xte))
+    # the source-only model is the same in every fold: its score is that of
+    # the source model on the labelled target samples
+    tgt = sd < 0
+    expected = f1_score(y[tgt], only.predict(X[tgt]), average="macro")
+    assert res["mean_test_score"][1] == pytest.approx(expected)
+    assert f1_score(yte, clf.predict(Xte), average="macro") > 0.8
+    # without source samples it is not a candidate
+    assert "source_only" not in set(_small().fit(X[tgt], y[tgt]).cv_results_["method"])
+
+
 def test_single_target_sample_falls_back_with_warning():
     X, y, sd, Xte, yte = _domains(k=1)
     keep = np.r_[np.flatnonzero(sd > 0), np.flatnonzero(sd < 0)[:1]]
