@@ -195,21 +195,10 @@ def _report(n, k, seeds, relabel, names, rows, picks, times, logs):
     return "\n".join(lines)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer objects, one seed")
-    ap.add_argument("--seeds", default=None, help="comma-separated seeds")
-    ap.add_argument("--k", type=int, default=5, help="labelled segments per class")
-    ap.add_argument("--n-per-class", type=int, default=None)
-    ap.add_argument(
-        "--relabel", action="store_true", help="map simulated classes to car/other"
-    )
-    ap.add_argument("--n-jobs", type=int, default=2)
-    args = ap.parse_args(argv)
-    n = args.n_per_class or (8 if args.quick else 20)
-    seeds = [
-        int(v) for v in (args.seeds or ("0" if args.quick else "0,1,2")).split(",")
-    ]
+def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2):
+    """Run the benchmark; return the results (also written to ``results/``)."""
+    n = n_per_class or (8 if quick else 20)
+    seeds = list(seeds or ([0] if quick else [0, 1, 2]))
     info = print_machine()
     logs = []
 
@@ -221,7 +210,7 @@ def main(argv=None):
     frames = real_frames()
     if not frames:
         print("no real street data under ../shared/data/street; nothing to score")
-        return
+        return {"skipped": "no real street data"}
     segged = segment_frames(frames)
     labelled = label_segments(segged)
     times = {"segmentation": time.perf_counter() - t0}
@@ -235,9 +224,7 @@ def main(argv=None):
     picks = []
     for seed in seeds:
         t1 = time.perf_counter()
-        sc, p = run_seed(
-            segged, labelled, n, args.k, seed, args.relabel, args.n_jobs, log
-        )
+        sc, p = run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log)
         for m in METHODS:
             rows[m].append(sc[m])
         picks.append(p)
@@ -248,13 +235,13 @@ def main(argv=None):
         oracle[name] = score_frame(seg_veh, index, is_veh, keep)
     rows["oracle (true majority class)"] = [oracle]
     times["total"] = time.perf_counter() - t0
-    md = _report(n, args.k, seeds, args.relabel, names, rows, picks, times, logs)
+    md = _report(n, k, seeds, relabel, names, rows, picks, times, logs)
     results = {
         "machine": info,
         "n_per_class": n,
-        "k": args.k,
+        "k": k,
         "seeds": seeds,
-        "relabel": args.relabel,
+        "relabel": relabel,
         "frames": names,
         "vehicle": {
             m: [
@@ -270,9 +257,25 @@ def main(argv=None):
         "times_s": times,
         "log": logs,
     }
-    topic = "sim2real_few" + ("_relabel" if args.relabel else "")
-    save_results(topic + ("_quick" if args.quick else ""), results, md)
+    topic = "sim2real_few" + ("_relabel" if relabel else "")
+    save_results(topic + ("_quick" if quick else ""), results, md)
+    return results
+
+
+def _cli(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer objects, one seed")
+    ap.add_argument("--seeds", default=None, help="comma-separated seeds")
+    ap.add_argument("--k", type=int, default=5, help="labelled segments per class")
+    ap.add_argument("--n-per-class", type=int, default=None)
+    ap.add_argument(
+        "--relabel", action="store_true", help="map simulated classes to car/other"
+    )
+    ap.add_argument("--n-jobs", type=int, default=2)
+    a = ap.parse_args(argv)
+    seeds = None if a.seeds is None else [int(v) for v in a.seeds.split(",")]
+    main(a.quick, seeds, a.k, a.n_per_class, a.relabel, a.n_jobs)
 
 
 if __name__ == "__main__":
-    main()
+    _cli()
