@@ -24,8 +24,8 @@ seed by :func:`benchmarks.bench_transfer.featurize`):
 - ``DomainAdaptiveClassifier``: ``train SIM --target REAL --unlabelled FRAME``
   (:func:`~sklearn_mls.pipeline.make_transfer_classifier`), the held-out
   frame's segments being the unlabelled scan to classify;
-- ``guard without source_only``: the same guard without its
-  ``source_only`` candidate (the guard as it was before that candidate);
+- ``guard + source_only``: the same guard with its opt-in ``source_only``
+  candidate (the simulated objects alone) among the candidates;
 - ``self-training``: ``--method self-training``, the same unlabelled segments.
 
 A segment is called a vehicle when its predicted class is a vehicle class of
@@ -66,11 +66,11 @@ METHODS = [
     "target-only RF",
     "pooled RF",
     "DomainAdaptiveClassifier",
-    "guard without source_only",
+    "guard + source_only",
     "self-training",
 ]
-#: the guard's candidates before ``source_only`` existed (the peer row)
-WITHOUT_SOURCE_ONLY = [m for m in DA_METHODS if m != "source_only"]
+#: every candidate family of the guard, the opt-in ``source_only`` included
+WITH_SOURCE_ONLY = list(DA_METHODS)
 
 
 def label_segments(segged):
@@ -114,8 +114,8 @@ def run_frame(Fs, ys, Fl, yl, Fu, seed, n_jobs):
         "DomainAdaptiveClassifier": _fit_guard(
             "auto", Fs, ys, Fl, yl, Fu, seed, n_jobs
         ),
-        "guard without source_only": _fit_guard(
-            "auto", Fs, ys, Fl, yl, Fu, seed, n_jobs, WITHOUT_SOURCE_ONLY
+        "guard + source_only": _fit_guard(
+            "auto", Fs, ys, Fl, yl, Fu, seed, n_jobs, WITH_SOURCE_ONLY
         ),
         "self-training": _fit_guard("self-training", Fs, ys, Fl, yl, Fu, seed, n_jobs),
     }

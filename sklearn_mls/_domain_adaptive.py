@@ -43,6 +43,11 @@ METHODS = (
     "tradaboost",
     "self_training",
 )
+#: the families tried by default: all but ``"source_only"`` (with 1-3
+#: labelled target samples per class its cross-validated score is too noisy:
+#: on real airborne -> mobile objects it won at one labelled sample per class
+#: and scored at source-only level on the unseen objects)
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "source_only")
 
 
 class _TargetScaler(BaseEstimator):
@@ -213,9 +218,9 @@ class DomainAdaptiveClassifier(
     candidates, simplest first:
 
     - ``"target_only"``: the base estimator on the labelled target samples;
-    - ``"source_only"``: the base estimator on the source samples alone (the
-      labelled target samples only score it): for target labels too few or
-      too unrepresentative to add to the source;
+    - ``"source_only"`` (only when listed in ``methods``): the base
+      estimator on the source samples alone, the labelled target samples only
+      scoring it;
     - ``"pooled"``: source and target together, the source's total weight
       ``source_weight`` times the target's (one candidate per entry of
       ``source_weights``; ``None`` weights every sample 1);
@@ -246,7 +251,7 @@ class DomainAdaptiveClassifier(
     methods : sequence of str, default=None
         The candidate families to try, among ``"target_only"``,
         ``"source_only"``, ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
-        ``"self_training"``; ``None`` means all.
+        ``"self_training"``; ``None`` means all but ``"source_only"``.
     source_weights : sequence of float or None, default=(0.3, 1.0, None)
         Total source weight relative to the total labelled target weight, one
         ``"pooled"`` candidate each; ``None`` is plain pooling (weight 1 per
@@ -380,7 +385,7 @@ class DomainAdaptiveClassifier(
 
     # ----------------------------------------------------------- candidates
     def _candidates(self, has_source):
-        methods = METHODS if self.methods is None else tuple(self.methods)
+        methods = DEFAULT_METHODS if self.methods is None else tuple(self.methods)
         bad = [m for m in methods if m not in METHODS]
         if bad or not methods:
             raise ValueError(

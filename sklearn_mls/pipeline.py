@@ -286,12 +286,11 @@ def make_transfer_classifier(
     method : {"auto", "pooled", "target-only", "self-training", "tradaboost", \
 "cdan"}, default="auto"
         ``"auto"``: :class:`~sklearn_mls.DomainAdaptiveClassifier`, which
-        picks among target-only, source-only, pooled with a tuned source
-        weight, feature alignment, CORAL, TrAdaBoost and self-training by
-        cross-validation on the labelled target samples only (a guard
-        against negative transfer). ``"pooled"``, ``"target-only"``,
-        ``"self-training"``: that candidate family alone (still tuned by the
-        same cross-validation).
+        picks among target-only, pooled with a tuned source weight, feature
+        alignment, CORAL, TrAdaBoost and self-training by cross-validation on
+        the labelled target samples only (a guard against negative
+        transfer). ``"pooled"``, ``"target-only"``, ``"self-training"``: that
+        candidate family alone (still tuned by the same cross-validation).
         ``"tradaboost"``: :class:`~sklearn_mls.MultiClassTrAdaBoostClassifier`.
         ``"cdan"``: 32**3 voxel grids at 0.2 m and
         :class:`~sklearn_mls.CDANClassifier` end to end (``features`` is

@@ -14,7 +14,7 @@ from sklearn_mls import (
     DomainAdaptiveClassifier,
     TransferLearningWarning,
 )
-from sklearn_mls._domain_adaptive import METHODS
+from sklearn_mls._domain_adaptive import DEFAULT_METHODS, METHODS
 
 NAMES = np.array(["car", "pole", "tree"])
 
@@ -52,7 +52,8 @@ def test_cv_results_list_every_candidate_and_best_is_refit():
     before = (Xa.copy(), ya.copy(), sda.copy())
     clf = _small().fit(Xa, ya, sample_domain=sda)
     res = clf.cv_results_
-    assert set(res["method"]) == set(METHODS)
+    assert set(res["method"]) == set(DEFAULT_METHODS)
+    assert set(METHODS) - set(DEFAULT_METHODS) == {"source_only"}  # opt-in
     n = len(res["method"])
     for key in ("mean_test_score", "std_test_score", "rank_test_score", "params"):
         assert len(res[key]) == n
@@ -152,7 +153,8 @@ def test_source_only_is_fit_once_and_chosen_when_target_labels_cannot_train():
     assert res["mean_test_score"][1] == pytest.approx(expected)
     assert f1_score(yte, clf.predict(Xte), average="macro") > 0.8
     # without source samples it is not a candidate
-    assert "source_only" not in set(_small().fit(X[tgt], y[tgt]).cv_results_["method"])
+    alone = _small(methods=METHODS).fit(X[tgt], y[tgt])
+    assert "source_only" not in set(alone.cv_results_["method"])
 
 
 def test_single_target_sample_falls_back_with_warning():

@@ -93,8 +93,7 @@ def add_parser(sub):
         choices=TRANSFER_METHODS,
         default="auto",
         help="auto (default): choose by cross-validation on TARGET among "
-        "target-only, source-only, pooled (tuned source weight), feature "
-        "alignment, CORAL, "
+        "target-only, pooled (tuned source weight), feature alignment, CORAL, "
         "TrAdaBoost and self-training; or one method",
     )
     add_training_args(p)
