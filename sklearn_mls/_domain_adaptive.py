@@ -34,7 +34,20 @@ from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
 __all__ = ["DomainAdaptiveClassifier"]
 
 #: candidate families, simplest first (the tie-break order)
-METHODS = ("target_only", "pooled", "align", "coral", "tradaboost", "self_training")
+METHODS = (
+    "target_only",
+    "source_only",
+    "pooled",
+    "align",
+    "coral",
+    "tradaboost",
+    "self_training",
+)
+#: the families tried by default: all but ``"source_only"`` (with 1-3
+#: labelled target samples per class its cross-validated score is too noisy:
+#: on real airborne -> mobile objects it won at one labelled sample per class
+#: and scored at source-only level on the unseen objects)
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "source_only")
 
 
 class _TargetScaler(BaseEstimator):
@@ -110,6 +123,8 @@ def _fit_candidate(method, params, base, d, seed):
         est.set_params(random_state=seed)
     if method == "target_only":
         return est.fit(X[d.tgt], y[d.tgt])
+    if method == "source_only":
+        return est.fit(X[d.src], y[d.src])
     if method == "pooled":
         idx = np.r_[d.src, d.tgt]
         w = _pool_weights(len(d.src), len(d.tgt), params["source_weight"])
@@ -160,13 +175,21 @@ def _cv_score(method, params, base, d, folds, seed, labels):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TransferLearningWarning)
+            # the source-only model does not see the target: fit it once
+            fixed = (
+                _fit_candidate(method, params, base, d, seed)
+                if method == "source_only"
+                else None
+            )
             for r, splits in enumerate(folds):
                 pred = np.empty(len(d.tgt), dtype=d.y.dtype)
                 for i, (train, test) in enumerate(splits):
-                    sub = d.subset(d.tgt[train])
-                    model = _fit_candidate(
-                        method, params, base, sub, seed + 1000 * r + i
-                    )
+                    model = fixed
+                    if model is None:
+                        sub = d.subset(d.tgt[train])
+                        model = _fit_candidate(
+                            method, params, base, sub, seed + 1000 * r + i
+                        )
                     pred[test] = model.predict(d.X[d.tgt[test]])
                 scores.append(
                     f1_score(
@@ -195,6 +218,9 @@ class DomainAdaptiveClassifier(
     candidates, simplest first:
 
     - ``"target_only"``: the base estimator on the labelled target samples;
+    - ``"source_only"`` (only when listed in ``methods``): the base
+      estimator on the source samples alone, the labelled target samples only
+      scoring it;
     - ``"pooled"``: source and target together, the source's total weight
       ``source_weight`` times the target's (one candidate per entry of
       ``source_weights``; ``None`` weights every sample 1);
@@ -224,8 +250,8 @@ class DomainAdaptiveClassifier(
         ``RandomForestClassifier(n_estimators=100)``.
     methods : sequence of str, default=None
         The candidate families to try, among ``"target_only"``,
-        ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
-        ``"self_training"``; ``None`` means all.
+        ``"source_only"``, ``"pooled"``, ``"align"``, ``"coral"``, ``"tradaboost"``,
+        ``"self_training"``; ``None`` means all but ``"source_only"``.
     source_weights : sequence of float or None, default=(0.3, 1.0, None)
         Total source weight relative to the total labelled target weight, one
         ``"pooled"`` candidate each; ``None`` is plain pooling (weight 1 per
@@ -359,7 +385,7 @@ class DomainAdaptiveClassifier(
 
     # ----------------------------------------------------------- candidates
     def _candidates(self, has_source):
-        methods = METHODS if self.methods is None else tuple(self.methods)
+        methods = DEFAULT_METHODS if self.methods is None else tuple(self.methods)
         bad = [m for m in methods if m not in METHODS]
         if bad or not methods:
             raise ValueError(
