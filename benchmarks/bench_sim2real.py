@@ -246,6 +246,15 @@ def _score_model(model, segged):
     return r
 
 
+def vehicle_json(rows):
+    """``{row: [{frame: {f1, iou, tp, fp, fn}} per seed]}`` of the scores."""
+    keys = ("f1", "iou", "tp", "fp", "fn")
+    return {
+        row: [{nm: dict(zip(keys, sc)) for nm, sc in r.items()} for r in per_seed]
+        for row, per_seed in rows.items()
+    }
+
+
 def _pooled(scores):
     tp = sum(v[2] for v in scores)
     fp = sum(v[3] for v in scores)
@@ -359,16 +368,7 @@ def main(argv=None):
         "n_per_class": n,
         "seeds": seeds,
         "frames": names,
-        "vehicle": {
-            v: [
-                {
-                    nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), sc))
-                    for nm, sc in r.items()
-                }
-                for r in per_seed
-            ]
-            for v, per_seed in rows.items()
-        },
+        "vehicle": vehicle_json(rows),
         "lidarnet": {
             k: {"accuracy": a, "macro_f1": f} for k, (a, f) in ln_rows.items()
         },

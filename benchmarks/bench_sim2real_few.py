@@ -56,6 +56,7 @@ from benchmarks.bench_sim2real import (
     score_frame,
     segment_frames,
     simulate,
+    vehicle_json,
 )
 from benchmarks.bench_transfer import draw_labelled, featurize
 from sklearn_mls import UNLABELED_STR, TransferLearningWarning
@@ -243,16 +244,7 @@ def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2
         "seeds": seeds,
         "relabel": relabel,
         "frames": names,
-        "vehicle": {
-            m: [
-                {
-                    nm: dict(zip(("f1", "iou", "tp", "fp", "fn"), s))
-                    for nm, s in r.items()
-                }
-                for r in per_seed
-            ]
-            for m, per_seed in rows.items()
-        },
+        "vehicle": vehicle_json(rows),
         "guard_choice": picks,
         "times_s": times,
         "log": logs,
