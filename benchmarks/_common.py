@@ -12,6 +12,18 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
+# class maps onto the classes real LiDARNet shares with each source
+#: DALES (airborne) -> LiDARNet: car, pole, tree ~ bush
+DALES_SHARED = {"car": "car", "pole": "pole", "tree": "tree", "bush": "tree"}
+#: simulated objects -> LiDARNet: car, pedestrian, pole, tree ~ bush
+SIM_SHARED = {
+    "car": "car",
+    "pedestrian": "pedestrian",
+    "pole": "pole",
+    "tree": "tree",
+    "bush": "tree",
+}
+
 
 def machine_info():
     import numpy

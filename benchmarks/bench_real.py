@@ -65,9 +65,9 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
 try:
-    from ._common import DATA, RESULTS, machine_info, print_machine, save_results
+    from . import _common
 except ImportError:  # run as a script
-    from _common import DATA, RESULTS, machine_info, print_machine, save_results
+    import _common
 
 from sklearn_mls import (
     BagOfFeaturesEncoder,
@@ -78,15 +78,12 @@ from sklearn_mls import (
 )
 from sklearn_mls.datasets import load_dales_objects, load_lidarnet, make_street_objects
 
+DALES_SHARED, SIM_SHARED = _common.DALES_SHARED, _common.SIM_SHARED
+DATA, RESULTS = _common.DATA, _common.RESULTS
+machine_info, print_machine = _common.machine_info, _common.print_machine
+save_results = _common.save_results
+
 SEED = 0
-DALES_SHARED = {"car": "car", "pole": "pole", "tree": "tree", "bush": "tree"}
-SIM_SHARED = {
-    "car": "car",
-    "pedestrian": "pedestrian",
-    "pole": "pole",
-    "tree": "tree",
-    "bush": "tree",
-}
 FEATURES = ("pfh_k6", "fpfh_bof", "shape", "seg_shape", "seg", "seg_height", "seg_all")
 LOCAL_FEATURES = ("seg_fpfh",)
 CLASSIFIERS = {

@@ -44,21 +44,20 @@ from sklearn.ensemble import AdaBoostClassifier, RandomForestClassifier
 from sklearn.metrics import f1_score
 from sklearn.tree import DecisionTreeClassifier
 
-from benchmarks._common import DATA, RESULTS, machine_info, save_results
+from benchmarks._common import (
+    DALES_SHARED,
+    DATA,
+    RESULTS,
+    SIM_SHARED,
+    machine_info,
+    save_results,
+)
 from sklearn_mls import (
     UNLABELED_STR,
     MultiClassTrAdaBoostClassifier,
     TransferLearningWarning,
 )
 
-SHARED = {"car": "car", "pole": "pole", "tree": "tree", "bush": "tree"}
-SIM_SHARED = {
-    "car": "car",
-    "pedestrian": "pedestrian",
-    "pole": "pole",
-    "tree": "tree",
-    "bush": "tree",
-}
 METHODS = [
     "source-only",
     "target-only RF",
@@ -194,10 +193,10 @@ def load_real():
 
     D = load_dales_objects(DATA / "dales-objects")
     L = load_lidarnet(DATA / "lidarnet-v1")
-    ds = np.flatnonzero(np.isin(D.target, list(SHARED)))
-    lt = np.flatnonzero(np.isin(L.target, list(SHARED)))
-    ys = np.array([SHARED[c] for c in D.target[ds]])
-    yt = np.array([SHARED[c] for c in L.target[lt]])
+    ds = np.flatnonzero(np.isin(D.target, list(DALES_SHARED)))
+    lt = np.flatnonzero(np.isin(L.target, list(DALES_SHARED)))
+    ys = np.array([DALES_SHARED[c] for c in D.target[ds]])
+    yt = np.array([DALES_SHARED[c] for c in L.target[lt]])
     return D.data[ds], ys, L.data[lt], yt
 
 
@@ -372,22 +371,18 @@ def main(
     quick=False, features="default", pfh=False, scenarios=("real", "sim"), guard=False
 ):
     info = machine_info()
-    if guard:  # only the guard's choice vs each candidate
-        t0 = time.perf_counter()
-        lines = guard_candidates()
-        lines[1:1] = ["", f"total {time.perf_counter() - t0:.0f} s", ""]
-        save_results(
-            "transfer_guard", {"info": info, "markdown": lines}, "\n".join(lines)
-        )
-        return
-    if pfh:  # only the PFH + BoF TrAdaBoost comparison
-        t0 = time.perf_counter()
-        lines = tradaboost_pfh()
-        lines[1:1] = ["", f"total {time.perf_counter() - t0:.0f} s", ""]
-        save_results(
-            "transfer_pfh", {"info": info, "markdown": lines}, "\n".join(lines)
-        )
-        return
+    # single tables: the guard's choice vs each candidate, or the PFH + BoF
+    # TrAdaBoost comparison
+    for wanted, stem, table in (
+        (guard, "transfer_guard", guard_candidates),
+        (pfh, "transfer_pfh", tradaboost_pfh),
+    ):
+        if wanted:
+            t0 = time.perf_counter()
+            lines = table()
+            lines[1:1] = ["", f"total {time.perf_counter() - t0:.0f} s", ""]
+            save_results(stem, {"info": info, "markdown": lines}, "\n".join(lines))
+            return
     ks = (1, 3, 5) if quick else (1, 3, 5, 10, 20)
     n_draws = 3
     logs = []
