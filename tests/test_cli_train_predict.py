@@ -731,3 +731,34 @@ def test_benchmark_summary_from_result_files(tmp_path, monkeypatch):
     md = (tmp_path / "SUMMARY.md").read_text()
     assert "| PFH (issue 5) |" in md and "2026-01-01" in md and "absent" in md
     assert json.loads((results / "summary.json").read_text())["rows"]
+
+
+def test_predict_reads_kitti_bin_and_text_scans_like_las(files, tmp_path, capsys):
+    """A KITTI ``.bin`` or an XYZ text scan is classified as its LAS copy is:
+    the same points give the same classes and the same object CSV."""
+    scene = files["scene"]
+    # binary fractions: exact in float32, in text and in a LAS of scale 2**-10
+    xyz = np.round(scene.points * 1024) / 1024
+    bin_path = tmp_path / "frame.bin"
+    np.column_stack([xyz, np.zeros(len(xyz))]).astype(np.float32).tofile(bin_path)
+    las_path = tmp_path / "frame.las"
+    write_las(las_path, xyz, scale=2.0**-10, offset=(0.0, 0.0, 0.0))
+    txt_path = tmp_path / "frame.xyz"
+    np.savetxt(txt_path, xyz, fmt="%.9g")
+    csvs = {}
+    for scan in (las_path, bin_path, txt_path):
+        out = tmp_path / f"out_{scan.suffix[1:]}.laz"
+        args = ["predict", str(scan), "--model", str(files["model"]), "-o", str(out)]
+        assert main([*args, "-q"]) == 0
+        res = read_las(out, attributes=["classification", "segment_id"])
+        assert len(res.points) == len(xyz)
+        np.testing.assert_allclose(res.points, xyz, atol=1e-3)
+        csvs[scan.suffix] = _rows(tmp_path / f"out_{scan.suffix[1:]}_objects.csv")
+    assert len(csvs[".las"]) >= 3
+    assert csvs[".bin"] == csvs[".las"] == csvs[".xyz"]
+    # the out-of-core path reads LAS/LAZ only: a clear error, no output
+    out = tmp_path / "streamed.laz"
+    args = ["predict", str(bin_path), "--model", str(files["model"]), "-o", str(out)]
+    assert main([*args, "--stream", "on", "-q"]) == 2
+    assert "reads LAS/LAZ only" in capsys.readouterr().err
+    assert not out.exists()

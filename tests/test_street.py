@@ -199,3 +199,61 @@ def test_real_av2_sweep():
     assert s.is_vehicle.sum() >= 8_517 + 226
     # the ego frame: ground near z = 0 under the vehicle
     assert abs(np.median(s.points[s.is_ground, 2])) < 1.0
+
+
+def test_read_scan_reads_every_format_alike(tmp_path):
+    from sklearn_mls.datasets import SCAN_FORMATS, read_scan, write_las
+
+    pts = np.array([[1.0, 2.0, 3.0, 0.5], [4.0, 5.0, 6.0, 1.0]], dtype=np.float32)
+    kitti = read_scan(_write_bin(tmp_path / "a.BIN", pts))
+    assert kitti.points.dtype == np.float64
+    assert np.array_equal(kitti.points, pts[:, :3])
+    assert kitti.attributes["intensity"].tolist() == [32768, 65535]
+    assert kitti.header["format"] == SCAN_FORMATS[".bin"]
+    assert kitti.header["crs"] is None and kitti.header["point_count"] == 2
+    assert np.array_equal(kitti.header["maxs"], [4, 5, 6])
+    # text: a column named intensity is carried, the others are not
+    (tmp_path / "b.csv").write_text("x,y,z,Intensity,other\n1,2,3,7,9\n4,5,6,70000,9\n")
+    text = read_scan(tmp_path / "b.csv")
+    assert text.attributes["intensity"].tolist() == [7, 65535]
+    assert text.header["dimensions"] == ["intensity"]
+    (tmp_path / "c.xyz").write_text("1 2 3\n")
+    assert read_scan(tmp_path / "c.xyz").attributes == {}
+    # LAS/LAZ: read_las with every dimension
+    write_las(
+        tmp_path / "d.las",
+        pts[:, :3].astype(float),
+        attributes={"intensity": np.array([5, 6], dtype=np.uint16)},
+    )
+    las = read_scan(tmp_path / "d.las")
+    assert "point_format" in las.header
+    assert las.attributes["intensity"].tolist() == [5, 6]
+    with pytest.raises(ValueError, match=r"scan.ply': not a scan format.*\.bin"):
+        read_scan(tmp_path / "scan.ply")
+
+
+def test_read_scan_feather_sweep(tmp_path):
+    pa = pytest.importorskip("pyarrow")
+    feather = pytest.importorskip("pyarrow.feather")
+    from sklearn_mls.datasets import read_scan
+
+    table = pa.table(
+        {"x": [1.0, 2.0], "y": [0.0, 1.0], "z": [0.5, 0.2],
+         "intensity": pa.array([255, 0], pa.uint8())}
+    )  # fmt: skip
+    feather.write_feather(table, tmp_path / "s.feather")
+    scan = read_scan(tmp_path / "s.feather")
+    assert scan.points.tolist() == [[1.0, 0.0, 0.5], [2.0, 1.0, 0.2]]
+    assert scan.attributes["intensity"].tolist() == [65535, 0]
+    assert scan.header["format"] == "Argoverse 2 sweep"
+
+
+@needs_data
+def test_read_scan_semantickitti_frame_matches_loader():
+    from sklearn_mls.datasets import read_scan
+
+    path = STREET / "semantickitti" / "000000.bin"
+    scan = read_scan(path)
+    frame = load_semantickitti_frame(path)
+    assert np.array_equal(scan.points, frame.points)
+    assert len(scan.attributes["intensity"]) == len(frame.points)

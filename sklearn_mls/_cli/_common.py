@@ -238,12 +238,21 @@ def scan_header(path):
 def use_stream(args):
     """Whether ``--stream`` (``auto``: by the header's point count, on with
     ``--scheduler``) is on."""
-    if getattr(args, "scheduler", None):
+    las = Path(args.scan).suffix.lower() in (".las", ".laz")
+    scheduler = getattr(args, "scheduler", None)
+    if not las and (scheduler or args.stream == "on"):
+        raise CLIError(
+            f"{args.scan}: the out-of-core path (--stream on, --scheduler) "
+            "reads LAS/LAZ only; use --stream off or convert the scan"
+        )
+    if scheduler:
         if args.stream == "off":
             raise CLIError("--scheduler runs the out-of-core path: drop --stream off")
         return True
     if args.stream != "auto":
         return args.stream == "on"
+    if not las:  # the other formats are single frames: in memory
+        return False
     above = getattr(args, "stream_above", STREAM_ABOVE)
     return scan_header(args.scan)["point_count"] > above
 
@@ -426,16 +435,18 @@ def resolve_unit(unit, header=None):
 
 
 def read_scan(path):
-    """Read a LAS/LAZ scan; user errors become :class:`CLIError`."""
-    from ..datasets import read_las
+    """Read a scan (:func:`~sklearn_mls.datasets.read_scan`: LAS/LAZ, KITTI
+    ``.bin``, Argoverse 2 ``.feather``, XYZ text); user errors become
+    :class:`CLIError`."""
+    from ..datasets import read_scan as read_any
 
     path = Path(path)
     if not path.exists():
         raise CLIError(f"no such scan: {path}")
-    if path.suffix.lower() not in (".las", ".laz"):
-        raise CLIError(f"{path}: expected a .las or .laz file")
     try:
-        scan = read_las(path, attributes="all")
+        scan = read_any(path)
+    except ImportError as exc:  # a .feather sweep without pyarrow
+        raise CLIError(f"{path}: {exc}") from None
     except (ValueError, OSError) as exc:
         raise CLIError(str(exc)) from None
     if len(scan.points) == 0:

@@ -1,6 +1,7 @@
 """``sklearn-mls predict INPUT --model MODEL -o OUT``: classify objects.
 
-INPUT is a LAS/LAZ scan or a folder of object files. A folder gives a CSV
+INPUT is a scan (LAS/LAZ, or any format
+:func:`~sklearn_mls.datasets.read_scan` reads) or a folder of object files. A folder gives a CSV
 (``file,class,probability,rule``, one row per file, ``file`` relative to the
 folder). A scan is handled as follows.
 
@@ -87,7 +88,10 @@ def add_parser(sub):
     p.add_argument(
         "scan",
         metavar="INPUT",
-        help="input LAS/LAZ scan, or a folder of object files (one per file)",
+        help=(
+            "input scan (LAS/LAZ; or a KITTI .bin, an Argoverse 2 .feather "
+            "sweep, XYZ/CSV/TXT/PTS text), or a folder of object files"
+        ),
     )
     p.add_argument("--model", required=True, help="model file from sklearn-mls train")
     p.add_argument(
@@ -274,7 +278,8 @@ def _run_memory(args, model, paths, prog):
         class_names=names,
         segment_id=index,
         attributes=attrs,
-        like=scan.header,
+        # a LAS/LAZ input's layout; another format gets the writer's defaults
+        like=scan.header if "point_format" in scan.header else None,
     )
     centroid, size = segment_geometry(segments)
     write_objects_csv(

@@ -46,6 +46,8 @@ _LAZY = {
     "load_semantickitti_frame": "._street",
     "load_kitti_object_scan": "._street",
     "load_av2_sweep": "._street",
+    "read_scan": "._street",
+    "SCAN_FORMATS": "._street",
     "SEMANTICKITTI_CLASSES": "._street",
     "SEMANTICKITTI_VEHICLES": "._street",
     "KITTI_VEHICLES": "._street",

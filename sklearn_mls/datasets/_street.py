@@ -12,6 +12,9 @@ scan -> segments -> classes path:
   ``label_2`` 3-D boxes and ``calib`` file; points inside a box get its type.
 * :func:`load_av2_sweep`: an Argoverse 2 lidar sweep (``.feather``) and,
   optionally, its scene-flow ``flow_labels.feather`` (needs ``pyarrow``).
+* :func:`read_scan`: any scan the command line classifies (LAS/LAZ, a KITTI
+  ``.bin``, an Argoverse 2 ``.feather`` sweep, XYZ/CSV text) in the form
+  :func:`~sklearn_mls.datasets.read_las` returns.
 
 Every loader returns a :class:`~sklearn.utils.Bunch` with ``points`` (n, 3)
 float64, ``labels`` (n,) object class names (``"unlabeled"`` where the data
@@ -36,6 +39,8 @@ import numpy as np
 from sklearn.utils import Bunch
 
 from ._errors import PointCloudFileError
+from ._io import read_las
+from ._textio import read_xyz
 
 __all__ = [
     "AV2_CATEGORIES",
@@ -565,3 +570,117 @@ def load_av2_sweep(path, flow_labels=None):
             else np.zeros(n, dtype=bool)
         )
     return out
+
+
+# ------------------------------------------------------------ any scan format
+#: the scan formats :func:`read_scan` reads, by file suffix (lower case)
+SCAN_FORMATS = {
+    ".las": "LAS",
+    ".laz": "LAZ",
+    ".bin": "KITTI velodyne",
+    ".feather": "Argoverse 2 sweep",
+    ".xyz": "text",
+    ".txt": "text",
+    ".csv": "text",
+    ".pts": "text",
+}
+
+
+def _intensity(values, full_scale):
+    """LAS intensity (uint16) from ``values`` whose full scale is ``full_scale``."""
+    v = np.nan_to_num(np.asarray(values, dtype=np.float64) * (65535.0 / full_scale))
+    return np.clip(np.rint(v), 0, 65535).astype(np.uint16)
+
+
+def read_scan(path):
+    """Read a scan in any format the command line classifies.
+
+    LAS/LAZ files are read by :func:`~sklearn_mls.datasets.read_las` with
+    every dimension. The other formats come back in the same form, with
+    ``intensity`` as their one carried dimension, so that a classified copy
+    is written as LAS/LAZ:
+
+    * ``.bin``: a KITTI / SemanticKITTI velodyne scan (metres); its
+      reflectance in [0, 1] becomes ``intensity`` scaled to 0-65535;
+    * ``.feather``: an Argoverse 2 lidar sweep (metres, needs ``pyarrow``);
+      its uint8 intensity is scaled to 0-65535;
+    * ``.xyz``, ``.txt``, ``.csv``, ``.pts``: text read by
+      :func:`~sklearn_mls.datasets.read_xyz`; a column named ``intensity``
+      is kept (clipped to 0-65535), other columns are not carried.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The scan; its suffix (any case) picks the format (:data:`SCAN_FORMATS`).
+
+    Returns
+    -------
+    scan : sklearn.utils.Bunch
+        ``points`` (n, 3) float64, ``attributes`` (dict name -> array),
+        ``header`` (dict; for LAS/LAZ the one :func:`read_las` returns, else
+        ``format``, ``point_count``, ``mins``, ``maxs``, ``crs`` (None: the
+        formats carry no CRS, their coordinates are metres) and
+        ``dimensions``), ``class_names``, ``order`` (None) and ``filename``.
+
+    Raises
+    ------
+    ValueError
+        For a suffix not in :data:`SCAN_FORMATS`, naming the file and the
+        formats read.
+    FileNotFoundError, PointCloudFileError
+        For a missing or unreadable file.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from sklearn_mls.datasets import read_scan
+    >>> path = os.path.join(tempfile.mkdtemp(), "000000.bin")
+    >>> np.array([[1, 2, 3, 0.5]], dtype=np.float32).tofile(path)
+    >>> scan = read_scan(path)
+    >>> scan.points.tolist(), scan.attributes["intensity"].tolist()
+    ([[1.0, 2.0, 3.0]], [32768])
+    >>> scan.header["format"], scan.header["crs"]
+    ('KITTI velodyne', None)
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix not in SCAN_FORMATS:
+        raise ValueError(
+            f"{str(path)!r}: not a scan format this package reads (suffix "
+            f"{suffix or 'none'!r}; expected one of {', '.join(SCAN_FORMATS)})"
+        )
+    if suffix in (".las", ".laz"):
+        return read_las(path, attributes="all")
+    if suffix == ".bin":
+        raw = read_kitti_bin(path)
+        points = raw[:, :3].astype(np.float64)
+        intensity = _intensity(raw[:, 3], 1.0)
+    elif suffix == ".feather":
+        sweep = load_av2_sweep(path)
+        points, intensity = sweep.points, _intensity(sweep.intensity, 255.0)
+    else:
+        cloud = read_xyz(path)
+        points = cloud.points
+        names = {k.lower(): k for k in cloud.attributes}
+        intensity = (
+            _intensity(cloud.attributes[names["intensity"]], 65535.0)
+            if "intensity" in names
+            else None
+        )
+    attributes = {} if intensity is None else {"intensity": intensity}
+    empty = len(points) == 0
+    header = dict(
+        format=SCAN_FORMATS[suffix],
+        point_count=len(points),
+        mins=np.zeros(3) if empty else points.min(axis=0),
+        maxs=np.zeros(3) if empty else points.max(axis=0),
+        crs=None,
+        dimensions=list(attributes),
+    )
+    return Bunch(
+        points=points,
+        attributes=attributes,
+        header=header,
+        class_names={},
+        order=None,
+        filename=str(path),
+    )
