@@ -18,6 +18,7 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.metrics import f1_score
 from sklearn.pipeline import Pipeline
 from sklearn.utils import check_random_state
+from sklearn.utils.metaestimators import available_if
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, has_fit_parameter, validate_data
 
@@ -119,8 +120,9 @@ def _fit_candidate(method, params, base, d, seed):
     rng = check_random_state(seed)
     X, y = d.X, d.y
     est = clone(base)
-    if "random_state" in est.get_params():
-        est.set_params(random_state=seed)
+    # the seed of every random step, a wrapped classifier's included
+    seeds = [k for k in est.get_params() if k.split("__")[-1] == "random_state"]
+    est.set_params(**dict.fromkeys(seeds, seed))
     if method == "target_only":
         return est.fit(X[d.tgt], y[d.tgt])
     if method == "source_only":
@@ -166,6 +168,22 @@ def _fit_candidate(method, params, base, d, seed):
     return est
 
 
+def _predict_among(model, X, labels):
+    """``model``'s predictions restricted to ``labels`` (the labelled target's
+    classes): its most probable class among them. A candidate that learnt
+    source classes the target labels never use (a finer taxonomy, say van and
+    4wd where the target says car) is scored on what the target labels can
+    verify, not penalised for naming a class they lack."""
+    classes = getattr(model, "classes_", None)
+    if labels is None or classes is None or not hasattr(model, "predict_proba"):
+        return model.predict(X)
+    cols = np.flatnonzero(np.isin(classes, labels))
+    if len(cols) in (0, len(classes)):
+        return model.predict(X)
+    proba = model.predict_proba(X)
+    return np.asarray(classes)[cols[proba[:, cols].argmax(axis=1)]]
+
+
 def _cv_score(method, params, base, d, folds, seed, labels):
     """Macro-F1 of the out-of-fold target predictions, one per repeat, and the
     error message of a candidate that cannot be fit (``""`` otherwise)."""
@@ -190,7 +208,7 @@ def _cv_score(method, params, base, d, folds, seed, labels):
                         model = _fit_candidate(
                             method, params, base, sub, seed + 1000 * r + i
                         )
-                    pred[test] = model.predict(d.X[d.tgt[test]])
+                    pred[test] = _predict_among(model, d.X[d.tgt[test]], labels)
                 scores.append(
                     f1_score(
                         d.y[d.tgt],
@@ -238,7 +256,12 @@ class DomainAdaptiveClassifier(
 
     Scores are macro-F1 of the out-of-fold predictions of the labelled target
     samples, per repeat; the candidate with the best mean wins and, among
-    those within ``tie_tolerance`` of it, the simplest.
+    those within ``tie_tolerance`` of it, the simplest. When the source has
+    classes the labelled target lacks, a candidate's out-of-fold prediction
+    is its most probable class among the target's classes: a source with a
+    finer taxonomy (``van``, ``4wd`` where the target says ``car``) is scored
+    on what the target labels can verify. The refit model predicts the union
+    of the classes.
 
     Parameters
     ----------
@@ -602,6 +625,41 @@ class DomainAdaptiveClassifier(
         out = np.zeros((len(X), len(self.classes_)))
         out[:, np.searchsorted(self.classes_, self.best_estimator_.classes_)] = p
         return out
+
+    def _rule_step(self):
+        """The refit candidate's open-set step (raises AttributeError when it
+        has none, so that ``predict_with_rule`` is then absent)."""
+        best = self.best_estimator_
+        last = best.steps[-1][1] if isinstance(best, Pipeline) else best
+        if not hasattr(last, "predict_with_rule"):
+            raise AttributeError(
+                f"the chosen {self.best_method_!r} model has no open-set rules"
+            )
+        return last
+
+    @available_if(_rule_step)
+    def predict_with_rule(self, X):
+        """Labels, probability and deciding rule of the refit candidate.
+
+        Available when the base ``estimator`` is an
+        :class:`~sklearn_mls.OpenSetClassifier` (and the chosen candidate is
+        not ``"tradaboost"``, which uses its own learner): see
+        :meth:`~sklearn_mls.OpenSetClassifier.predict_with_rule`.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+
+        Returns
+        -------
+        labels, probability, rule : ndarray of shape (n_samples,)
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, dtype=np.float64, reset=False)
+        best = self.best_estimator_
+        if isinstance(best, Pipeline):
+            X = best[:-1].transform(X)
+        return self._rule_step().predict_with_rule(X)
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()

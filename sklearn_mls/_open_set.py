@@ -125,15 +125,18 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         self.random_state = random_state
 
     @_fit_context(prefer_skip_nested_validation=False)
-    def fit(self, X, y, **fit_params):
+    def fit(self, X, y, sample_weight=None, **fit_params):
         """Fit the classifier and the novelty rule.
 
         Parameters
         ----------
         X : array-like of shape (n_samples, n_features)
         y : array-like of shape (n_samples,)
+        sample_weight : array-like of shape (n_samples,), default=None
+            Passed to the classifier's ``fit`` when given (the novelty rule
+            weighs every training sample alike).
         **fit_params : dict
-            Passed to the classifier's ``fit`` (e.g. ``sample_weight``).
+            Passed to the classifier's ``fit``.
 
         Returns
         -------
@@ -147,6 +150,8 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             )
         else:
             est = clone(self.estimator)
+        if sample_weight is not None:
+            fit_params = {**fit_params, "sample_weight": sample_weight}
         self.estimator_ = est.fit(X, y, **fit_params)
         self.classes_ = self.estimator_.classes_
         self.unknown_label_ = self._resolve_unknown(self.classes_)
@@ -282,7 +287,9 @@ def classify_segments(model, segments, *, batch_size=2048, min_probability=None)
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}.")
     final = _final_step(model)
-    open_set = isinstance(final, OpenSetClassifier)
+    # an OpenSetClassifier, or a model that delegates to one (the transfer
+    # guard's refit candidate)
+    open_set = hasattr(final, "predict_with_rule")
     has_proba = hasattr(model, "predict_proba") and hasattr(final, "classes_")
     labels, probs, rules = [], [], []
     for start in range(0, len(segments), batch_size):

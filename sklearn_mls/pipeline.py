@@ -360,10 +360,18 @@ def make_transfer_classifier(
         final = MultiClassTrAdaBoostClassifier(random_state=random_state)
     else:
         from ._domain_adaptive import DomainAdaptiveClassifier
+        from ._open_set import OpenSetClassifier
 
         methods = None if method == "auto" else [method.replace("-", "_")]
-        final = DomainAdaptiveClassifier(
+        # every candidate's model carries the open-set rules of the model
+        # ``train`` builds without a target
+        base = OpenSetClassifier(
             make_classifier("auto", random_state=random_state, n_jobs=n_jobs),
+            min_probability=0.25,
+            random_state=random_state,
+        )
+        final = DomainAdaptiveClassifier(
+            base,
             methods=methods,
             random_state=random_state,
             n_jobs=n_jobs,

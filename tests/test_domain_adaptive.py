@@ -13,6 +13,7 @@ from sklearn_mls import (
     UNLABELED_STR,
     DomainAdaptiveClassifier,
     TransferLearningWarning,
+    _domain_adaptive,
 )
 from sklearn_mls._domain_adaptive import DEFAULT_METHODS, METHODS
 
@@ -189,6 +190,35 @@ def test_differing_label_sets_predict_the_union():
     # target-only never sees 'fence'; its probability column is 0
     only = _small(methods=["target_only"]).fit(X2, y2, sample_domain=sd2)
     assert np.all(only.predict_proba(Xte)[:, 1] == 0)
+
+
+def test_finer_source_classes_are_scored_among_the_target_classes(monkeypatch):
+    """The source splits the target's 'car' into 'car' and 'van': a pooled
+    candidate is scored by its most probable class among the target's own
+    labels, so naming 'van' for a target car does not count against it."""
+    rng = np.random.RandomState(0)
+    n = 120
+    ys = rng.randint(2, size=n)
+    Xs = np.where(ys[:, None] == 0, 0.0, 4.0) + rng.normal(scale=0.6, size=(n, 2))
+    ys = np.where(ys == 0, rng.choice(["car", "van"], size=n), "other")
+    yt = np.repeat(["car", "other"], 5)
+    Xt = np.where(yt[:, None] == "car", 0.0, 4.0) + rng.normal(scale=0.6, size=(10, 2))
+    X, y = np.r_[Xs, Xt], np.r_[ys, yt].astype(object)
+    sd = np.r_[np.ones(n, int), -np.ones(10, int)]
+    clf = _small(methods=["pooled"], source_weights=[None]).fit(X, y, sample_domain=sd)
+    assert clf.cv_results_["mean_test_score"][0] == 1.0
+    # the refit model still names the source's finer class
+    assert list(clf.classes_) == ["car", "other", "van"]
+    proba = clf.predict_proba(np.zeros((1, 2)))
+    assert proba[0, 2] > 0 and proba[0, 1] < 0.1
+    # scored on every class instead, the same candidate looks worse
+    monkeypatch.setattr(
+        _domain_adaptive, "_predict_among", lambda model, X, labels: model.predict(X)
+    )
+    plain = _small(methods=["pooled"], source_weights=[None]).fit(
+        X, y, sample_domain=sd
+    )
+    assert plain.cv_results_["mean_test_score"][0] < 0.9
 
 
 def test_self_training_uses_unlabelled_target_samples():

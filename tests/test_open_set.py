@@ -189,3 +189,41 @@ def test_classify_segments_min_probability_overrides_the_classifier():
     assert (strict[2][low] == "min_probability").all()
     np.testing.assert_array_equal(strict[0][~low], labels[~low])
     np.testing.assert_array_equal(strict[1], proba)
+
+
+def test_transfer_models_carry_the_open_set_rules():
+    """``make_transfer_classifier`` wraps every candidate's classifier in an
+    OpenSetClassifier: the guard's refit model rejects a segment unlike every
+    source and target segment, and classify_segments says which rule fired."""
+    import sklearn
+
+    from sklearn_mls import DomainAdaptiveClassifier, SegmentArray
+    from sklearn_mls._open_set import classify_segments
+    from sklearn_mls.datasets import make_street_objects
+    from sklearn_mls.pipeline import make_transfer_classifier
+
+    classes = ["car", "pole"]
+    Xs, ys = make_street_objects(8, classes=classes, random_state=0)
+    Xt, yt = make_street_objects(3, classes=classes, sensor="hdl64e", random_state=1)
+    X = SegmentArray.concatenate([Xs, Xt])
+    domain = np.r_[np.ones(len(ys)), -np.ones(len(yt))].astype(int)
+    model = make_transfer_classifier("pooled", n_jobs=1)
+    guard = model[-1]
+    assert isinstance(guard, DomainAdaptiveClassifier)
+    assert isinstance(guard.estimator, OpenSetClassifier)
+    assert not hasattr(guard, "predict_with_rule")  # not fitted yet
+    with sklearn.config_context(enable_metadata_routing=True):
+        model.fit(X, np.r_[ys, yt], sample_domain=domain)
+    assert isinstance(guard.best_estimator_, OpenSetClassifier)
+    rng = np.random.default_rng(0)
+    slab = np.c_[rng.uniform(0, 40, (2000, 2)), rng.normal(0, 0.02, 2000)]
+    segs = SegmentArray.concatenate([Xt[:2], SegmentArray.from_list([slab])])
+    labels, proba, rule = classify_segments(model, segs)
+    assert labels[-1] == "unknown" and rule[-1] == "novelty"
+    assert set(labels[:2]) <= set(classes) and set(rule[:2]) == {"classifier"}
+    np.testing.assert_allclose(proba, model.predict_proba(segs).max(axis=1))
+    # a guard whose candidates have no open-set step has no predict_with_rule
+    plain = DomainAdaptiveClassifier(methods=["pooled"], random_state=0)
+    F = np.random.default_rng(1).normal(size=(20, 3))
+    plain.fit(F, np.repeat(["a", "b"], 10), sample_domain=np.repeat([1, -1], 10))
+    assert not hasattr(plain, "predict_with_rule")

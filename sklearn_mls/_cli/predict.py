@@ -1,7 +1,7 @@
 """``sklearn-mls predict INPUT --model MODEL -o OUT``: classify objects.
 
-INPUT is a scan (LAS/LAZ, or any format
-:func:`~sklearn_mls.datasets.read_scan` reads) or a folder of object files. A folder gives a CSV
+INPUT is a scan (LAS/LAZ, or any format :func:`~sklearn_mls.datasets.read_scan`
+reads) or a folder of object files. A folder gives a CSV
 (``file,class,probability,rule``, one row per file, ``file`` relative to the
 folder). A scan is handled as follows.
 
