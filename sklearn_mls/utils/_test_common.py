@@ -61,6 +61,15 @@ TEST_PARAMS = {
 }
 
 EXPECTED_FAILED_CHECKS = {
+    "OpenSetClassifier": {
+        "check_sample_weight_equivalence_on_dense_data": (
+            "the weights go to the wrapped classifier, by default a random "
+            "forest, whose bootstrap draws samples rather than weights: a weight "
+            "of 2 is not a repeated sample (scikit-learn expects the same of "
+            "RandomForestClassifier); the novelty rule's neighbours count "
+            "samples, not weights."
+        ),
+    },
     "CDANClassifier": {
         "check_no_attributes_set_in_init": (
             "skorch's NeuralNet.__init__ (the base class) sets history_, "
