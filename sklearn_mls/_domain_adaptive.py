@@ -167,11 +167,13 @@ def _fit_candidate(method, params, base, d, seed):
 
 
 def _cv_score(method, params, base, d, folds, seed, labels):
-    """Macro-F1 of the out-of-fold target predictions, one per repeat, and the
-    error message of a candidate that cannot be fit (``""`` otherwise)."""
+    """Macro-F1 of the out-of-fold target predictions, one per repeat; which
+    labelled target samples were predicted right (shape ``(n_repeats,
+    n_target)``); and the error message of a candidate that cannot be fit
+    (``""`` otherwise)."""
     if method == "self_training" and not len(d.unl):
-        return None, "skipped: no unlabelled target samples"
-    scores = []
+        return None, None, "skipped: no unlabelled target samples"
+    scores, correct = [], []
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TransferLearningWarning)
@@ -200,9 +202,10 @@ def _cv_score(method, params, base, d, folds, seed, labels):
                         zero_division=0,
                     )
                 )
+                correct.append(pred == d.y[d.tgt])
     except (ValueError, AttributeError) as e:
-        return None, f"{type(e).__name__}: {e}"
-    return scores, ""
+        return None, None, f"{type(e).__name__}: {e}"
+    return scores, np.array(correct, dtype=bool), ""
 
 
 class DomainAdaptiveClassifier(
@@ -237,8 +240,14 @@ class DomainAdaptiveClassifier(
       unlabelled target samples.
 
     Scores are macro-F1 of the out-of-fold predictions of the labelled target
-    samples, per repeat; the candidate with the best mean wins and, among
-    those within ``tie_tolerance`` of it, the simplest.
+    samples, per repeat. A handful of labelled samples ranks candidates
+    noisily (one sample more or less right moves the score of 15 samples by
+    0.07), so the best mean does not simply win: a candidate ties with it
+    when it predicts the labelled target samples right not less often by
+    more than ``tie_std_errors`` standard errors of the paired per-sample
+    difference (a paired one-standard-error rule), or scores within
+    ``tie_tolerance`` of it; the simplest tied candidate wins. A more
+    elaborate candidate is thus chosen only when it is clearly better.
 
     Parameters
     ----------
@@ -269,6 +278,12 @@ class DomainAdaptiveClassifier(
     tie_tolerance : float, default=0.0
         Candidates within this of the best mean score count as tied; the
         simplest of them (order above) is chosen.
+    tie_std_errors : float, default=1.5
+        Candidates whose share of labelled target samples predicted right
+        (out of fold, averaged over repeats) falls short of the best mean
+        candidate's by at most this many standard errors of the paired
+        per-sample difference count as tied with it. ``0`` turns the rule
+        off: the best mean score wins (up to ``tie_tolerance``).
     random_state : int, RandomState instance or None, default=None
         Seeds the folds and every candidate's estimator.
     n_jobs : int, default=None
@@ -294,7 +309,9 @@ class DomainAdaptiveClassifier(
         (the tie-break rank), ``"mean_test_score"``, ``"std_test_score"``,
         ``"rank_test_score"``, ``"split<i>_test_score"`` (repeat ``i``) and
         ``"fit_error"`` (the error message of a failed candidate, ``""``
-        otherwise). Failed and skipped candidates score NaN.
+        otherwise), ``"tied_with_best"`` (whether it ties with the best mean
+        score; the simplest tied candidate is chosen). Failed and skipped
+        candidates score NaN.
     classes_ : ndarray
         Every label seen in ``fit``: source and target classes together.
     n_source_samples_, n_target_samples_, n_unlabeled_samples_ : int
@@ -353,6 +370,7 @@ class DomainAdaptiveClassifier(
         "cv": [Interval(Integral, 2, None, closed="left")],
         "n_repeats": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "tie_tolerance": [Interval(Real, 0, None, closed="left")],
+        "tie_std_errors": [Interval(Real, 0, None, closed="left")],
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
@@ -368,6 +386,7 @@ class DomainAdaptiveClassifier(
         cv=5,
         n_repeats="auto",
         tie_tolerance=0.0,
+        tie_std_errors=1.5,
         random_state=None,
         n_jobs=None,
         verbose=0,
@@ -379,6 +398,7 @@ class DomainAdaptiveClassifier(
         self.cv = cv
         self.n_repeats = n_repeats
         self.tie_tolerance = tie_tolerance
+        self.tie_std_errors = tie_std_errors
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
@@ -506,15 +526,17 @@ class DomainAdaptiveClassifier(
     def _evaluate(self, cands, base, d, folds, seed, labels):
         n_rep = len(folds)
         split = np.full((len(cands), n_rep), np.nan)
+        # per candidate, the share of repeats predicting each target sample right
+        correct = np.full((len(cands), len(d.tgt)), np.nan)
         errors = [""] * len(cands)
         if folds:
             out = Parallel(n_jobs=self.n_jobs)(
                 delayed(_cv_score)(method, params, base, d, folds, seed, labels)
                 for method, params, _ in cands
             )
-            for c, (scores, errors[c]) in enumerate(out):
+            for c, (scores, right, errors[c]) in enumerate(out):
                 if scores is not None:
-                    split[c] = scores
+                    split[c], correct[c] = scores, right.mean(axis=0)
                 if self.verbose:
                     print(
                         f"[DomainAdaptiveClassifier] {cands[c][0]} {cands[c][1]}: "
@@ -536,7 +558,25 @@ class DomainAdaptiveClassifier(
         }
         for r in range(n_rep):
             results[f"split{r}_test_score"] = split[:, r]
+        results["tied_with_best"] = self._ties(mean, correct)
         return results
+
+    def _ties(self, mean, correct):
+        """Which candidates tie with the best mean score: within
+        ``tie_tolerance`` of it, or predicting the labelled target samples
+        right not less often than it by more than ``tie_std_errors``
+        standard errors of the paired per-sample difference."""
+        tied = np.zeros(len(mean), dtype=bool)
+        if np.all(np.isnan(mean)):
+            return tied
+        best = int(np.nanargmax(mean))
+        ok = ~np.isnan(mean)
+        tied[ok] = mean[ok] >= mean[best] - self.tie_tolerance - 1e-12
+        if self.tie_std_errors > 0:
+            gap = correct[best] - correct[ok]  # (n_ok, n_target)
+            se = gap.std(axis=1, ddof=1) / np.sqrt(gap.shape[1])
+            tied[ok] |= gap.mean(axis=1) <= self.tie_std_errors * se + 1e-12
+        return tied
 
     def _select(self, cands, results, folds, has_source):
         mean = results["mean_test_score"]
@@ -562,8 +602,7 @@ class DomainAdaptiveClassifier(
                 stacklevel=3,
             )
             return fallback
-        best = np.nanmax(mean)
-        tied = np.flatnonzero(mean >= best - self.tie_tolerance - 1e-12)
+        tied = np.flatnonzero(results["tied_with_best"])
         return int(tied[np.argmin(results["complexity"][tied])])
 
     # -------------------------------------------------------------- predict

@@ -63,7 +63,11 @@ def test_cv_results_list_every_candidate_and_best_is_refit():
         & np.array([p == clf.best_params_ for p in res["params"]])
     )
     assert res["mean_test_score"][best[0]] == clf.best_score_
-    assert clf.best_score_ == np.nanmax(res["mean_test_score"])
+    # the best mean ties with itself; the simplest tied candidate is chosen
+    tied = res["tied_with_best"]
+    assert tied.dtype == bool and tied[np.nanargmax(res["mean_test_score"])]
+    assert tied[best[0]]
+    assert res["complexity"][best[0]] == res["complexity"][tied].min()
     assert list(clf.classes_) == list(NAMES)
     assert clf.n_unlabeled_samples_ == 60 and clf.n_target_samples_ == 15
     np.testing.assert_array_equal(clf.predict(Xte), clf.best_estimator_.predict(Xte))
@@ -100,7 +104,7 @@ def test_harmful_source_is_not_chosen():
 def test_ties_go_to_the_simpler_candidate():
     X, y, sd, _, _ = _domains(k=4, shift=0.2)
     methods = ["pooled", "target_only", "align"]
-    clf = _small(methods=methods).fit(X, y, sample_domain=sd)
+    clf = _small(methods=methods, tie_std_errors=0).fit(X, y, sample_domain=sd)
     res = clf.cv_results_
     assert list(res["complexity"]) == sorted(res["complexity"])
     assert clf.best_score_ == np.max(res["mean_test_score"])
@@ -113,6 +117,53 @@ def test_ties_go_to_the_simpler_candidate():
     )
     assert same.best_params_ == {"source_weight": 0.1}
     assert same.cv_results_["mean_test_score"][0] == same.best_score_
+
+
+def test_one_standard_error_rule_prefers_the_simpler_candidate():
+    """A candidate that predicts one labelled target sample more right than
+    the simplest ties with it; one that predicts many more does not."""
+    clf = _small(tie_std_errors=1.5)
+    mean = np.array([0.80, 0.87, 0.60, np.nan])
+    correct = np.ones((4, 15))
+    correct[0, :2] = 0  # 13 of 15 right
+    correct[1, :1] = 0  # 14 of 15: one sample more, gap 1/15 < 1.5 SE
+    correct[2, :8] = 0  # 7 of 15: far worse
+    correct[3] = np.nan  # a failed candidate
+    assert clf._ties(mean, correct).tolist() == [True, True, False, False]
+    # a gap of one sample in fifteen is 1.0 standard error: z=1 still ties
+    # (the gap is not more than z SE), z=0.9 does not
+    assert clf.set_params(tie_std_errors=1.0)._ties(mean, correct)[0]
+    assert not clf.set_params(tie_std_errors=0.9)._ties(mean, correct)[0]
+    # z=0 and no tolerance: only the best mean (even for an equal share
+    # of samples right)
+    correct[0, 1] = 1
+    assert clf.set_params(tie_std_errors=0)._ties(mean, correct).tolist() == [
+        False,
+        True,
+        False,
+        False,
+    ]
+    assert clf.set_params(tie_tolerance=0.1)._ties(mean, correct).tolist() == [
+        True,
+        True,
+        False,
+        False,
+    ]
+
+
+def test_noisy_lead_of_an_elaborate_candidate_goes_to_target_only():
+    """Unrelated source, 5 labelled target samples per class: the rule keeps
+    target-only unless a source candidate is clearly better; ``tie_std_errors=0``
+    takes the best mean."""
+    X, y, sd, Xte, yte = _domains(seed=1, k=5, shuffle=True)
+    kw = dict(methods=["target_only", "pooled"], source_weights=[0.3, 1.0])
+    clf = _small(**kw).fit(X, y, sample_domain=sd)
+    res = clf.cv_results_
+    assert clf.best_method_ == "target_only"
+    assert res["tied_with_best"][0]
+    plain = _small(tie_std_errors=0, **kw).fit(X, y, sample_domain=sd)
+    assert plain.best_score_ == np.nanmax(plain.cv_results_["mean_test_score"])
+    assert plain.best_method_ == "pooled" and clf.best_score_ < plain.best_score_
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
@@ -178,9 +229,10 @@ def test_differing_label_sets_predict_the_union():
     X2 = np.r_[X, fence, other]
     y2 = np.r_[y, ["fence"] * 50, ["other"] * 8].astype(object)
     sd2 = np.r_[sd, np.ones(50, int), -np.ones(8, int)]
-    clf = _small(methods=["target_only", "pooled", "coral"]).fit(
-        X2, y2, sample_domain=sd2
-    )
+    # the best mean candidate (no one-standard-error preference for
+    # target-only, which cannot predict "fence")
+    clf = _small(methods=["target_only", "pooled", "coral"], tie_std_errors=0)
+    clf.fit(X2, y2, sample_domain=sd2)
     assert list(clf.classes_) == ["car", "fence", "other", "pole", "tree"]
     assert clf.best_method_ in ("pooled", "coral")
     pred = clf.predict(np.array([[-4.0, -4.0], [6.0, 6.0]]))
