@@ -317,26 +317,38 @@ GUARD_CANDIDATES = [
     ("align", 1.0),
     ("coral", 1.0),
     ("tradaboost", None),
+    ("self_training", 0.0),
     ("self_training", 0.3),
 ]
 
 
-def guard_candidates(ks=(3, 5), n_draws=3):
+def guard_candidates(ks=(3, 5), n_draws=3, unlabelled=True):
     """What the guard chose vs every candidate scored on the unseen target
     objects (DALES -> LiDARNet, default features, every test object
-    unlabelled): how much the choice by cross-validation on 3k labelled
-    target objects loses against the best candidate."""
+    unlabelled, or none with ``unlabelled=False`` as ``train --target``
+    without ``--unlabelled``): how much the choice by cross-validation on 3k
+    labelled target objects loses against the best candidate."""
     from sklearn_mls.pipeline import make_transfer_classifier
 
     Xs, ys, Xt, yt = load_real()
     Fs, Ft, _ = featurize(Xs, Xt)
-    names = [f"{m} {'' if w is None else w}".strip() for m, w in GUARD_CANDIDATES]
+    cands = [c for c in GUARD_CANDIDATES if unlabelled or c[0] != "self_training"]
+    names = [f"{m} {'' if w is None else w}".strip() for m, w in cands]
     lines = [
         "## The guard's choice vs each candidate (DALES -> LiDARNet, macro-F1)",
         "",
-        "Each candidate alone (its family, one source weight; self-training "
-        "picks source weight 0 or 0.3 by its own CV) refit on every sample with "
-        "the guard's seed; `guard` is `make_transfer_classifier()`'s choice.",
+        "Each candidate alone (its family, one source weight; "
+        "`self_training 0.3` picks source weight 0 or 0.3 by its own CV, "
+        "`self_training 0.0` uses no source) refit on every sample with the "
+        "guard's seed; `guard` is `make_transfer_classifier()`'s choice. "
+        f"{n_draws} draws of k labelled LiDARNet objects per class; "
+        + (
+            "every other LiDARNet object is the test set and an unlabelled "
+            "target sample (`--unlabelled`)."
+            if unlabelled
+            else "every other LiDARNet object is the test set; no unlabelled "
+            "target samples (no `--unlabelled`), so no self-training."
+        ),
         "",
         "| k | " + " | ".join(["guard", *names]) + " |",
         "|---|" + "---|" * (len(names) + 1),
@@ -345,19 +357,26 @@ def guard_candidates(ks=(3, 5), n_draws=3):
         scores, picks = {n: [] for n in ["guard", *names]}, []
         for draw in range(n_draws):
             tl, te = draw_labelled(yt, k, draw)
-            X = np.r_[Fs, Ft[tl], Ft[te]]
-            y = np.r_[ys, yt[tl], np.full(len(te), UNLABELED_STR)].astype(object)
-            sd = np.r_[np.ones(len(ys), int), -np.ones(len(tl) + len(te), int)]
+            unl = te if unlabelled else te[:0]
+            X = np.r_[Fs, Ft[tl], Ft[unl]]
+            y = np.r_[ys, yt[tl], np.full(len(unl), UNLABELED_STR)].astype(object)
+            sd = np.r_[np.ones(len(ys), int), -np.ones(len(tl) + len(unl), int)]
             guard = _guard("auto", draw).fit(X, y, sample_domain=sd)
             scores["guard"].append(_macro_f1(yt[te], guard.predict(Ft[te])))
             picks.append(f"{guard.best_method_} {guard.best_params_}")
-            for name, (method, w) in zip(names, GUARD_CANDIDATES):
+            for name, (method, w) in zip(names, cands):
                 one = make_transfer_classifier(random_state=draw, n_jobs=1)[-1]
-                one.set_params(methods=[method], source_weights=[w], cv=2, n_repeats=1)
+                weights = [] if w == 0.0 else [w]  # self-training without source
+                one.set_params(methods=[method], source_weights=weights, cv=2)
+                one.set_params(n_repeats=1)
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore", TransferLearningWarning)
                     one.fit(X, y, sample_domain=sd)
                 scores[name].append(_macro_f1(yt[te], one.predict(Ft[te])))
+            print(
+                f"k={k} draw={draw}: guard {scores['guard'][-1]:.3f} ({picks[-1]})",
+                flush=True,
+            )
         cells = [
             f"{np.mean(v):.3f} ({', '.join(f'{x:.3f}' for x in v)})"
             for v in scores.values()
@@ -368,13 +387,24 @@ def guard_candidates(ks=(3, 5), n_draws=3):
 
 
 def main(
-    quick=False, features="default", pfh=False, scenarios=("real", "sim"), guard=False
+    quick=False,
+    features="default",
+    pfh=False,
+    scenarios=("real", "sim"),
+    guard=False,
+    guard_ks=(3, 5),
+    n_draws=3,
+    unlabelled=True,
 ):
     info = machine_info()
     # single tables: the guard's choice vs each candidate, or the PFH + BoF
     # TrAdaBoost comparison
     for wanted, stem, table in (
-        (guard, "transfer_guard", guard_candidates),
+        (
+            guard,
+            "transfer_guard" + ("" if unlabelled else "_nounl"),
+            lambda: guard_candidates(guard_ks, n_draws, unlabelled),
+        ),
         (pfh, "transfer_pfh", tradaboost_pfh),
     ):
         if wanted:
@@ -384,7 +414,6 @@ def main(
             save_results(stem, {"info": info, "markdown": lines}, "\n".join(lines))
             return
     ks = (1, 3, 5) if quick else (1, 3, 5, 10, 20)
-    n_draws = 3
     logs = []
 
     def log(msg):
@@ -458,5 +487,27 @@ if __name__ == "__main__":
         action="store_true",
         help="only the guard's choice vs each candidate (real), to transfer_guard.md",
     )
+    p.add_argument(
+        "--ks",
+        nargs="+",
+        type=int,
+        default=[3, 5],
+        help="labelled target objects per class of the --guard table",
+    )
+    p.add_argument("--draws", type=int, default=3, help="draws per k")
+    p.add_argument(
+        "--no-unlabelled",
+        action="store_true",
+        help="--guard without unlabelled target objects (to transfer_guard_nounl.md)",
+    )
     a = p.parse_args()
-    main(a.quick, a.features, a.pfh, a.scenarios, a.guard)
+    main(
+        a.quick,
+        a.features,
+        a.pfh,
+        a.scenarios,
+        a.guard,
+        tuple(a.ks),
+        a.draws,
+        not a.no_unlabelled,
+    )

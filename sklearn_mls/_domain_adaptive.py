@@ -2,8 +2,10 @@
 
 :class:`DomainAdaptiveClassifier` fits several ways of using (or ignoring) the
 source samples and keeps the one that cross-validates best on the labelled
-target samples, every source sample staying in every training set. The
-candidates are ordered from simple to elaborate, and ties go to the simpler.
+target samples, every source sample staying in every training set. A way
+that uses the source replaces one that does not only when a paired test on
+the labelled target samples says it is clearly better; the candidates are
+ordered from simple to elaborate, and ties go to the simpler.
 """
 
 from __future__ import annotations
@@ -242,12 +244,15 @@ class DomainAdaptiveClassifier(
     Scores are macro-F1 of the out-of-fold predictions of the labelled target
     samples, per repeat. A handful of labelled samples ranks candidates
     noisily (one sample more or less right moves the score of 15 samples by
-    0.07), so the best mean does not simply win: a candidate ties with it
-    when it predicts the labelled target samples right not less often by
-    more than ``tie_std_errors`` standard errors of the paired per-sample
-    difference (a paired one-standard-error rule), or scores within
-    ``tie_tolerance`` of it; the simplest tied candidate wins. A more
-    elaborate candidate is thus chosen only when it is clearly better.
+    about 0.07), so the best mean does not simply win. A *reference*
+    candidate is kept unless another predicts the labelled target samples
+    right more often by more than ``min_gain_std_errors`` standard errors
+    of the paired per-sample difference (a paired test against the
+    reference); among the reference and the candidates that clear it, the
+    best mean score wins and, among those within ``tie_tolerance`` of it,
+    the simplest. The reference (``reference="auto"``) is self-training
+    from the target alone when unlabelled target samples are given, and
+    target-only otherwise: the ways of learning that do not use the source.
 
     Parameters
     ----------
@@ -278,12 +283,17 @@ class DomainAdaptiveClassifier(
     tie_tolerance : float, default=0.0
         Candidates within this of the best mean score count as tied; the
         simplest of them (order above) is chosen.
-    tie_std_errors : float, default=1.5
-        Candidates whose share of labelled target samples predicted right
-        (out of fold, averaged over repeats) falls short of the best mean
-        candidate's by at most this many standard errors of the paired
-        per-sample difference count as tied with it. ``0`` turns the rule
-        off: the best mean score wins (up to ``tie_tolerance``).
+    reference : {"auto", "target_only", "self_training"}, default="auto"
+        The candidate the others must clearly beat: ``"target_only"``, or
+        ``"self_training"`` without source samples; ``"auto"`` means the
+        latter when unlabelled target samples are given. The simplest scored
+        candidate when the reference is not among them.
+    min_gain_std_errors : float, default=1.5
+        A candidate can replace the reference only when its share of
+        labelled target samples predicted right (out of fold, averaged over
+        repeats) exceeds the reference's by more than this many standard
+        errors of the paired per-sample difference. ``0`` turns the test
+        off: the best mean score of all candidates wins.
     random_state : int, RandomState instance or None, default=None
         Seeds the folds and every candidate's estimator.
     n_jobs : int, default=None
@@ -309,9 +319,11 @@ class DomainAdaptiveClassifier(
         (the tie-break rank), ``"mean_test_score"``, ``"std_test_score"``,
         ``"rank_test_score"``, ``"split<i>_test_score"`` (repeat ``i``) and
         ``"fit_error"`` (the error message of a failed candidate, ``""``
-        otherwise), ``"tied_with_best"`` (whether it ties with the best mean
-        score; the simplest tied candidate is chosen). Failed and skipped
-        candidates score NaN.
+        otherwise), ``"is_reference"``, ``"gain_over_reference"`` and
+        ``"gain_std_error"`` (the mean paired gain in share of labelled
+        target samples right over the reference, and its standard error) and
+        ``"eligible"`` (the reference or clearly better than it: the choice
+        is among these). Failed and skipped candidates score NaN.
     classes_ : ndarray
         Every label seen in ``fit``: source and target classes together.
     n_source_samples_, n_target_samples_, n_unlabeled_samples_ : int
@@ -370,7 +382,8 @@ class DomainAdaptiveClassifier(
         "cv": [Interval(Integral, 2, None, closed="left")],
         "n_repeats": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "tie_tolerance": [Interval(Real, 0, None, closed="left")],
-        "tie_std_errors": [Interval(Real, 0, None, closed="left")],
+        "reference": [StrOptions({"auto", "target_only", "self_training"})],
+        "min_gain_std_errors": [Interval(Real, 0, None, closed="left")],
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
@@ -386,7 +399,8 @@ class DomainAdaptiveClassifier(
         cv=5,
         n_repeats="auto",
         tie_tolerance=0.0,
-        tie_std_errors=1.5,
+        reference="auto",
+        min_gain_std_errors=1.5,
         random_state=None,
         n_jobs=None,
         verbose=0,
@@ -398,7 +412,8 @@ class DomainAdaptiveClassifier(
         self.cv = cv
         self.n_repeats = n_repeats
         self.tie_tolerance = tie_tolerance
-        self.tie_std_errors = tie_std_errors
+        self.reference = reference
+        self.min_gain_std_errors = min_gain_std_errors
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
@@ -558,25 +573,50 @@ class DomainAdaptiveClassifier(
         }
         for r in range(n_rep):
             results[f"split{r}_test_score"] = split[:, r]
-        results["tied_with_best"] = self._ties(mean, correct)
+        (
+            results["eligible"],
+            results["is_reference"],
+            results["gain_over_reference"],
+            results["gain_std_error"],
+        ) = self._eligible(cands, mean, correct)
         return results
 
-    def _ties(self, mean, correct):
-        """Which candidates tie with the best mean score: within
-        ``tie_tolerance`` of it, or predicting the labelled target samples
-        right not less often than it by more than ``tie_std_errors``
-        standard errors of the paired per-sample difference."""
-        tied = np.zeros(len(mean), dtype=bool)
-        if np.all(np.isnan(mean)):
-            return tied
-        best = int(np.nanargmax(mean))
+    def _reference(self, cands, ok):
+        """Index of the reference candidate among the scored ones (``ok``)."""
+        want = self.reference
+        if want == "auto":
+            has_st = any(
+                ok[i] and m == "self_training" and not p["source_weight"]
+                for i, (m, p, _) in enumerate(cands)
+            )
+            want = "self_training" if has_st else "target_only"
+        for i, (m, p, _) in enumerate(cands):
+            if ok[i] and m == want and not p.get("source_weight"):
+                return i
+        return int(np.flatnonzero(ok)[0])  # the simplest scored candidate
+
+    def _eligible(self, cands, mean, correct):
+        """Which candidates may be chosen: the reference, and those predicting
+        the labelled target samples right more often than it by more than
+        ``min_gain_std_errors`` standard errors of the paired per-sample
+        difference (all scored candidates when that is 0). Returns the
+        eligibility, the reference mask, the gains and their standard
+        errors."""
         ok = ~np.isnan(mean)
-        tied[ok] = mean[ok] >= mean[best] - self.tie_tolerance - 1e-12
-        if self.tie_std_errors > 0:
-            gap = correct[best] - correct[ok]  # (n_ok, n_target)
-            se = gap.std(axis=1, ddof=1) / np.sqrt(gap.shape[1])
-            tied[ok] |= gap.mean(axis=1) <= self.tie_std_errors * se + 1e-12
-        return tied
+        gain, se = np.full(len(mean), np.nan), np.full(len(mean), np.nan)
+        is_ref = np.zeros(len(mean), dtype=bool)
+        if not ok.any():
+            return ok, is_ref, gain, se
+        ref = self._reference(cands, ok)
+        is_ref[ref] = True
+        diff = correct[ok] - correct[ref]  # (n_ok, n_target)
+        gain[ok] = diff.mean(axis=1)
+        se[ok] = diff.std(axis=1, ddof=1) / np.sqrt(diff.shape[1])
+        eligible = ok.copy()
+        if self.min_gain_std_errors > 0:
+            eligible &= gain > np.maximum(self.min_gain_std_errors * se, 0) + 1e-12
+            eligible[ref] = True
+        return eligible, is_ref, gain, se
 
     def _select(self, cands, results, folds, has_source):
         mean = results["mean_test_score"]
@@ -602,7 +642,8 @@ class DomainAdaptiveClassifier(
                 stacklevel=3,
             )
             return fallback
-        tied = np.flatnonzero(results["tied_with_best"])
+        score = np.where(results["eligible"], mean, -np.inf)
+        tied = np.flatnonzero(score >= score.max() - self.tie_tolerance - 1e-12)
         return int(tied[np.argmin(results["complexity"][tied])])
 
     # -------------------------------------------------------------- predict

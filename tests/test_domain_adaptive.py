@@ -63,11 +63,14 @@ def test_cv_results_list_every_candidate_and_best_is_refit():
         & np.array([p == clf.best_params_ for p in res["params"]])
     )
     assert res["mean_test_score"][best[0]] == clf.best_score_
-    # the best mean ties with itself; the simplest tied candidate is chosen
-    tied = res["tied_with_best"]
-    assert tied.dtype == bool and tied[np.nanargmax(res["mean_test_score"])]
-    assert tied[best[0]]
-    assert res["complexity"][best[0]] == res["complexity"][tied].min()
+    # the reference (self-training from the target alone: unlabelled samples
+    # are given) or a candidate that clears it, the best eligible mean
+    ref = np.flatnonzero(res["is_reference"])
+    assert res["method"][ref[0]] == "self_training"
+    assert res["params"][ref[0]]["source_weight"] == 0.0
+    assert res["gain_over_reference"][ref[0]] == 0
+    assert res["eligible"][ref[0]] and res["eligible"][best[0]]
+    assert clf.best_score_ == np.max(res["mean_test_score"][res["eligible"]])
     assert list(clf.classes_) == list(NAMES)
     assert clf.n_unlabeled_samples_ == 60 and clf.n_target_samples_ == 15
     np.testing.assert_array_equal(clf.predict(Xte), clf.best_estimator_.predict(Xte))
@@ -104,7 +107,7 @@ def test_harmful_source_is_not_chosen():
 def test_ties_go_to_the_simpler_candidate():
     X, y, sd, _, _ = _domains(k=4, shift=0.2)
     methods = ["pooled", "target_only", "align"]
-    clf = _small(methods=methods, tie_std_errors=0).fit(X, y, sample_domain=sd)
+    clf = _small(methods=methods, min_gain_std_errors=0).fit(X, y, sample_domain=sd)
     res = clf.cv_results_
     assert list(res["complexity"]) == sorted(res["complexity"])
     assert clf.best_score_ == np.max(res["mean_test_score"])
@@ -119,49 +122,45 @@ def test_ties_go_to_the_simpler_candidate():
     assert same.cv_results_["mean_test_score"][0] == same.best_score_
 
 
-def test_one_standard_error_rule_prefers_the_simpler_candidate():
-    """A candidate that predicts one labelled target sample more right than
-    the simplest ties with it; one that predicts many more does not."""
-    clf = _small(tie_std_errors=1.5)
-    mean = np.array([0.80, 0.87, 0.60, np.nan])
+def test_paired_test_against_the_reference():
+    """A candidate replaces the reference only when it predicts clearly more
+    labelled target samples right (paired, in standard errors)."""
+    clf = _small(min_gain_std_errors=1.5, reference="target_only")
+    cands = clf._candidates(has_source=True)[:4]  # target_only, 3 x pooled
+    mean = np.array([0.80, 0.87, 0.99, np.nan])
     correct = np.ones((4, 15))
-    correct[0, :2] = 0  # 13 of 15 right
-    correct[1, :1] = 0  # 14 of 15: one sample more, gap 1/15 < 1.5 SE
-    correct[2, :8] = 0  # 7 of 15: far worse
+    correct[0, :8] = 0  # the reference: 7 of 15 right
+    correct[1, :7] = 0  # 8 of 15: one sample more, gain 1/15 = 1.0 SE
     correct[3] = np.nan  # a failed candidate
-    assert clf._ties(mean, correct).tolist() == [True, True, False, False]
-    # a gap of one sample in fifteen is 1.0 standard error: z=1 still ties
-    # (the gap is not more than z SE), z=0.9 does not
-    assert clf.set_params(tie_std_errors=1.0)._ties(mean, correct)[0]
-    assert not clf.set_params(tie_std_errors=0.9)._ties(mean, correct)[0]
-    # z=0 and no tolerance: only the best mean (even for an equal share
-    # of samples right)
-    correct[0, 1] = 1
-    assert clf.set_params(tie_std_errors=0)._ties(mean, correct).tolist() == [
-        False,
-        True,
-        False,
-        False,
-    ]
-    assert clf.set_params(tie_tolerance=0.1)._ties(mean, correct).tolist() == [
-        True,
-        True,
-        False,
-        False,
-    ]
+    elig, is_ref, gain, se = clf._eligible(cands, mean, correct)
+    assert is_ref.tolist() == [True, False, False, False]
+    assert elig.tolist() == [True, False, True, False]
+    np.testing.assert_allclose(gain[:3], [0, 1 / 15, 8 / 15])
+    np.testing.assert_allclose(se[1], 1 / 15)
+    # one standard error more clears z=0.9, not z=1
+    assert clf.set_params(min_gain_std_errors=0.9)._eligible(cands, mean, correct)[0][1]
+    assert not clf.set_params(min_gain_std_errors=1.0)._eligible(cands, mean, correct)[
+        0
+    ][1]
+    # 0 turns the test off: every scored candidate is eligible
+    off = clf.set_params(min_gain_std_errors=0)._eligible(cands, mean, correct)[0]
+    assert off.tolist() == [True, True, True, False]
+    # a reference that failed: the simplest scored candidate
+    mean[0] = np.nan
+    assert clf._eligible(cands, mean, correct)[1].tolist() == [0, 1, 0, 0]
 
 
 def test_noisy_lead_of_an_elaborate_candidate_goes_to_target_only():
     """Unrelated source, 5 labelled target samples per class: the rule keeps
-    target-only unless a source candidate is clearly better; ``tie_std_errors=0``
+    target-only unless a source candidate is clearly better; ``min_gain_std_errors=0``
     takes the best mean."""
     X, y, sd, Xte, yte = _domains(seed=1, k=5, shuffle=True)
     kw = dict(methods=["target_only", "pooled"], source_weights=[0.3, 1.0])
     clf = _small(**kw).fit(X, y, sample_domain=sd)
     res = clf.cv_results_
     assert clf.best_method_ == "target_only"
-    assert res["tied_with_best"][0]
-    plain = _small(tie_std_errors=0, **kw).fit(X, y, sample_domain=sd)
+    assert res["is_reference"][0] and not res["eligible"][1:].any()
+    plain = _small(min_gain_std_errors=0, **kw).fit(X, y, sample_domain=sd)
     assert plain.best_score_ == np.nanmax(plain.cv_results_["mean_test_score"])
     assert plain.best_method_ == "pooled" and clf.best_score_ < plain.best_score_
 
@@ -231,7 +230,7 @@ def test_differing_label_sets_predict_the_union():
     sd2 = np.r_[sd, np.ones(50, int), -np.ones(8, int)]
     # the best mean candidate (no one-standard-error preference for
     # target-only, which cannot predict "fence")
-    clf = _small(methods=["target_only", "pooled", "coral"], tie_std_errors=0)
+    clf = _small(methods=["target_only", "pooled", "coral"], min_gain_std_errors=0)
     clf.fit(X2, y2, sample_domain=sd2)
     assert list(clf.classes_) == ["car", "fence", "other", "pole", "tree"]
     assert clf.best_method_ in ("pooled", "coral")
