@@ -2,8 +2,10 @@
 
 :class:`DomainAdaptiveClassifier` fits several ways of using (or ignoring) the
 source samples and keeps the one that cross-validates best on the labelled
-target samples, every source sample staying in every training set. The
-candidates are ordered from simple to elaborate, and ties go to the simpler.
+target samples, every source sample staying in every training set. A way
+that uses the source replaces one that does not only when a paired test on
+the labelled target samples says it is clearly better; the candidates are
+ordered from simple to elaborate, and ties go to the simpler.
 """
 
 from __future__ import annotations
@@ -168,6 +170,13 @@ def _fit_candidate(method, params, base, d, seed):
     return est
 
 
+def _source_free(method, params):
+    """Whether a candidate learns from the target alone."""
+    return method == "target_only" or (
+        method == "self_training" and not params["source_weight"]
+    )
+
+
 def _predict_among(model, X, labels):
     """``model``'s predictions restricted to ``labels`` (the labelled target's
     classes): its most probable class among them. A candidate that learnt
@@ -185,11 +194,13 @@ def _predict_among(model, X, labels):
 
 
 def _cv_score(method, params, base, d, folds, seed, labels):
-    """Macro-F1 of the out-of-fold target predictions, one per repeat, and the
-    error message of a candidate that cannot be fit (``""`` otherwise)."""
+    """Macro-F1 of the out-of-fold target predictions, one per repeat; which
+    labelled target samples were predicted right (shape ``(n_repeats,
+    n_target)``); and the error message of a candidate that cannot be fit
+    (``""`` otherwise)."""
     if method == "self_training" and not len(d.unl):
-        return None, "skipped: no unlabelled target samples"
-    scores = []
+        return None, None, "skipped: no unlabelled target samples"
+    scores, correct = [], []
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", TransferLearningWarning)
@@ -218,9 +229,10 @@ def _cv_score(method, params, base, d, folds, seed, labels):
                         zero_division=0,
                     )
                 )
+                correct.append(pred == d.y[d.tgt])
     except (ValueError, AttributeError) as e:
-        return None, f"{type(e).__name__}: {e}"
-    return scores, ""
+        return None, None, f"{type(e).__name__}: {e}"
+    return scores, np.array(correct, dtype=bool), ""
 
 
 class DomainAdaptiveClassifier(
@@ -255,13 +267,24 @@ class DomainAdaptiveClassifier(
       unlabelled target samples.
 
     Scores are macro-F1 of the out-of-fold predictions of the labelled target
-    samples, per repeat; the candidate with the best mean wins and, among
-    those within ``tie_tolerance`` of it, the simplest. When the source has
-    classes the labelled target lacks, a candidate's out-of-fold prediction
-    is its most probable class among the target's classes: a source with a
-    finer taxonomy (``van``, ``4wd`` where the target says ``car``) is scored
-    on what the target labels can verify. The refit model predicts the union
-    of the classes.
+    samples, per repeat. A handful of labelled samples ranks candidates
+    noisily (one sample more or less right moves the score of 15 samples by
+    about 0.07), so the best mean does not simply win. A *reference*
+    candidate is kept unless another predicts the labelled target samples
+    right more often by more than ``min_gain_std_errors`` standard errors
+    of the paired per-sample difference (a paired test against the
+    reference); among the reference and the candidates that clear it, the
+    best mean score wins and, among those within ``tie_tolerance`` of it,
+    the simplest. The reference (``reference="auto"``) is self-training
+    from the target alone when unlabelled target samples are given, and
+    target-only otherwise: the ways of learning that do not use the source.
+    When the source has classes the labelled target lacks, the ways that do
+    not use the source cannot predict the union of the classes: they are not
+    chosen, and plain pooling (``source_weight=None``) is the reference.
+    Such a candidate's out-of-fold prediction is then its most probable class
+    among the target's classes: a source with a finer taxonomy (``van``,
+    ``4wd`` where the target says ``car``) is scored on what the target
+    labels can verify.
 
     Parameters
     ----------
@@ -292,6 +315,19 @@ class DomainAdaptiveClassifier(
     tie_tolerance : float, default=0.0
         Candidates within this of the best mean score count as tied; the
         simplest of them (order above) is chosen.
+    reference : {"auto", "target_only", "self_training"}, default="auto"
+        The candidate the others must clearly beat: ``"target_only"``, or
+        ``"self_training"`` without source samples; ``"auto"`` means the
+        latter when unlabelled target samples are given, and plain pooling
+        (the ways without the source excluded) when the source has classes
+        the labelled target lacks. The simplest scored candidate when the
+        reference is not among them.
+    min_gain_std_errors : float, default=1.5
+        A candidate can replace the reference only when its share of
+        labelled target samples predicted right (out of fold, averaged over
+        repeats) exceeds the reference's by more than this many standard
+        errors of the paired per-sample difference. ``0`` turns the test
+        off: the best mean score of all candidates wins.
     random_state : int, RandomState instance or None, default=None
         Seeds the folds and every candidate's estimator.
     n_jobs : int, default=None
@@ -317,11 +353,19 @@ class DomainAdaptiveClassifier(
         (the tie-break rank), ``"mean_test_score"``, ``"std_test_score"``,
         ``"rank_test_score"``, ``"split<i>_test_score"`` (repeat ``i``) and
         ``"fit_error"`` (the error message of a failed candidate, ``""``
-        otherwise). Failed and skipped candidates score NaN.
+        otherwise), ``"is_reference"``, ``"gain_over_reference"`` and
+        ``"gain_std_error"`` (the mean paired gain in share of labelled
+        target samples right over the reference, and its standard error) and
+        ``"eligible"`` (the reference or clearly better than it: the choice
+        is among these). Failed and skipped candidates score NaN.
     classes_ : ndarray
         Every label seen in ``fit``: source and target classes together.
     n_source_samples_, n_target_samples_, n_unlabeled_samples_ : int
         Labelled source, labelled target and unlabelled target samples.
+    source_only_classes_ : ndarray
+        Source classes no labelled target sample has (with
+        ``reference="auto"``, a non-empty set keeps the choice to candidates
+        that use the source).
     n_splits_ : int
         Folds per repeat (0 when too few labelled target samples to fold).
     n_features_in_ : int
@@ -376,6 +420,8 @@ class DomainAdaptiveClassifier(
         "cv": [Interval(Integral, 2, None, closed="left")],
         "n_repeats": [Interval(Integral, 1, None, closed="left"), StrOptions({"auto"})],
         "tie_tolerance": [Interval(Real, 0, None, closed="left")],
+        "reference": [StrOptions({"auto", "target_only", "self_training"})],
+        "min_gain_std_errors": [Interval(Real, 0, None, closed="left")],
         "random_state": ["random_state"],
         "n_jobs": [Integral, None],
         "verbose": ["verbose"],
@@ -391,6 +437,8 @@ class DomainAdaptiveClassifier(
         cv=5,
         n_repeats="auto",
         tie_tolerance=0.0,
+        reference="auto",
+        min_gain_std_errors=1.5,
         random_state=None,
         n_jobs=None,
         verbose=0,
@@ -402,6 +450,8 @@ class DomainAdaptiveClassifier(
         self.cv = cv
         self.n_repeats = n_repeats
         self.tie_tolerance = tie_tolerance
+        self.reference = reference
+        self.min_gain_std_errors = min_gain_std_errors
         self.random_state = random_state
         self.n_jobs = n_jobs
         self.verbose = verbose
@@ -506,6 +556,11 @@ class DomainAdaptiveClassifier(
         self.classes_ = np.unique(y[~unl_mask])
         self.n_source_samples_, self.n_target_samples_ = len(src), len(tgt)
         self.n_unlabeled_samples_ = len(unl)
+        self.source_only_classes_ = (
+            np.setdiff1d(np.unique(y[src]), np.unique(y[tgt]))
+            if len(tgt)
+            else np.unique(y[src])[:0]
+        )
         d = _Data(X, y, src, tgt, unl)
         base = (
             RandomForestClassifier(n_estimators=100)
@@ -529,15 +584,17 @@ class DomainAdaptiveClassifier(
     def _evaluate(self, cands, base, d, folds, seed, labels):
         n_rep = len(folds)
         split = np.full((len(cands), n_rep), np.nan)
+        # per candidate, the share of repeats predicting each target sample right
+        correct = np.full((len(cands), len(d.tgt)), np.nan)
         errors = [""] * len(cands)
         if folds:
             out = Parallel(n_jobs=self.n_jobs)(
                 delayed(_cv_score)(method, params, base, d, folds, seed, labels)
                 for method, params, _ in cands
             )
-            for c, (scores, errors[c]) in enumerate(out):
+            for c, (scores, right, errors[c]) in enumerate(out):
                 if scores is not None:
-                    split[c] = scores
+                    split[c], correct[c] = scores, right.mean(axis=0)
                 if self.verbose:
                     print(
                         f"[DomainAdaptiveClassifier] {cands[c][0]} {cands[c][1]}: "
@@ -559,7 +616,64 @@ class DomainAdaptiveClassifier(
         }
         for r in range(n_rep):
             results[f"split{r}_test_score"] = split[:, r]
+        (
+            results["eligible"],
+            results["is_reference"],
+            results["gain_over_reference"],
+            results["gain_std_error"],
+        ) = self._eligible(cands, mean, correct)
         return results
+
+    def _union_needed(self):
+        """Whether ``reference="auto"`` must keep to candidates that use the
+        source: the source has classes the labelled target lacks."""
+        return self.reference == "auto" and len(self.source_only_classes_) > 0
+
+    def _reference(self, cands, ok):
+        """Index of the reference candidate among the scored ones (``ok``)."""
+        want = self.reference
+        if self._union_needed():
+            free = np.array([_source_free(m, p) for m, p, _ in cands])
+            for i, (m, p, _) in enumerate(cands):
+                if ok[i] and m == "pooled" and p["source_weight"] is None:
+                    return i
+            usable = np.flatnonzero(ok & ~free)
+            return int(usable[0] if len(usable) else np.flatnonzero(ok)[0])
+        if want == "auto":
+            has_st = any(
+                ok[i] and m == "self_training" and not p["source_weight"]
+                for i, (m, p, _) in enumerate(cands)
+            )
+            want = "self_training" if has_st else "target_only"
+        for i, (m, p, _) in enumerate(cands):
+            if ok[i] and m == want and not p.get("source_weight"):
+                return i
+        return int(np.flatnonzero(ok)[0])  # the simplest scored candidate
+
+    def _eligible(self, cands, mean, correct):
+        """Which candidates may be chosen: the reference, and those predicting
+        the labelled target samples right more often than it by more than
+        ``min_gain_std_errors`` standard errors of the paired per-sample
+        difference (all scored candidates when that is 0). Returns the
+        eligibility, the reference mask, the gains and their standard
+        errors."""
+        ok = ~np.isnan(mean)
+        gain, se = np.full(len(mean), np.nan), np.full(len(mean), np.nan)
+        is_ref = np.zeros(len(mean), dtype=bool)
+        if not ok.any():
+            return ok, is_ref, gain, se
+        ref = self._reference(cands, ok)
+        is_ref[ref] = True
+        diff = correct[ok] - correct[ref]  # (n_ok, n_target)
+        gain[ok] = diff.mean(axis=1)
+        se[ok] = diff.std(axis=1, ddof=1) / np.sqrt(diff.shape[1])
+        eligible = ok.copy()
+        if self.min_gain_std_errors > 0:
+            eligible &= gain > np.maximum(self.min_gain_std_errors * se, 0) + 1e-12
+        if self._union_needed():
+            eligible &= ~np.array([_source_free(m, p) for m, p, _ in cands])
+        eligible[ref] = True
+        return eligible, is_ref, gain, se
 
     def _select(self, cands, results, folds, has_source):
         mean = results["mean_test_score"]
@@ -585,8 +699,8 @@ class DomainAdaptiveClassifier(
                 stacklevel=3,
             )
             return fallback
-        best = np.nanmax(mean)
-        tied = np.flatnonzero(mean >= best - self.tie_tolerance - 1e-12)
+        score = np.where(results["eligible"], mean, -np.inf)
+        tied = np.flatnonzero(score >= score.max() - self.tie_tolerance - 1e-12)
         return int(tied[np.argmin(results["complexity"][tied])])
 
     # -------------------------------------------------------------- predict

@@ -64,7 +64,14 @@ def test_cv_results_list_every_candidate_and_best_is_refit():
         & np.array([p == clf.best_params_ for p in res["params"]])
     )
     assert res["mean_test_score"][best[0]] == clf.best_score_
-    assert clf.best_score_ == np.nanmax(res["mean_test_score"])
+    # the reference (self-training from the target alone: unlabelled samples
+    # are given) or a candidate that clears it, the best eligible mean
+    ref = np.flatnonzero(res["is_reference"])
+    assert res["method"][ref[0]] == "self_training"
+    assert res["params"][ref[0]]["source_weight"] == 0.0
+    assert res["gain_over_reference"][ref[0]] == 0
+    assert res["eligible"][ref[0]] and res["eligible"][best[0]]
+    assert clf.best_score_ == np.max(res["mean_test_score"][res["eligible"]])
     assert list(clf.classes_) == list(NAMES)
     assert clf.n_unlabeled_samples_ == 60 and clf.n_target_samples_ == 15
     np.testing.assert_array_equal(clf.predict(Xte), clf.best_estimator_.predict(Xte))
@@ -101,7 +108,7 @@ def test_harmful_source_is_not_chosen():
 def test_ties_go_to_the_simpler_candidate():
     X, y, sd, _, _ = _domains(k=4, shift=0.2)
     methods = ["pooled", "target_only", "align"]
-    clf = _small(methods=methods).fit(X, y, sample_domain=sd)
+    clf = _small(methods=methods, min_gain_std_errors=0).fit(X, y, sample_domain=sd)
     res = clf.cv_results_
     assert list(res["complexity"]) == sorted(res["complexity"])
     assert clf.best_score_ == np.max(res["mean_test_score"])
@@ -114,6 +121,49 @@ def test_ties_go_to_the_simpler_candidate():
     )
     assert same.best_params_ == {"source_weight": 0.1}
     assert same.cv_results_["mean_test_score"][0] == same.best_score_
+
+
+def test_paired_test_against_the_reference():
+    """A candidate replaces the reference only when it predicts clearly more
+    labelled target samples right (paired, in standard errors)."""
+    clf = _small(min_gain_std_errors=1.5, reference="target_only")
+    cands = clf._candidates(has_source=True)[:4]  # target_only, 3 x pooled
+    mean = np.array([0.80, 0.87, 0.99, np.nan])
+    correct = np.ones((4, 15))
+    correct[0, :8] = 0  # the reference: 7 of 15 right
+    correct[1, :7] = 0  # 8 of 15: one sample more, gain 1/15 = 1.0 SE
+    correct[3] = np.nan  # a failed candidate
+    elig, is_ref, gain, se = clf._eligible(cands, mean, correct)
+    assert is_ref.tolist() == [True, False, False, False]
+    assert elig.tolist() == [True, False, True, False]
+    np.testing.assert_allclose(gain[:3], [0, 1 / 15, 8 / 15])
+    np.testing.assert_allclose(se[1], 1 / 15)
+    # one standard error more clears z=0.9, not z=1
+    assert clf.set_params(min_gain_std_errors=0.9)._eligible(cands, mean, correct)[0][1]
+    assert not clf.set_params(min_gain_std_errors=1.0)._eligible(cands, mean, correct)[
+        0
+    ][1]
+    # 0 turns the test off: every scored candidate is eligible
+    off = clf.set_params(min_gain_std_errors=0)._eligible(cands, mean, correct)[0]
+    assert off.tolist() == [True, True, True, False]
+    # a reference that failed: the simplest scored candidate
+    mean[0] = np.nan
+    assert clf._eligible(cands, mean, correct)[1].tolist() == [0, 1, 0, 0]
+
+
+def test_noisy_lead_of_an_elaborate_candidate_goes_to_target_only():
+    """Unrelated source, 5 labelled target samples per class: the rule keeps
+    target-only unless a source candidate is clearly better; ``min_gain_std_errors=0``
+    takes the best mean."""
+    X, y, sd, Xte, yte = _domains(seed=1, k=5, shuffle=True)
+    kw = dict(methods=["target_only", "pooled"], source_weights=[0.3, 1.0])
+    clf = _small(**kw).fit(X, y, sample_domain=sd)
+    res = clf.cv_results_
+    assert clf.best_method_ == "target_only"
+    assert res["is_reference"][0] and not res["eligible"][1:].any()
+    plain = _small(min_gain_std_errors=0, **kw).fit(X, y, sample_domain=sd)
+    assert plain.best_score_ == np.nanmax(plain.cv_results_["mean_test_score"])
+    assert plain.best_method_ == "pooled" and clf.best_score_ < plain.best_score_
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])
@@ -179,9 +229,10 @@ def test_differing_label_sets_predict_the_union():
     X2 = np.r_[X, fence, other]
     y2 = np.r_[y, ["fence"] * 50, ["other"] * 8].astype(object)
     sd2 = np.r_[sd, np.ones(50, int), -np.ones(8, int)]
-    clf = _small(methods=["target_only", "pooled", "coral"]).fit(
-        X2, y2, sample_domain=sd2
-    )
+    # the best mean candidate (no one-standard-error preference for
+    # target-only, which cannot predict "fence")
+    clf = _small(methods=["target_only", "pooled", "coral"], min_gain_std_errors=0)
+    clf.fit(X2, y2, sample_domain=sd2)
     assert list(clf.classes_) == ["car", "fence", "other", "pole", "tree"]
     assert clf.best_method_ in ("pooled", "coral")
     pred = clf.predict(np.array([[-4.0, -4.0], [6.0, 6.0]]))
@@ -291,3 +342,36 @@ def test_n_jobs_gives_the_same_results():
         one.cv_results_["mean_test_score"], two.cv_results_["mean_test_score"]
     )
     np.testing.assert_array_equal(one.predict(Xte), two.predict(Xte))
+
+
+def test_source_with_more_classes_keeps_the_choice_to_the_source():
+    """When the source names classes the labelled target lacks, a model
+    learnt from the target alone cannot predict the union: reference="auto"
+    makes plain pooling the reference and never chooses target-only or
+    self-training without the source; an explicit reference keeps them."""
+    rng = np.random.RandomState(0)
+    X, y, sd, Xte, _ = _domains(k=4, shift=0.3)
+    y = y.astype(object)
+    fence = rng.normal(size=(40, 2)) * 0.5 + [-4, -4]
+    X2, y2 = np.r_[X, fence, Xte[:30]], np.r_[y, ["fence"] * 40, [UNLABELED_STR] * 30]
+    sd2 = np.r_[sd, np.ones(40, int), -np.ones(30, int)]
+    clf = _small().fit(X2, y2.astype(object), sample_domain=sd2)
+    assert list(clf.source_only_classes_) == ["fence"]
+    r = clf.cv_results_
+    free = [
+        m == "target_only" or (m == "self_training" and not p["source_weight"])
+        for m, p in zip(r["method"], r["params"])
+    ]
+    assert not np.any(r["eligible"][free])
+    ref = np.flatnonzero(r["is_reference"])[0]
+    assert r["method"][ref] == "pooled" and r["params"][ref]["source_weight"] is None
+    assert clf.best_method_ != "target_only" and "fence" in clf.classes_
+    # the same label sets: the reference is the source-free one
+    same = _small().fit(
+        np.r_[X, Xte[:30]],
+        np.r_[y, [UNLABELED_STR] * 30].astype(object),
+        sample_domain=np.r_[sd, -np.ones(30, int)],
+    )
+    assert len(same.source_only_classes_) == 0
+    ref = np.flatnonzero(same.cv_results_["is_reference"])[0]
+    assert same.cv_results_["method"][ref] == "self_training"
