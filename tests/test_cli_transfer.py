@@ -46,6 +46,13 @@ def test_train_target_auto_records_the_choice(folders, tmp_path, capsys):
     candidates = meta["transfer_candidates"]
     assert any(c.startswith("target_only") for c in candidates)
     assert any(c.startswith("pooled") for c in candidates)
+    # the candidate the others must clearly beat is marked, and so are those
+    # the choice could not fall on
+    assert sum(c.endswith("(reference)") for c in candidates) == 1
+    chosen = meta["transfer_method"]
+    assert not any(
+        c.startswith(chosen + ":") and c.endswith("(not eligible)") for c in candidates
+    )
     assert meta["transfer_method"].split()[0] == model[-1].best_method_
     # the union of the label sets: "other" only the target has
     assert sorted(model[-1].classes_) == sorted(TARGET)

@@ -195,10 +195,14 @@ def transfer_summary(final, method):
     if results is None:
         return out
     out["transfer_method"] = f"{final.best_method_} {final.best_params_ or ''}".strip()
+    n = len(results["method"])
+    ref = results.get("is_reference", np.zeros(n, bool))
+    ok = results.get("eligible", np.ones(n, bool))
     out["transfer_candidates"] = [
         f"{m} {p or ''}: {s:.3f}".replace(" :", ":")
-        for m, p, s in zip(
-            results["method"], results["params"], results["mean_test_score"]
+        + (" (reference)" if r else "" if e else " (not eligible)")
+        for m, p, s, r, e in zip(
+            results["method"], results["params"], results["mean_test_score"], ref, ok
         )
     ]
     return out
