@@ -632,6 +632,36 @@ def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):
     assert "no object classes" in capsys.readouterr().err
 
 
+def test_predict_model_loaded_beside_the_scan(files, tmp_path, capsys):
+    """The in-memory predict loads the model while it segments the scan: the
+    same outputs as the streamed run, and a model whose header is sound but
+    whose estimator is damaged still stops it with exit 2 and no output."""
+    base = ["predict", str(files["scan"]), "--model", str(files["model"])]
+    outs = {}
+    for mode in ("off", "on"):
+        out = tmp_path / f"{mode}.laz"
+        assert main([*base, "-o", str(out), "--stream", mode]) == 0
+        outs[mode] = (out.read_bytes(), (tmp_path / f"{mode}_objects.csv").read_bytes())
+    assert outs["off"] == outs["on"]
+    err = capsys.readouterr().err
+    assert "(in the background)" in err and "model loaded in" in err
+    # the same header, the estimator's bytes garbled: caught in the thread
+    raw = files["model"].read_bytes()
+    start = len(raw) - sum(
+        _persist.read_model_header(files["model"])["payload"].values()
+    )
+    broken = tmp_path / "broken.skmls"
+    broken.write_bytes(raw[:start] + bytes(len(raw) - start))
+    out = tmp_path / "broken.laz"
+    argv = ["predict", str(files["scan"]), "--model", str(broken), "-o", str(out)]
+    assert main([*argv, "--stream", "off", "-q"]) == 2
+    assert "payload is damaged" in capsys.readouterr().err
+    assert not out.exists() and not (tmp_path / "broken_objects.csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "broken.skmls", "off.laz", "off_objects.csv", "on.laz", "on_objects.csv",
+    ]  # fmt: skip
+
+
 def test_help_documents_exit_codes(capsys):
     for cmd in ("train", "predict", "evaluate"):
         with pytest.raises(SystemExit) as exc:

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import csv
 import json
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -177,13 +179,23 @@ def run(args):
     prog = Progress(3 if stream else 4, args.quiet)
     outputs = {"-o": out, "--csv": csv_path}
     with output_files(outputs, {"SCAN": args.scan, "--model": args.model}) as tmp:
-        model, trained_unit = _load_step(args, prog)
         paths = (out, csv_path, tmp["-o"], tmp["--csv"])
         if stream:
+            model, trained_unit = _load_step(args, prog)
             result = _run_streamed(args, model, paths, prog)
         else:
-            result = _run_memory(args, model, paths, prog)
+            with _BackgroundModel(args, prog) as loading:
+                result = _run_memory(args, loading, paths, prog)
+            trained_unit = loading.unit
     return _report(args, out, csv_path, prog, *result, trained_unit)
+
+
+def _describe(header):
+    """``: estimator (steps), classes ...`` of a model file's header."""
+    return (
+        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
+        f"classes {', '.join(header.get('classes') or [])}"
+    )
 
 
 def _load_step(args, prog):
@@ -191,11 +203,83 @@ def _load_step(args, prog):
     prog.step(f"loading model {args.model}")
     model, header = _load(args.model)
     _set_n_jobs(model, args.n_jobs)
-    prog.done(
-        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
-        f"classes {', '.join(header.get('classes') or [])}"
-    )
+    prog.done(_describe(header))
     return model, (header.get("metadata") or {}).get("unit")
+
+
+class _BackgroundModel:
+    """``--model`` loaded in a thread while the scan is read and segmented.
+
+    The ground filter and the components run compiled code that releases
+    the GIL, so the model's loading (imports, building the estimator) takes
+    the other core meanwhile. The file's header is checked first, in the
+    caller's thread, so that a missing or refused model file stops the
+    command before the scan is read. A context manager: leaving the block
+    waits for the thread. :meth:`get` returns the model (the thread's
+    error, if any, is raised there) and sets :attr:`unit`, the training
+    unit of the model file.
+    """
+
+    def __init__(self, args, prog):
+        self.args, self.prog = args, prog
+        self.unit = None
+        self._result = self._error = None
+        self._thread = None
+
+    def __enter__(self):
+        from .._persist import ModelFileError, model_file_problem, read_model_header
+
+        path = self.args.model
+        prog = self.prog
+        prog.step(f"loading model {path} (in the background)")
+        try:
+            header = read_model_header(path)
+        except FileNotFoundError:
+            raise CLIError(f"no such model file: {path}") from None
+        except ModelFileError as exc:
+            raise CLIError(str(exc)) from None
+        problem = model_file_problem(header, path=path)
+        if problem:
+            raise CLIError(f"{path}: {problem}.")
+        return self
+
+    def start(self):
+        """Start loading (best when the caller's next stage releases the GIL)."""
+        self._t0 = time.perf_counter()
+        self._thread = threading.Thread(
+            target=self._load, name="sklearn-mls load model", daemon=True
+        )
+        self._thread.start()
+
+    def _load(self):
+        try:
+            self._result = _load(self.args.model)
+        except BaseException as exc:  # noqa: BLE001 - re-raised by get()
+            self._error = exc
+        self._t1 = time.perf_counter()
+
+    def get(self):
+        """The loaded model (waits for the thread)."""
+        t = time.perf_counter()
+        if self._thread is None:
+            self.start()
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        model, header = self._result
+        _set_n_jobs(model, self.args.n_jobs)
+        self.unit = (header.get("metadata") or {}).get("unit")
+        waited = max(self._t1 - t, 0.0)
+        self.prog.say(
+            f"      model loaded in {self._t1 - self._t0:.1f} s ({waited:.1f} s "
+            f"waited for){_describe(header)}"
+        )
+        return model
+
+    def __exit__(self, *exc):
+        if self._thread is not None:
+            self._thread.join()
+        return False
 
 
 def _run_folder(args):
@@ -238,8 +322,9 @@ def _run_folder(args):
     return 0
 
 
-def _run_memory(args, model, paths, prog):
-    """``predict`` in memory; writes the temporaries ``paths[2:]``."""
+def _run_memory(args, loading, paths, prog):
+    """``predict`` in memory (the model from ``loading``, a
+    :class:`_BackgroundModel`); writes the temporaries ``paths[2:]``."""
     from .._segments import SegmentArray
     from ..datasets import carried_dimensions, point_class_indices, write_las
 
@@ -249,12 +334,14 @@ def _run_memory(args, model, paths, prog):
     unit = resolve_unit(args.unit, scan.header)
     # metres; a scan in metres is used as it is (x * 1.0 is x: no copy)
     xyz_m = scan.points if unit == 1.0 else scan.points * unit
+    loading.start()  # the ground filter and the components release the GIL
     segments, index, ground, _, preset = segment_scan(args, xyz_m, prog, args.n_jobs)
     prog.done(
         f": {len(scan.points):,} points (unit {unit:g} m), {int(ground.sum()):,} "
         f"ground, {len(segments)} segments"
     )
 
+    model = loading.get()
     prog.step(f"classifying {len(segments)} segments")
     labels, probs, rules = classify_segments(
         model,
