@@ -14,8 +14,9 @@ point by point) while its memory stays bounded whatever the scan's size:
    and put in file order within each segment, as in memory;
    only the per-segment results (class, probability, rule, centroid, size)
    stay in memory;
-4. the scan is read again, chunk by chunk, and written out with each
-   point's class and ``segment_id``.
+4. the scan is read again, chunk by chunk (a LAZ scan from its raw records,
+   kept in the work folder by the first reading: it is decoded once), and
+   written out with each point's class and ``segment_id``.
 
 Every independent piece of work (the ground filter's buckets or tiles, the
 buckets' components, the batches of segments) goes through a *mapper*
@@ -107,10 +108,11 @@ def _classify(
     return tuple(np.concatenate(p) for p in zip(*parts))
 
 
-def _write_classes(path, out_scan, labelled, labels, n_kept, chunk_size, verbose):
-    """The scan with each point's class and segment; returns the class names."""
+def _write_classes(spill, out_scan, labelled, labels, n_kept, chunk_size, verbose):
+    """The scan (read again from ``spill``) with each point's class and
+    segment; returns the class names."""
     from .datasets import point_class_indices
-    from .datasets._io import LasWriter, carried_dimensions, iter_las_chunks
+    from .datasets._io import LasWriter, carried_dimensions
 
     n, header = labelled.n, labelled.header
     n_ground = labelled.ground.count_nonzero(chunk_size)
@@ -123,9 +125,7 @@ def _write_classes(path, out_scan, labelled, labels, n_kept, chunk_size, verbose
     keep = carried_dimensions(header)
     with LasWriter(out_scan, class_names=names, like=header) as writer:
         for chunk in progress(
-            iter_las_chunks(path, chunk_size, attributes=keep),
-            verbose=verbose,
-            desc="write",
+            spill.chunks(chunk_size, attributes=keep), verbose=verbose, desc="write"
         ):
             a, b = chunk.start, chunk.stop
             index = labelled.segments_of(a, b)
@@ -191,8 +191,9 @@ def predict_las(
         are larger; a single larger segment is a batch of its own).
     work_dir : path-like, default=None
         Folder in which the work folder is made (the folder of ``out_scan``
-        by default); removed at the end. A dask cluster's workers must see
-        it at the same path.
+        by default); removed at the end. It holds the spill files and, for a
+        LAZ scan, its raw point records (the scan's uncompressed size). A
+        dask cluster's workers must see it at the same path.
     scheduler : str, default=None
         Address of a ``dask.distributed`` scheduler: the ground filter's
         buckets or tiles, the buckets' components and the batches of
@@ -241,12 +242,15 @@ def predict_into(
 ):  # fmt: skip
     """:func:`predict_las` writing ``out_scan`` in place (the caller's
     temporary) with its spill files in the folder ``work``."""
+    from .datasets._las_spill import LasSpill
+
     mapper, close = make_mapper(scheduler, client)
+    spill = LasSpill(path, Path(work) / "records.bin")  # a LAZ scan decoded once
     try:
         labelled = label_scan(
             path, ground_filter, clone(segmenter), work,
             chunk_size=chunk_size, bucket_size=bucket_size, mapper=mapper,
-            verbose=verbose,
+            verbose=verbose, spill=spill,
         )  # fmt: skip
         sizes = labelled.sizes(chunk_size)
         offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
@@ -258,7 +262,7 @@ def predict_into(
             mapper, verbose,
         )  # fmt: skip
         names, n_ground, n_kept = _write_classes(
-            path, out_scan, labelled, labels, int(offsets[-1]), chunk_size, verbose
+            spill, out_scan, labelled, labels, int(offsets[-1]), chunk_size, verbose
         )
     finally:
         close()

@@ -25,7 +25,9 @@ whole scan in memory, while holding only a few tiles of points at a time:
    from per-bucket statistics, go through the segmenter's rules
    (:func:`~sklearn_mls._components.segment_rules`, as in its ``fit``),
    numbering segments by first appearance in the file;
-5. *write*: the scan is read again in file order; each chunk is written to
+5. *write*: the scan is read again in file order (a LAZ scan from the raw
+   records kept in the work folder while it was spilled: it is decoded
+   once); each chunk is written to
    the output LAS/LAZ with ground class and ``segment_id``, and its segment
    points are scattered into a disk-backed array saved as ``segments.npz``.
 
@@ -403,12 +405,15 @@ def _segment(
     chunk_size, bucket_size, work, verbose,
 ):  # fmt: skip
     """:func:`segment_las` with its outputs' temporaries and work folder."""
+    from .datasets._las_spill import LasSpill
+
+    spill = LasSpill(path, Path(work) / "records.bin")  # a LAZ scan decoded once
     labelled = label_scan(
-        path, ground_filter, seg, work,
-        chunk_size=chunk_size, bucket_size=bucket_size, verbose=verbose,
+        path, ground_filter, seg, work, chunk_size=chunk_size,
+        bucket_size=bucket_size, verbose=verbose, spill=spill,
     )  # fmt: skip
     return _write(
-        path, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
+        spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
     )
 
 
@@ -456,7 +461,7 @@ class ScanLabels:
 
 def label_scan(
     path, ground_filter, segmenter, work, *,
-    chunk_size=2_000_000, bucket_size=50.0, mapper=None, verbose=0,
+    chunk_size=2_000_000, bucket_size=50.0, mapper=None, verbose=0, spill=None,
 ):  # fmt: skip
     """Ground flag and segment of every point of a LAS/LAZ scan, out of core.
 
@@ -465,7 +470,10 @@ def label_scan(
     the caller removes). ``segmenter`` is validated, not cloned;
     ``mapper`` (see :mod:`sklearn_mls.utils._dask`) runs the ground filter's
     buckets or tiles and the buckets' components, e.g. on a dask cluster
-    sharing ``work``'s file system. Returns a :class:`ScanLabels`.
+    sharing ``work``'s file system. ``spill`` (a
+    :class:`~sklearn_mls.datasets._las_spill.LasSpill` of ``path``) reads
+    the scan, keeping its records for a second reading. Returns a
+    :class:`ScanLabels`.
     """
     from .datasets._io import iter_las_chunks
 
@@ -477,11 +485,11 @@ def label_scan(
     # ------------------------------------------------------------ spill
     buckets = _Buckets(work, float(bucket_size) / unit)
     lo, hi, n, header = np.full(3, np.inf), np.full(3, -np.inf), 0, None
-    for chunk in progress(
-        iter_las_chunks(path, chunk_size, attributes=None),
-        verbose=verbose,
-        desc="spill",
-    ):
+    if spill is None:
+        chunks = iter_las_chunks(path, chunk_size, attributes=None)
+    else:
+        chunks = spill.first_pass(chunk_size, attributes=None)
+    for chunk in progress(chunks, verbose=verbose, desc="spill"):
         xyz = chunk.points
         buckets.add(xyz, np.arange(chunk.start, chunk.stop, dtype=np.int64))
         # column by column: several times faster than reducing over axis 0
@@ -556,9 +564,9 @@ def _coarse_of_first(coarse, fine, parts):
 
 
 def _write(
-    path, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
+    spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
 ):
-    from .datasets._io import LasWriter, carried_dimensions, iter_las_chunks
+    from .datasets._io import LasWriter, carried_dimensions
 
     n, n_seg, header = labelled.n, labelled.n_segments, labelled.header
     ground, segments_of = labelled.ground, labelled.segments_of
@@ -574,9 +582,7 @@ def _write(
     carried = carried_dimensions(header)
     with writer:
         for chunk in progress(
-            iter_las_chunks(path, chunk_size, attributes="all"),
-            verbose=verbose,
-            desc="write",
+            spill.chunks(chunk_size, attributes="all"), verbose=verbose, desc="write"
         ):
             a, b = chunk.start, chunk.stop
             keep = {k: chunk.attributes[k] for k in attributes if k in chunk.attributes}

@@ -410,6 +410,12 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
     >>> [len(c.points) for c in iter_las_chunks(path, chunk_size=1000)]
     [1000, 1000, 500]
     """
+    for header, info, names, start, pts in _record_chunks(path, chunk_size, attributes):
+        yield _chunk_of(pts, header, info, names, start, os.fspath(path))
+
+
+def _record_chunks(path, chunk_size, attributes):
+    """``(laspy header, header dict, names, first point, laspy record)``s."""
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
@@ -432,15 +438,16 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
                     f"truncated: {start + len(pts)} points readable, the header "
                     f"declares {total}",
                 )
-            yield Bunch(
-                points=_points_of(pts, header),
-                attributes=_dimension_arrays(pts, names),
-                start=start,
-                stop=start + n,
-                header=info,
-                filename=path,
-            )
+            yield header, info, names, start, pts
             start += n
+
+
+def _chunk_of(pts, header, info, names, start, path):
+    """A chunk of :func:`iter_las_chunks` from a laspy record of its points."""
+    points, attrs = _points_of(pts, header), _dimension_arrays(pts, names)
+    chunk = Bunch(points=points, attributes=attrs, start=start, stop=start + len(pts))
+    chunk.update(header=info, filename=path)
+    return chunk
 
 
 _BLOCK = 1 << 16  # points per block of the coordinate quantisation

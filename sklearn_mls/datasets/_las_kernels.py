@@ -2,15 +2,17 @@
 
 Each kernel does in one pass, point by point, the arithmetic numpy does
 axis by axis (the same operations in the same order, hence the same
-values), without the full-size temporaries. :mod:`._io` uses them for large
-records only; it imports this module (and numba) on first use.
+values), without the full-size temporaries; the quantisation runs in
+parallel over the points. :mod:`._io` uses them for large records only; it
+imports this module (and numba) on first use.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import prange
 
-from .._jit import njit
+from .._jit import njit, parallel_kernel
 
 __all__ = ["scaled_points", "quantise_points"]
 
@@ -29,11 +31,11 @@ def scaled_points(ix, iy, iz, scales, offsets):
     return out
 
 
-@njit(cache=True, nogil=True)
+@parallel_kernel
 def quantise_points(pts, offsets, scales, fx, fy, fz):
     """Fill the integer fields with ``round((x - offset) / scale)`` (half
     to even, as :func:`numpy.round`); ``pts`` are finite and in range."""
-    for k in range(pts.shape[0]):
+    for k in prange(pts.shape[0]):
         fx[k] = np.rint((pts[k, 0] - offsets[0]) / scales[0])
         fy[k] = np.rint((pts[k, 1] - offsets[1]) / scales[1])
         fz[k] = np.rint((pts[k, 2] - offsets[2]) / scales[2])
