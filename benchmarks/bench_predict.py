@@ -93,7 +93,8 @@ def cpu_s():  # CPU seconds of this process, every thread
 
 t0 = time.perf_counter()
 with laspy.open({src!r}) as r:
-    with laspy.open({dst!r}, mode="w", header=r.header, do_compress=True) as w:
+    with laspy.open({dst!r}, mode="w", header=r.header,
+                    do_compress={dst!r}.endswith(".laz")) as w:
         for points in r.chunk_iterator({chunk}):
             w.write_points(points)
 print(json.dumps(dict(seconds=time.perf_counter() - t0, cpu_s=cpu_s(),
@@ -155,6 +156,15 @@ def train_default_model(tmp):
     _cli(["train", str(objects), "-o", str(model), "-q"])
     t2 = time.perf_counter()
     return model, {"simulate_objects_s": t1 - t0, "train_s": t2 - t1}
+
+
+def las_copy(path):
+    """An uncompressed copy of a LAZ scan beside it (laspy: the same records)."""
+    import laspy
+
+    out = path.with_suffix(".las")
+    laspy.read(path).write(out)
+    return out
 
 
 def make_scans(tmp, counts):
@@ -339,37 +349,47 @@ def _fastest(runs):
     return best
 
 
-def whole_command(scans, counts, model, tmp, reference=None, repeat=1):
+def whole_command(scans, counts, model, tmp, reference=None, repeat=1, las=()):
     """Rows per scan: ``predict --stream off``, ``--stream on``, laspy copy;
     with ``reference`` (a checkout of the package, e.g. the main branch)
     also its command on the same scan, just before, and whether both give
     the same bytes. Each run ``repeat`` times, interleaved; the fastest of
-    each is kept (the others' times beside it)."""
+    each is kept (the others' times beside it). The counts in ``las`` get a
+    second row: the scan as uncompressed LAS in, LAS out (no LAZ codec)."""
     rows = []
-    for n in counts:
+    jobs = [(n, ".laz") for n in counts] + [(n, ".las") for n in las]
+    for n, suffix in jobs:
         path, n_pts = scans[n]
+        if suffix == ".las":
+            path = las_copy(path)
         runs = {}
         for i in range(repeat):
             for mode in ("off", "on"):
-                out = tmp / f"out_{n}_{mode}.laz"
+                # (the LAS rows' CSV must not replace the LAZ rows' one)
+                out = tmp / f"out_{n}_{mode}{'_las' * (suffix == '.las')}{suffix}"
                 argv = ["predict", str(path), "--model", str(model), "-q"]
                 argv += ["--stream", mode, "-o"]
                 if reference:
-                    ref = _cli(argv + [str(tmp / "reference.laz")], root=reference)
-                    ref_bytes = _outputs(tmp / "reference.laz")
+                    ref_out = tmp / f"reference{suffix}"
+                    ref = _cli(argv + [str(ref_out)], root=reference)
+                    ref_bytes = _outputs(ref_out)
                 r = _cli(argv + [str(out)])
                 runs.setdefault(f"stream_{mode}", []).append(r)
-                # the last streamed output stays for the dask rows
-                got = _outputs(out, keep=mode == "on" and i == repeat - 1)
+                # the last streamed LAZ output stays for the dask rows
+                keep = mode == "on" and i == repeat - 1 and suffix == ".laz"
+                got = _outputs(out, keep=keep)
                 if reference:
                     ref.update(
                         same_las_bytes=got[0] == ref_bytes[0],
                         same_csv_bytes=got[1] == ref_bytes[1],
                     )
                     runs.setdefault(f"reference_{mode}", []).append(ref)
-            runs.setdefault("laspy_copy", []).append(laspy_copy(path, tmp / "peer.laz"))
-            (tmp / "peer.laz").unlink()
-        row = {"points": n_pts, "repeat": repeat}
+            peer = tmp / f"peer{suffix}"
+            runs.setdefault("laspy_copy", []).append(laspy_copy(path, peer))
+            peer.unlink()
+        if suffix == ".las":
+            path.unlink()
+        row = {"points": n_pts, "format": suffix[1:].upper(), "repeat": repeat}
         for key, rs in runs.items():
             row[key] = _fastest(rs)
             if key.startswith("reference"):
@@ -439,16 +459,18 @@ def _reference_md(rows, boot, reference):
     )
     md.append("")
     md.append(
-        "| points | mode | reference s | this s | reference CPU s | this CPU s "
-        "| reference / copy | this / copy | same LAS bytes | same CSV bytes |"
+        "| points | format | mode | reference s | this s | reference CPU s "
+        "| this CPU s | reference / copy | this / copy | same LAS bytes "
+        "| same CSV bytes |"
     )
-    md.append("|---:|---|---:|---:|---:|---:|---:|---:|---|---|")
+    md.append("|---:|---|---|---:|---:|---:|---:|---:|---:|---|---|")
     for r in rows:
         cp = r["laspy_copy"]["seconds"]
         for mode in ("off", "on"):
             ref, this = r[f"reference_{mode}"], r[f"stream_{mode}"]
             md.append(
-                f"| {r['points']:,} | --stream {mode} | {ref['seconds']:.1f} "
+                f"| {r['points']:,} | {r['format']} | --stream {mode} "
+                f"| {ref['seconds']:.1f} "
                 f"| {this['seconds']:.1f} | {ref['cpu_s']:.1f} "
                 f"| {this['cpu_s']:.1f} | {ref['seconds'] / cp:.1f}x "
                 f"| {this['seconds'] / cp:.1f}x | {ref['same_las_bytes']} "
@@ -510,20 +532,25 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     md.append("")
     md.append(
         "In memory (`--stream off`), out of core (`--stream on`) and laspy's "
-        "streamed copy of the scan (read + LAZ write, 2 M-point chunks; the "
-        "I/O floor). Ratios: seconds / laspy copy's seconds."
+        "streamed copy of the scan (read + write in the same format, 2 M-point "
+        "chunks; the I/O floor). LAZ: the scan as simulated, LAZ out; LAS: an "
+        "uncompressed copy of it in, LAS out. Ratios: seconds / laspy copy's "
+        "seconds."
     )
     md.append("")
     md.append(
-        "| points | in memory s | peak GiB | streamed s | peak GiB | laspy copy s "
-        "| peak GiB | in memory / copy | streamed / copy |"
+        "| points | format | in memory s | peak GiB | M points/s | streamed s "
+        "| peak GiB | M points/s | laspy copy s | peak GiB | in memory / copy "
+        "| streamed / copy |"
     )
-    md.append("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    md.append("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         off, on, cp = r["stream_off"], r["stream_on"], r["laspy_copy"]
         md.append(
-            f"| {r['points']:,} | {off['seconds']:.1f} | {off['peak_rss_gib']:.2f} "
-            f"| {on['seconds']:.1f} | {on['peak_rss_gib']:.2f} | {cp['seconds']:.1f} "
+            f"| {r['points']:,} | {r['format']} | {off['seconds']:.1f} "
+            f"| {off['peak_rss_gib']:.2f} | {r['points'] / off['seconds'] / 1e6:.2f} "
+            f"| {on['seconds']:.1f} | {on['peak_rss_gib']:.2f} "
+            f"| {r['points'] / on['seconds'] / 1e6:.2f} | {cp['seconds']:.1f} "
             f"| {cp['peak_rss_gib']:.2f} | {off['seconds'] / cp['seconds']:.1f}x "
             f"| {on['seconds'] / cp['seconds']:.1f}x |"
         )
@@ -531,7 +558,11 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     if reference:
         md += _reference_md(rows, boot, reference)
     if drows:
-        single = next(r for r in rows if r["points"] == drows[0]["points"])
+        single = next(
+            r
+            for r in rows
+            if r["points"] == drows[0]["points"] and r["format"] == "LAZ"
+        )
         md.append(f"## Out of core on a dask cluster ({drows[0]['points']:,} points)")
         md.append("")
         md.append(
@@ -583,7 +614,9 @@ def main(quick: bool = False, reference=None, repeat=1) -> dict:
         results["stages"] = prof
         print(json.dumps(prof, indent=1))
         root = reference and reference["root"]
-        rows = whole_command(scans, counts, model, tmp, reference=root, repeat=repeat)
+        rows = whole_command(
+            scans, counts, model, tmp, reference=root, repeat=repeat, las=[dask_n]
+        )
         results["predict"] = rows
         boot = {"this": [], reference["label"]: []} if reference else {"this": []}
         for _ in range(repeat):
@@ -635,5 +668,10 @@ if __name__ == "__main__":
     ref = None
     if a.reference:
         root = Path(a.reference).resolve()
-        ref = {"root": str(root), "label": root.name}
+        head = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+        ref = {"root": str(root), "label": f"{root.name}-{head}" if head else root.name}
     main(a.quick, ref, a.repeat)
