@@ -241,7 +241,9 @@ def predict_into(
     verbose=0,
 ):  # fmt: skip
     """:func:`predict_las` writing ``out_scan`` in place (the caller's
-    temporary) with its spill files in the folder ``work``."""
+    temporary) with its spill files in the folder ``work``. ``model`` may
+    also be a function of no argument that returns it, called once the
+    segments are found (e.g. a model being loaded meanwhile)."""
     from .datasets._las_spill import LasSpill
 
     mapper, close = make_mapper(scheduler, client)
@@ -257,6 +259,8 @@ def predict_into(
         np.cumsum(sizes, out=offsets[1:])
         gathered = _gather_segments(labelled, offsets, work, verbose)
         batches = _batches(offsets, batch_size, batch_points)
+        if callable(model) and not hasattr(model, "get_params"):
+            model = model()
         labels, probs, rules, centroid, size = _classify(
             model, gathered, offsets, float(unit), min_probability, batches,
             mapper, verbose,

@@ -633,9 +633,9 @@ def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):
 
 
 def test_predict_model_loaded_beside_the_scan(files, tmp_path, capsys):
-    """The in-memory predict loads the model while it segments the scan: the
-    same outputs as the streamed run, and a model whose header is sound but
-    whose estimator is damaged still stops it with exit 2 and no output."""
+    """predict loads the model while it segments the scan: the same outputs
+    in memory and streamed, and a model whose header is sound but whose
+    estimator is damaged still stops either with exit 2 and no output."""
     base = ["predict", str(files["scan"]), "--model", str(files["model"])]
     outs = {}
     for mode in ("off", "on"):
@@ -654,9 +654,10 @@ def test_predict_model_loaded_beside_the_scan(files, tmp_path, capsys):
     broken.write_bytes(raw[:start] + bytes(len(raw) - start))
     out = tmp_path / "broken.laz"
     argv = ["predict", str(files["scan"]), "--model", str(broken), "-o", str(out)]
-    assert main([*argv, "--stream", "off", "-q"]) == 2
-    assert "payload is damaged" in capsys.readouterr().err
-    assert not out.exists() and not (tmp_path / "broken_objects.csv").exists()
+    for mode in ("off", "on"):
+        assert main([*argv, "--stream", mode, "-q"]) == 2
+        assert "payload is damaged" in capsys.readouterr().err
+        assert not out.exists() and not (tmp_path / "broken_objects.csv").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "broken.skmls", "off.laz", "off_objects.csv", "on.laz", "on_objects.csv",
     ]  # fmt: skip

@@ -180,13 +180,10 @@ def run(args):
     outputs = {"-o": out, "--csv": csv_path}
     with output_files(outputs, {"SCAN": args.scan, "--model": args.model}) as tmp:
         paths = (out, csv_path, tmp["-o"], tmp["--csv"])
-        if stream:
-            model, trained_unit = _load_step(args, prog)
-            result = _run_streamed(args, model, paths, prog)
-        else:
-            with _BackgroundModel(args, prog) as loading:
-                result = _run_memory(args, loading, paths, prog)
-            trained_unit = loading.unit
+        with _BackgroundModel(args, prog) as loading:
+            work = _run_streamed if stream else _run_memory
+            result = work(args, loading, paths, prog)
+        trained_unit = loading.unit
     return _report(args, out, csv_path, prog, *result, trained_unit)
 
 
@@ -404,11 +401,13 @@ def _report(
     return 0
 
 
-def _run_streamed(args, model, paths, prog):
+def _run_streamed(args, loading, paths, prog):
     """``predict`` out of core (:func:`~sklearn_mls._scene_predict.predict_las`,
     bounded memory, on a dask cluster with ``--scheduler``) into the
-    temporaries ``paths[2:]``. The same outputs as the in-memory run;
-    nothing is written where the scan is read."""
+    temporaries ``paths[2:]``, the model from ``loading`` (a
+    :class:`_BackgroundModel`, loaded while the scan is labelled). The same
+    outputs as the in-memory run; nothing is written where the scan is
+    read."""
     from .._scene_predict import predict_into
     from ..utils._atomic import OutputGroup
 
@@ -431,9 +430,10 @@ def _run_streamed(args, model, paths, prog):
     )
     with OutputGroup() as work_group:
         work = work_group.scratch(Path(tmp_out).parent)
+        loading.start()
         try:
             res = predict_into(
-                args.scan, tmp_out, model, ground_filter, segmenter, work,
+                args.scan, tmp_out, loading.get, ground_filter, segmenter, work,
                 unit=unit, min_probability=args.min_probability,
                 chunk_size=args.chunk_size, bucket_size=args.bucket_size,
                 scheduler=args.scheduler, verbose=prog.verbose,
