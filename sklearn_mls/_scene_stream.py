@@ -79,18 +79,19 @@ class _Buckets:
         keys = np.floor((xyz[:, :2] - self.origin) / self.size).astype(np.int64)
         code = (keys[:, 0] << 32) + keys[:, 1]
         order = np.argsort(code, kind="stable")
-        uniq, starts = np.unique(code[order], return_index=True)
+        # where the sorted codes change (np.unique would sort them again)
+        ranked = code[order]
+        starts = np.flatnonzero(np.concatenate(([True], ranked[1:] != ranked[:-1])))
         stops = np.append(starts[1:], order.size)
+        # every record in bucket order at once: rows of x, y, z and the index
         rec = np.empty(order.size, dtype=_RECORD)
+        rec.view(np.float64).reshape(-1, 4)[:, :3] = xyz[order, :3]
+        rec["i"] = index[order]
         for a, b in zip(starts, stops):
-            sel = order[a:b]
-            key = (int(keys[sel[0], 0]), int(keys[sel[0], 1]))
-            r = rec[: sel.size]
-            r["x"], r["y"], r["z"] = xyz[sel, 0], xyz[sel, 1], xyz[sel, 2]
-            r["i"] = index[sel]
+            key = (int(keys[order[a], 0]), int(keys[order[a], 1]))
             with open(self._path(key), "ab") as f:
-                r.tofile(f)
-            self.counts[key] = self.counts.get(key, 0) + sel.size
+                rec[a:b].tofile(f)
+            self.counts[key] = self.counts.get(key, 0) + int(b - a)
 
     def read(self, key):
         """Points (n, 3) and file indices of one bucket, in file order."""
