@@ -92,7 +92,8 @@ def add_parser(sub):
         default="auto",
         help="auto (default): choose by cross-validation on TARGET among "
         "target-only, pooled (tuned source weight), feature alignment, CORAL, "
-        "TrAdaBoost and self-training; or one method",
+        "TrAdaBoost and self-training, keeping one that ignores the source "
+        "unless another is clearly better; or one method",
     )
     add_training_args(p)
     p.set_defaults(func=run)
