@@ -371,7 +371,7 @@ class DomainAdaptiveClassifier(
     >>> clf.fit(X, y, sample_domain=sample_domain).predict([[3.5, 3.5]])
     array(['pole'], dtype='<U4')
     >>> sorted(clf.cv_results_)[:3]
-    ['complexity', 'fit_error', 'mean_test_score']
+    ['complexity', 'eligible', 'fit_error']
     """
 
     _parameter_constraints: dict = {
