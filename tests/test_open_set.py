@@ -191,10 +191,11 @@ def test_classify_segments_min_probability_overrides_the_classifier():
     np.testing.assert_array_equal(strict[1], proba)
 
 
-def test_transfer_models_carry_the_open_set_rules():
+def test_transfer_models_carry_the_probability_rule():
     """``make_transfer_classifier`` wraps every candidate's classifier in an
-    OpenSetClassifier: the guard's refit model rejects a segment unlike every
-    source and target segment, and classify_segments says which rule fired."""
+    OpenSetClassifier with the probability rule (no novelty rule): the
+    guard's refit model answers ``unknown`` below it, and classify_segments
+    says which rule fired."""
     import sklearn
 
     from sklearn_mls import DomainAdaptiveClassifier, SegmentArray
@@ -206,22 +207,30 @@ def test_transfer_models_carry_the_open_set_rules():
     Xs, ys = make_street_objects(8, classes=classes, random_state=0)
     Xt, yt = make_street_objects(3, classes=classes, sensor="hdl64e", random_state=1)
     X = SegmentArray.concatenate([Xs, Xt])
+    y = np.r_[ys, yt]
     domain = np.r_[np.ones(len(ys)), -np.ones(len(yt))].astype(int)
     model = make_transfer_classifier("pooled", n_jobs=1)
     guard = model[-1]
     assert isinstance(guard, DomainAdaptiveClassifier)
     assert isinstance(guard.estimator, OpenSetClassifier)
+    assert guard.estimator.novelty is None
+    assert guard.estimator.min_probability == 0.25
     assert not hasattr(guard, "predict_with_rule")  # not fitted yet
     with sklearn.config_context(enable_metadata_routing=True):
-        model.fit(X, np.r_[ys, yt], sample_domain=domain)
+        model.fit(X, y, sample_domain=domain)
     assert isinstance(guard.best_estimator_, OpenSetClassifier)
-    rng = np.random.default_rng(0)
-    slab = np.c_[rng.uniform(0, 40, (2000, 2)), rng.normal(0, 0.02, 2000)]
-    segs = SegmentArray.concatenate([Xt[:2], SegmentArray.from_list([slab])])
-    labels, proba, rule = classify_segments(model, segs)
-    assert labels[-1] == "unknown" and rule[-1] == "novelty"
-    assert set(labels[:2]) <= set(classes) and set(rule[:2]) == {"classifier"}
-    np.testing.assert_allclose(proba, model.predict_proba(segs).max(axis=1))
+    labels, proba, rule = classify_segments(model, Xt)
+    np.testing.assert_allclose(proba, model.predict_proba(Xt).max(axis=1))
+    assert set(rule) <= {"classifier", "min_probability"}
+    assert np.array_equal(labels == "unknown", rule != "classifier")
+    # a threshold above every probability: every segment is rejected by it
+    model.set_params(domainadaptiveclassifier__estimator__min_probability=1.0)
+    with sklearn.config_context(enable_metadata_routing=True):
+        model.fit(X, y, sample_domain=domain)
+    labels, _, rule = classify_segments(model, Xt)
+    low = proba < 1.0
+    assert low.any() and set(rule[low]) == {"min_probability"}
+    assert set(labels[low]) == {"unknown"}
     # a guard whose candidates have no open-set step has no predict_with_rule
     plain = DomainAdaptiveClassifier(methods=["pooled"], random_state=0)
     F = np.random.default_rng(1).normal(size=(20, 3))
