@@ -793,3 +793,33 @@ def test_predict_reads_kitti_bin_and_text_scans_like_las(files, tmp_path, capsys
     assert main([*args, "--stream", "on", "-q"]) == 2
     assert "reads LAS/LAZ only" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_segment_reads_a_kitti_bin_like_its_las_copy(files, tmp_path, capsys):
+    """``segment`` cuts a KITTI ``.bin`` scan as it cuts the same points in a
+    LAS file, and writes its classified copy as LAZ."""
+    xyz = np.round(files["scene"].points * 1024) / 1024
+    bin_path = tmp_path / "frame.bin"
+    np.column_stack([xyz, np.zeros(len(xyz))]).astype(np.float32).tofile(bin_path)
+    las_path = tmp_path / "frame.las"
+    write_las(las_path, xyz, scale=2.0**-10, offset=(0.0, 0.0, 0.0))
+    out = {}
+    for scan in (las_path, bin_path):
+        folder = tmp_path / f"seg_{scan.suffix[1:]}"
+        assert main(["segment", str(scan), "-o", str(folder), "-q"]) == 0
+        out[scan.suffix] = np.load(folder / "segments.npz")
+    for key in ("offsets", "point_index"):
+        assert np.array_equal(out[".bin"][key], out[".las"][key])
+    np.testing.assert_allclose(
+        out[".bin"]["points"][:, :3], out[".las"]["points"][:, :3], atol=1e-9
+    )
+    copy = read_las(tmp_path / "seg_bin" / "frame_segmented.laz", attributes="all")
+    assert len(copy.points) == len(xyz) and "segment_id" in copy.attributes
+    # out of core is LAS/LAZ only: refused before any work
+    args = ["segment", str(bin_path), "-o", str(tmp_path / "streamed"), "-q"]
+    assert main([*args, "--stream", "on"]) == 2
+    assert "reads LAS/LAZ only" in capsys.readouterr().err
+    assert not (tmp_path / "streamed").exists()
+    (tmp_path / "scan.ply").write_text("ply\n")
+    assert main(["segment", str(tmp_path / "scan.ply"), "-o", str(tmp_path / "p")]) == 2
+    assert "not a scan format" in capsys.readouterr().err

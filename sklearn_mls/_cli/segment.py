@@ -10,7 +10,8 @@ Writes into ``OUT/``:
   ``SegmentArray(f["points"], f["offsets"], f["columns"])``. One file rather
   than one per segment: a city scan has tens of thousands of segments;
   ``--per-segment las|xyz`` writes one file per segment as well.
-- ``<scan>_segmented.las|laz`` (the input's format): a copy of the scan with
+- ``<scan>_segmented.las|laz`` (the input's format; LAZ for a KITTI
+  ``.bin``, an Argoverse 2 ``.feather`` or a text scan): a copy of the scan with
   classification 2 (ground) / 1 (other) and the extra dimension
   ``segment_id`` (int32, -1 for ground and discarded points).
 - ``summary.json``: counts, parameters, timings.
@@ -59,7 +60,13 @@ def add_parser(sub):
             "(one .npz) and a copy of the scan with ground class and segment ids."
         ),
     )
-    p.add_argument("scan", help="input LAS or LAZ file")
+    p.add_argument(
+        "scan",
+        help=(
+            "input scan: LAS/LAZ, or (in memory) a KITTI .bin, an Argoverse 2 "
+            ".feather sweep or XYZ/CSV/TXT/PTS text"
+        ),
+    )
     p.add_argument(
         "-o",
         "--output",
@@ -107,10 +114,14 @@ def add_parser(sub):
 
 
 def _read(path):
-    """Points (n, 3), attribute dict, header info (scales/offsets/crs)."""
-    from ..datasets._io import read_las
+    """Points (n, 3), attribute dict, header info (scales/offsets/crs) of a
+    scan in any format :func:`~sklearn_mls.datasets.read_scan` reads."""
+    from ..datasets import read_scan
 
-    scan = read_las(path, attributes="all")
+    try:
+        scan = read_scan(path)
+    except ImportError as exc:  # a .feather sweep without pyarrow
+        raise CLIError(f"{path}: {exc}") from None
     return scan.points, scan.attributes, scan.header
 
 
@@ -124,7 +135,8 @@ def _write(path, points, ground, labels, attrs, header):
         classification=np.where(ground, 2, 1).astype(np.uint8),
         segment_id=labels,
         attributes={k: attrs[k] for k in carried_dimensions(header) if k in attrs},
-        like=header,
+        # a LAS/LAZ input's layout; another format gets the writer's defaults
+        like=header if "point_format" in header else None,
     )
 
 
@@ -217,10 +229,17 @@ def run(args):
     scan = Path(args.scan)
     if not scan.exists():
         raise CLIError(f"no such scan: {scan}")
-    if scan.suffix.lower() not in (".las", ".laz"):
-        raise CLIError(f"{scan}: expected a .las or .laz file")
+    from ..datasets import SCAN_FORMATS
+
+    suffix = scan.suffix.lower()
+    if suffix not in SCAN_FORMATS:
+        raise CLIError(
+            f"{scan}: not a scan format this package reads (expected one of "
+            f"{', '.join(SCAN_FORMATS)})"
+        )
     out = Path(args.output)
-    copy = f"{scan.stem}_segmented{scan.suffix.lower()}"
+    # the copy keeps a LAS/LAZ input's format; other formats are copied as LAZ
+    copy = f"{scan.stem}_segmented{suffix if suffix in ('.las', '.laz') else '.laz'}"
     stream = use_stream(args)
     if stream and args.per_segment != "none":
         raise CLIError("--per-segment is not available with --stream")
