@@ -629,11 +629,11 @@ class DomainAdaptiveClassifier(
         source: the source has classes the labelled target lacks."""
         return self.reference == "auto" and len(self.source_only_classes_) > 0
 
-    def _reference(self, cands, ok):
-        """Index of the reference candidate among the scored ones (``ok``)."""
+    def _reference(self, cands, ok, free):
+        """Index of the reference candidate among the scored ones (``ok``);
+        ``free`` marks the candidates that do not use the source."""
         want = self.reference
         if self._union_needed():
-            free = np.array([_source_free(m, p) for m, p, _ in cands])
             for i, (m, p, _) in enumerate(cands):
                 if ok[i] and m == "pooled" and p["source_weight"] is None:
                     return i
@@ -662,7 +662,8 @@ class DomainAdaptiveClassifier(
         is_ref = np.zeros(len(mean), dtype=bool)
         if not ok.any():
             return ok, is_ref, gain, se
-        ref = self._reference(cands, ok)
+        free = np.array([_source_free(m, p) for m, p, _ in cands])
+        ref = self._reference(cands, ok, free)
         is_ref[ref] = True
         diff = correct[ok] - correct[ref]  # (n_ok, n_target)
         gain[ok] = diff.mean(axis=1)
@@ -671,7 +672,7 @@ class DomainAdaptiveClassifier(
         if self.min_gain_std_errors > 0:
             eligible &= gain > np.maximum(self.min_gain_std_errors * se, 0) + 1e-12
         if self._union_needed():
-            eligible &= ~np.array([_source_free(m, p) for m, p, _ in cands])
+            eligible &= ~free
         eligible[ref] = True
         return eligible, is_ref, gain, se
 

@@ -211,6 +211,11 @@ def test_read_scan_reads_every_format_alike(tmp_path):
     assert kitti.attributes["intensity"].tolist() == [32768, 65535]
     assert kitti.header["format"] == SCAN_FORMATS[".bin"]
     assert kitti.header["crs"] is None and kitti.header["point_count"] == 2
+    # no LAS layout to keep: write_las(like=header) uses its defaults
+    assert kitti.header["path"] is None
+    out = tmp_path / "copy.las"
+    write_las(out, kitti.points, attributes=kitti.attributes, like=kitti.header)
+    assert read_scan(out).attributes["intensity"].tolist() == [32768, 65535]
     assert np.array_equal(kitti.header["maxs"], [4, 5, 6])
     # text: a column named intensity is carried, the others are not
     (tmp_path / "b.csv").write_text("x,y,z,Intensity,other\n1,2,3,7,9\n4,5,6,70000,9\n")

@@ -362,8 +362,7 @@ def _run_memory(args, loading, paths, prog):
         class_names=names,
         segment_id=index,
         attributes=attrs,
-        # a LAS/LAZ input's layout; another format gets the writer's defaults
-        like=scan.header if "point_format" in scan.header else None,
+        like=scan.header,
     )
     centroid, size = segment_geometry(segments)
     write_objects_csv(

@@ -42,6 +42,7 @@ from ._common import (
     add_file_command,
     add_stream_args,
     output_files,
+    read_scan,
     replaceable_folder,
     use_stream,
 )
@@ -113,18 +114,6 @@ def add_parser(sub):
     return p
 
 
-def _read(path):
-    """Points (n, 3), attribute dict, header info (scales/offsets/crs) of a
-    scan in any format :func:`~sklearn_mls.datasets.read_scan` reads."""
-    from ..datasets import read_scan
-
-    try:
-        scan = read_scan(path)
-    except ImportError as exc:  # a .feather sweep without pyarrow
-        raise CLIError(f"{path}: {exc}") from None
-    return scan.points, scan.attributes, scan.header
-
-
 def _write(path, points, ground, labels, attrs, header):
     from ..datasets._io import carried_dimensions, write_las
 
@@ -135,8 +124,7 @@ def _write(path, points, ground, labels, attrs, header):
         classification=np.where(ground, 2, 1).astype(np.uint8),
         segment_id=labels,
         attributes={k: attrs[k] for k in carried_dimensions(header) if k in attrs},
-        # a LAS/LAZ input's layout; another format gets the writer's defaults
-        like=header if "point_format" in header else None,
+        like=header,
     )
 
 
@@ -273,12 +261,9 @@ def _run_memory(args, scan, work, copy, ground_filter, segmenter):
     bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
     t0 = time.perf_counter()
     bar.set_description("read")
-    try:
-        points, attrs, header = _read(scan)
-    except (ValueError, OSError) as exc:
-        raise CLIError(str(exc)) from None
-    if len(points) == 0:
-        raise CLIError(f"{scan}: the scan has no points")
+    # any format read_scan reads; user errors (and an empty scan) are CLIErrors
+    read = read_scan(scan)
+    points, attrs, header = read.points, read.attributes, read.header
     bar.update()
     bar.set_description("ground + segments")
     extra = [k for k in _ATTRS if k in attrs]

@@ -65,7 +65,10 @@ def carried_dimensions(header):
 
 
 def template_header(like):
-    """The laspy header of ``like`` (a path, a header dict or a laspy header)."""
+    """The laspy header of ``like`` (a path, a header dict or a laspy header);
+    ``None`` for the header dict of a scan that is not LAS/LAZ (``path``
+    ``None``, from :func:`~sklearn_mls.datasets.read_scan`): the writer's
+    defaults."""
     if like is None:
         return None
     import laspy
@@ -79,6 +82,8 @@ def template_header(like):
                 "las_header or iter_las_chunks (it has no 'path')."
             )
         like = like["path"]
+        if like is None:
+            return None
     if not isinstance(like, (str, os.PathLike)):
         raise TypeError(f"like= must be a path or a header dict, got {type(like)}.")
     with laspy.open(os.fspath(like)) as reader:

@@ -618,9 +618,10 @@ def read_scan(path):
     scan : sklearn.utils.Bunch
         ``points`` (n, 3) float64, ``attributes`` (dict name -> array),
         ``header`` (dict; for LAS/LAZ the one :func:`read_las` returns, else
-        ``format``, ``point_count``, ``mins``, ``maxs``, ``crs`` (None: the
-        formats carry no CRS, their coordinates are metres) and
-        ``dimensions``), ``class_names``, ``order`` (None) and ``filename``.
+        ``format``, ``path`` (None: no LAS layout to write like),
+        ``point_count``, ``mins``, ``maxs``, ``crs`` (None: the formats carry
+        no CRS, their coordinates are metres) and ``dimensions``),
+        ``class_names``, ``order`` (None) and ``filename``.
 
     Raises
     ------
@@ -670,6 +671,7 @@ def read_scan(path):
     empty = len(points) == 0
     header = dict(
         format=SCAN_FORMATS[suffix],
+        path=None,  # no LAS layout: ``write_las(like=header)`` uses its defaults
         point_count=len(points),
         mins=np.zeros(3) if empty else points.min(axis=0),
         maxs=np.zeros(3) if empty else points.max(axis=0),
