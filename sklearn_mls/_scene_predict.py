@@ -28,6 +28,7 @@ same bytes.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -108,11 +109,40 @@ def _classify(
     return tuple(np.concatenate(p) for p in zip(*parts))
 
 
-def _write_classes(spill, out_scan, labelled, labels, n_kept, chunk_size, verbose):
-    """The scan (read again from ``spill``) with each point's class and
-    segment; returns the class names."""
+def _classified(chunk, labelled, labels, names):
+    """``(points, class index, segment, attributes)`` of a chunk of the scan,
+    as :class:`~sklearn_mls.datasets.LasWriter` takes them."""
     from .datasets import point_class_indices
+
+    index = labelled.segments_of(chunk.start, chunk.stop)
+    ground = labelled.ground[chunk.start : chunk.stop]
+    _, per_point = point_class_indices(ground, index, labels, names)
+    return chunk.points, per_point, index, chunk.attributes
+
+
+def _write_piece(bounds, plan, spill, labelled, labels, names, keep):
+    """The output's points ``bounds[0] .. bounds[1] - 1``, from the scan read
+    again: encoded (a LAS piece written at its place in the output)."""
+    from .datasets._las_pieces import encode_piece, piece_reads
+
+    (a, b), size = bounds, plan.chunk_size
+    chunks = (
+        _classified(chunk, labelled, labels, names)
+        for lo, hi in piece_reads(a, b, size)
+        for chunk in spill.chunks(size, attributes=keep, start=lo, stop=hi)
+    )
+    return encode_piece(plan, a, b, chunks)
+
+
+def _write_classes(
+    spill, out_scan, labelled, labels, n_kept, chunk_size, mapper, verbose
+):  # fmt: skip
+    """The scan (read again from ``spill``) with each point's class and
+    segment, written in pieces through ``mapper`` (the bytes of one
+    :class:`~sklearn_mls.datasets.LasWriter` writing ``chunk_size`` points
+    at a time); returns the class names."""
     from .datasets._io import LasWriter, carried_dimensions
+    from .datasets._las_pieces import LasPieces, piece_ranges
 
     n, header = labelled.n, labelled.header
     n_ground = labelled.ground.count_nonzero(chunk_size)
@@ -123,18 +153,17 @@ def _write_classes(spill, out_scan, labelled, labels, n_kept, chunk_size, verbos
         present.add("unclassified")
     names = sorted(present)
     keep = carried_dimensions(header)
-    with LasWriter(out_scan, class_names=names, like=header) as writer:
-        for chunk in progress(
-            spill.chunks(chunk_size, attributes=keep), verbose=verbose, desc="write"
-        ):
-            a, b = chunk.start, chunk.stop
-            index = labelled.segments_of(a, b)
-            _, per_point = point_class_indices(
-                labelled.ground[a:b], index, labels, names
-            )
-            writer.write(
-                chunk.points, per_point, segment_id=index, attributes=chunk.attributes
-            )
+    writer = LasWriter(out_scan, class_names=names, like=header)
+    if n:  # the layout (the input's scales and offsets): from the first point
+        (first,) = spill.chunks(1, attributes=keep, start=0, stop=1)
+        writer.encode(*_classified(first, labelled, labels, names))
+    pieces = piece_ranges(n, chunk_size, writer.compressed)
+    with LasPieces(writer, chunk_size) as out:
+        done = mapper(
+            _write_piece, pieces, out.plan, spill, labelled, labels, names, keep
+        )
+        for piece in progress(done, verbose=verbose, desc="write", total=len(pieces)):
+            out.add(piece)
     return names, n_ground, n_kept
 
 
@@ -247,7 +276,10 @@ def predict_into(
     from .datasets._las_spill import LasSpill
 
     mapper, close = make_mapper(scheduler, client)
-    spill = LasSpill(path, Path(work) / "records.bin")  # a LAZ scan decoded once
+    work = Path(work).resolve()  # the same path on every worker
+    # the scan's path too: the workers read it again (a LAZ scan: its records
+    # kept in the work folder, decoded once)
+    spill = LasSpill(os.path.abspath(path), work / "records.bin")
     try:
         labelled = label_scan(
             path, ground_filter, clone(segmenter), work,
@@ -266,8 +298,9 @@ def predict_into(
             mapper, verbose,
         )  # fmt: skip
         names, n_ground, n_kept = _write_classes(
-            spill, out_scan, labelled, labels, int(offsets[-1]), chunk_size, verbose
-        )
+            spill, out_scan, labelled, labels, int(offsets[-1]), chunk_size,
+            mapper, verbose,
+        )  # fmt: skip
     finally:
         close()
     return {

@@ -64,6 +64,8 @@ from ._las_classes import (
     class_codes,
 )
 from ._las_layout import LasLayout, carried_dimensions, template_header
+from ._las_records import KERNEL_POINTS as _KERNEL_POINTS
+from ._las_records import fill_record as _fill_record
 from ._textio import read_xyz, write_xyz
 
 __all__ = [
@@ -195,10 +197,6 @@ def _check_las_size(path, header):
             f"truncated: the header declares {header.point_count} points "
             f"({need} bytes) but the file has {have} bytes (about {n_have} points)",
         )
-
-
-#: records of at least this many points go through the compiled kernels
-_KERNEL_POINTS = 1 << 16
 
 
 def _points_of(pts, header):
@@ -414,8 +412,9 @@ def iter_las_chunks(path, chunk_size=1_000_000, attributes="default"):
         yield _chunk_of(pts, header, info, names, start, os.fspath(path))
 
 
-def _record_chunks(path, chunk_size, attributes):
-    """``(laspy header, header dict, names, first point, laspy record)``s."""
+def _record_chunks(path, chunk_size, attributes, start=0, stop=None):
+    """``(laspy header, header dict, names, first point, laspy record)``s of
+    the points ``start .. stop - 1`` (``None``: to the end)."""
     chunk_size = int(chunk_size)
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}.")
@@ -423,7 +422,9 @@ def _record_chunks(path, chunk_size, attributes):
     with _open_checked(path, attributes) as (reader, info, names):
         header = reader.header
         total = int(header.point_count)
-        start = 0
+        total = total if stop is None else min(total, int(stop))
+        if start:
+            reader.seek(start)
         while start < total:
             n = min(chunk_size, total - start)
             try:
@@ -448,70 +449,6 @@ def _chunk_of(pts, header, info, names, start, path):
     chunk = Bunch(points=points, attributes=attrs, start=start, stop=start + len(pts))
     chunk.update(header=info, filename=path)
     return chunk
-
-
-_BLOCK = 1 << 16  # points per block of the coordinate quantisation
-
-
-def _fill_record(rec, pts, values):
-    """Fill a zeroed laspy point record in place, as laspy's setters would.
-
-    ``pts`` (real-world, already range-checked) become ``X, Y, Z`` with
-    laspy's arithmetic, ``round((x - offset) / scale)``, block by block in
-    one reused buffer (laspy's setter re-checks the range and makes three
-    full-size temporaries per axis). Whole fields in ``values`` are cast
-    straight into the record; unsigned bit fields (return number, flags,
-    ...) are OR-ed together per byte, then stored in one pass over the
-    record; signed bit fields and scaled extra dimensions go through laspy's
-    own setter. ``None`` values are skipped.
-    """
-    arr = rec.array
-    if pts is not None and len(pts) >= _KERNEL_POINTS:
-        from ._las_kernels import quantise_points
-
-        quantise_points(
-            np.asarray(pts, dtype=np.float64),
-            np.asarray(rec.offsets, dtype=np.float64),
-            np.asarray(rec.scales, dtype=np.float64),
-            arr["X"], arr["Y"], arr["Z"],
-        )  # fmt: skip
-    elif pts is not None:
-        buf = np.empty(min(len(pts), _BLOCK))
-        for axis, dim in enumerate("XYZ"):
-            off, scale, field = rec.offsets[axis], rec.scales[axis], arr[dim]
-            for a in range(0, len(pts), _BLOCK):
-                b = min(a + _BLOCK, len(pts))
-                out = buf[: b - a]
-                np.subtract(pts[a:b, axis], off, out=out)
-                np.divide(out, scale, out=out)
-                np.round(out, out=out)
-                field[a:b] = out
-    packed = {}  # address of a bit-field byte -> (its view, OR of sub-fields)
-    for name, value in values.items():
-        if value is None:
-            continue
-        view = rec[name]
-        if type(view) is np.ndarray:
-            view[...] = value
-            continue
-        value = np.asarray(value)
-        mask = getattr(view, "bit_mask", None)
-        if (
-            mask is None
-            or value.dtype.kind not in "ub"
-            or value.shape != arr.shape
-            or (value.size and value.max() > view.max_value_allowed)
-        ):
-            rec[name] = value  # laspy's setter (and its OverflowError)
-            continue
-        parent = view.array
-        key = parent.__array_interface__["data"][0]
-        if key not in packed:
-            packed[key] = (parent, np.zeros(parent.shape, parent.dtype))
-        acc = packed[key][1]
-        acc |= value.astype(parent.dtype) << parent.dtype.type(view.lsb)
-    for parent, acc in packed.values():
-        np.bitwise_or(parent, acc, out=parent)
 
 
 _RGB = ("red", "green", "blue")
@@ -606,6 +543,7 @@ class LasWriter:
         self._template = None
         self._layout = None
         self._writer = None
+        self._header = None
         self._schema = None
         self._map = None
         self._lut = None
@@ -708,7 +646,7 @@ class LasWriter:
         has_rgb = any(k in attributes for k in _RGB)
         self._layout = LasLayout(self._template, pf, max_code, has_rgb, self.path)
 
-    def _open(self, bounds, has_seg, fields, new):
+    def _new_header(self, bounds, has_seg, fields, new):
         laspy = _laspy()
         scale, offset = self._scale_offset(bounds)
         extra = []
@@ -747,15 +685,39 @@ class LasWriter:
             header.vlrs.append(WktCoordinateSystemVlr(wkt))
         if layout.point_format >= 6 and layout.has_wkt(header):
             header.global_encoding.wkt = True
-        self._header = header
-        compress = Path(self.path).suffix.lower() == ".laz"
-        self._writer = laspy.open(
-            self.path, mode="w", header=header, do_compress=compress
-        )
+        return header
+
+    @property
+    def compressed(self):
+        """Whether the file is LAZ (its name ends in ``.laz``)."""
+        return Path(self.path).suffix.lower() == ".laz"
+
+    @property
+    def header_(self):
+        """The laspy header of the file, once the first chunk fixed it."""
+        return self._header
+
+    def _open(self):
+        if self._writer is None:
+            self._writer = _laspy().open(
+                self.path, mode="w", header=self._header, do_compress=self.compressed
+            )
 
     # ------------------------------------------------------------------ API
     def write(self, points, classification=None, segment_id=None, attributes=None):
-        """Append a chunk of points.
+        """Append a chunk of points (arguments as for :meth:`encode`)."""
+        rec = self.encode(points, classification, segment_id, attributes)
+        self._open()
+        if rec is not None:
+            self._writer.write_points(rec)
+            self.n_points_ += len(rec)
+
+    def encode(self, points, classification=None, segment_id=None, attributes=None):
+        """The laspy point record of a chunk, checked as :meth:`write`
+        checks it but not written (``None`` for no point).
+
+        The first chunk fixes the layout (``header_``); a writer that only
+        encodes never opens its file and can be sent to other processes.
 
         Parameters
         ----------
@@ -807,14 +769,14 @@ class LasWriter:
                     f"segment_id must be an integer array of shape ({n},), got "
                     f"{seg.dtype} {seg.shape}."
                 )
-        if self._writer is None:
+        if self._header is None:
             if self._map is None:
                 self._setup_classes(classification)
             codes = self._codes(classification, n)
             self._start(pts, codes, attributes)
             fields, extra = self._layout.split_attributes(attributes)
             self._check_range(bounds)
-            self._open(bounds, seg is not None, fields, extra)
+            self._header = self._new_header(bounds, seg is not None, fields, extra)
             self._schema = (seg is not None, tuple(sorted(attributes)))
         else:
             if (seg is not None, tuple(sorted(attributes))) != self._schema:
@@ -828,19 +790,17 @@ class LasWriter:
             fields, extra = self._layout.split_attributes(attributes)
             self._check_range(bounds)
         if n == 0:
-            return
-        laspy = _laspy()
-        rec = laspy.ScaleAwarePointRecord.zeros(n, header=self._header)
+            return None
+        rec = _laspy().ScaleAwarePointRecord.zeros(n, header=self._header)
         values = {"classification": codes, "segment_id": seg, **fields, **extra}
         _fill_record(rec, pts, values)
-        self._writer.write_points(rec)
-        self.n_points_ += n
+        return rec
 
     def _check_range(self, bounds):
         """``bounds``: the per-axis ``(min, max)`` of the chunk, or ``None``."""
         if bounds is None:
             return
-        if self._writer is not None:
+        if self._header is not None:
             scale, offset = self._header.scales, self._header.offsets
         else:
             scale, offset = self._scale_offset(bounds)
@@ -854,12 +814,9 @@ class LasWriter:
 
     def close(self):
         """Finish the file (header counts and bounds are written)."""
-        if self._writer is None:
-            if self._map is None:
-                self._setup_classes(None)
-            empty = np.zeros((0, 3))
-            self._start(empty, np.zeros(0, dtype=np.uint8), {})
-            self._open(None, False, {}, {})
+        if self._header is None:
+            self.encode(np.zeros((0, 3)))
+        self._open()
         if not getattr(self, "_closed", False):
             self._writer.close()
             self._closed = True

@@ -23,7 +23,6 @@ from ._io import (
     _laspy,
     _record_chunks,
     _resolve_attributes,
-    iter_las_chunks,
 )
 
 __all__ = ["LasSpill"]
@@ -83,27 +82,33 @@ class LasSpill:
         if fh is not None:
             self._kept = (header, info, n)
 
-    def chunks(self, chunk_size, attributes="default"):
-        """The chunks of :func:`~sklearn_mls.datasets.iter_las_chunks` again:
-        from ``file`` when the first pass kept the records, else read from
-        the scan."""
+    def chunks(self, chunk_size, attributes="default", start=0, stop=None):
+        """The chunks of :func:`~sklearn_mls.datasets.iter_las_chunks` again,
+        from the point ``start`` to ``stop - 1`` (``None``: the last): from
+        ``file`` when the first pass kept the records, else read from the
+        scan."""
         if self._kept is None:
-            yield from iter_las_chunks(self.path, chunk_size, attributes)
+            for header, info, names, first, pts in _record_chunks(
+                self.path, chunk_size, attributes, start, stop
+            ):
+                yield _chunk_of(pts, header, info, names, first, self.path)
             return
         laspy = _laspy()
         header, info, n = self._kept
         names = _resolve_attributes(attributes, info["dimensions"], self.path)
         dtype = header.point_format.dtype()
         chunk_size = int(chunk_size)
+        stop = n if stop is None else min(n, int(stop))
         with open(self.file, "rb") as fh:
-            for start in range(0, n, chunk_size):
-                count = min(chunk_size, n - start)
+            fh.seek(start * dtype.itemsize)
+            for first in range(start, stop, chunk_size):
+                count = min(chunk_size, stop - first)
                 arr = np.fromfile(fh, dtype=dtype, count=count)
                 if len(arr) != count:
                     raise PointCloudFileError(
-                        str(self.file), f"cut short: {start + len(arr)} of {n} points"
+                        str(self.file), f"cut short: {first + len(arr)} of {n} points"
                     )
                 pts = laspy.ScaleAwarePointRecord(
                     arr, header.point_format, header.scales, header.offsets
                 )
-                yield _chunk_of(pts, header, info, names, start, self.path)
+                yield _chunk_of(pts, header, info, names, first, self.path)
