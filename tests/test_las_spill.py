@@ -83,3 +83,21 @@ def test_an_unfinished_first_pass_keeps_nothing(tmp_path):
     chunks.close()
     assert not spill.spilled
     _same(list(spill.chunks(1000, None)), list(iter_las_chunks(path, 1000, None)))
+
+
+@pytest.mark.parametrize("suffix", [".laz", ".las"])
+def test_chunks_of_a_range_are_those_of_the_whole_scan(tmp_path, suffix):
+    """``chunks(start=, stop=)`` (a worker's piece of the scan) gives the
+    points and attributes of the whole scan's chunks at those places."""
+    path = _scan(tmp_path / f"scan{suffix}")
+    spill = LasSpill(path, tmp_path / "records.bin")
+    whole = list(spill.first_pass(2500, attributes="all"))[0]
+    for start, stop in [(0, 1), (700, 1950), (2400, None), (1000, 9999)]:
+        got = list(spill.chunks(500, attributes="all", start=start, stop=stop))
+        end = 2500 if stop is None else min(stop, 2500)
+        bounds = [(a, min(a + 500, end)) for a in range(start, end, 500)]
+        assert [(c.start, c.stop) for c in got] == bounds
+        for c in got:
+            np.testing.assert_array_equal(c.points, whole.points[c.start : c.stop])
+            for k, v in whole.attributes.items():
+                np.testing.assert_array_equal(c.attributes[k], v[c.start : c.stop])

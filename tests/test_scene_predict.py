@@ -30,6 +30,7 @@ def files(tmp_path_factory):
     scene = make_street_scene(length=20.0, random_state=3)
     scan = root / "scene.laz"
     write_las(scan, scene.points, classification=scene.labels)
+    write_las(root / "scene.las", scene.points, classification=scene.labels)
     save_model(model, root / "model.skmls")
     return {"root": root, "scan": scan, "model": model}
 
@@ -38,10 +39,34 @@ def _estimators(tile_size="auto"):
     return GroundFilter(tile_size=tile_size), ConnectedComponentSegmenter()
 
 
-def _predict(files, out, tile_size="auto", **kw):
+def _predict(files, out, tile_size="auto", scan=None, **kw):
     gf, seg = _estimators(tile_size)
-    res = predict_las(files["scan"], out, files["model"], gf, seg, **kw)
+    res = predict_las(scan or files["scan"], out, files["model"], gf, seg, **kw)
     return res, out.read_bytes()
+
+
+def _one_writer(scan, out, ref, names, chunk_size):
+    """``out`` as one LasWriter writes it, chunk after chunk, from the scan
+    and the classes and segments ``out`` holds."""
+    from sklearn_mls.datasets import (
+        LasWriter,
+        carried_dimensions,
+        iter_las_chunks,
+        read_las,
+    )
+    from sklearn_mls.datasets._io import class_codes
+
+    done = read_las(out, attributes=["classification", "segment_id"]).attributes
+    index = np.zeros(256, dtype=np.int64)
+    for i, name in enumerate(names):
+        index[class_codes(names)[name]] = i
+    classes, segments = index[done["classification"]], done["segment_id"]
+    with LasWriter(ref, class_names=names, like=scan) as w:
+        for c in iter_las_chunks(scan, chunk_size, attributes="all"):
+            keep = {k: c.attributes[k] for k in carried_dimensions(c.header)}
+            a, b = c.start, c.stop
+            w.write(c.points, classes[a:b], segments[a:b], keep)
+    return ref.read_bytes()
 
 
 def test_batches_bound_segments_and_points():
@@ -69,6 +94,38 @@ def test_predict_las_classifies_every_segment_in_small_batches(files, tmp_path):
     )
     assert res["n_points"].sum() == res["segment_points"]
     assert not [p for p in tmp_path.iterdir() if ".mls-partial-" in p.name]
+
+
+@pytest.mark.parametrize("scan, suffix", [("scene.laz", ".las"), ("scene.las", ".laz")])
+def test_pieces_give_the_bytes_of_one_writer(files, tmp_path, scan, suffix):
+    """The output, written in pieces (LAZ: whole LAZ chunks, crossed by the
+    chunks of 12 345 points), is the file one LasWriter writes chunk after
+    chunk; the inputs are untouched."""
+    scan = files["root"] / scan
+    before = scan.read_bytes()
+    out = tmp_path / f"out{suffix}"
+    res, data = _predict(files, out, scan=scan, chunk_size=12_345)
+    ref = _one_writer(scan, out, tmp_path / f"ref{suffix}", res["class_names"], 12_345)
+    assert data == ref
+    assert scan.read_bytes() == before
+
+
+def test_an_error_while_writing_leaves_no_output(files, tmp_path, monkeypatch):
+    """A piece that fails after others were written: no output, no partial
+    file, no work folder."""
+    from sklearn_mls.datasets import _las_pieces
+
+    encode = _las_pieces.encode_piece
+
+    def failing(plan, start, stop, chunks):
+        if start:
+            raise RuntimeError("disk full")
+        return encode(plan, start, stop, chunks)
+
+    monkeypatch.setattr(_las_pieces, "encode_piece", failing)
+    with pytest.raises(RuntimeError, match="disk full"):
+        _predict(files, tmp_path / "out.las", chunk_size=100_000)
+    assert list(tmp_path.iterdir()) == []
 
 
 def _unclassified(path):
@@ -116,24 +173,58 @@ def cluster():
         yield c
 
 
-@pytest.mark.parametrize("tile_size", ["auto", 8])
+@pytest.mark.parametrize("tile_size, suffix", [("auto", ".laz"), (8, ".las")])
 def test_dask_cluster_gives_the_bytes_of_one_process(
-    files, tmp_path, cluster, tile_size
+    files, tmp_path, cluster, tile_size, suffix
 ):
-    """Ground buckets (``auto``: one raster) or tiles (8 cells), components
-    and batches of segments on two worker processes: the same LAS bytes and
-    per-segment results as in this process."""
-    res, data = _predict(files, tmp_path / "local.laz", tile_size, batch_size=2)
+    """Ground buckets (``auto``: one raster) or tiles (8 cells), components,
+    batches of segments and the output's pieces (six; LAZ compressed on
+    the workers, LAS written there in place) on two worker processes: the
+    same bytes and per-segment results as in this process."""
+    kw = {"batch_size": 2, "chunk_size": 100_000}
+    res, data = _predict(files, tmp_path / f"local{suffix}", tile_size, **kw)
     dres, ddata = _predict(
         files,
-        tmp_path / "dask.laz",
+        tmp_path / f"dask{suffix}",
         tile_size,
-        batch_size=2,
         scheduler=cluster.scheduler_address,
+        **kw,
     )
     assert ddata == data
     for k in ("labels", "probability", "rule", "centroid", "size", "n_points"):
         np.testing.assert_array_equal(dres[k], res[k])
+
+
+def test_an_error_on_a_worker_leaves_no_output(files, tmp_path, cluster):
+    """A piece that fails on a worker while others are written there into
+    the LAS output: the error reaches the caller and nothing is left."""
+    distributed = pytest.importorskip("dask.distributed")
+
+    def break_writing():  # run on each worker
+        from sklearn_mls.datasets import _las_pieces
+
+        encode = _las_pieces.__dict__.setdefault("_kept", _las_pieces.encode_piece)
+
+        def failing(plan, start, stop, chunks):
+            if start:
+                raise RuntimeError("worker disk full")
+            return encode(plan, start, stop, chunks)
+
+        _las_pieces.encode_piece = failing
+
+    def mend_writing():
+        from sklearn_mls.datasets import _las_pieces
+
+        _las_pieces.encode_piece = _las_pieces.__dict__.pop("_kept")
+
+    with distributed.Client(cluster) as client:
+        client.run(break_writing)
+        try:
+            with pytest.raises(RuntimeError, match="worker disk full"):
+                _predict(files, tmp_path / "out.las", chunk_size=100_000, client=client)
+        finally:
+            client.run(mend_writing)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_cli_scheduler_gives_the_bytes_of_one_process(files, tmp_path, cluster):

@@ -503,6 +503,9 @@ class LasWriter:
         Points written so far.
     class_table_ : dict of {int: str}
         The code -> label table stored in the file.
+    header_ : laspy.LasHeader or None
+        The file's layout, once the first chunk (:meth:`write` or
+        :meth:`encode`) fixed it.
 
     Examples
     --------
@@ -694,7 +697,6 @@ class LasWriter:
 
     @property
     def header_(self):
-        """The laspy header of the file, once the first chunk fixed it."""
         return self._header
 
     def _open(self):
@@ -706,7 +708,7 @@ class LasWriter:
     # ------------------------------------------------------------------ API
     def write(self, points, classification=None, segment_id=None, attributes=None):
         """Append a chunk of points (arguments as for :meth:`encode`)."""
-        rec = self.encode(points, classification, segment_id, attributes)
+        rec = self._encode(points, classification, segment_id, attributes)
         self._open()
         if rec is not None:
             self._writer.write_points(rec)
@@ -731,6 +733,9 @@ class LasWriter:
         attributes : dict of {str: array-like}, default=None
             Further dimensions; the same names in every chunk.
         """
+        return self._encode(points, classification, segment_id, attributes)
+
+    def _encode(self, points, classification, segment_id, attributes):
         pts = np.asarray(points, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] < 3:
             raise ValueError(
@@ -815,7 +820,7 @@ class LasWriter:
     def close(self):
         """Finish the file (header counts and bounds are written)."""
         if self._header is None:
-            self.encode(np.zeros((0, 3)))
+            self._encode(np.zeros((0, 3)), None, None, None)
         self._open()
         if not getattr(self, "_closed", False):
             self._writer.close()

@@ -122,7 +122,7 @@ class LasLayout:
                     f"(LAS {version}), with the same fields (scan_angle_rank "
                     "becomes scan_angle).",
                     LasFormatWarning,
-                    stacklevel=4,
+                    stacklevel=5,  # the caller of LasWriter.write
                 )
                 pf, version = new, "1.4"
         else:
