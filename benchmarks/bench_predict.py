@@ -25,6 +25,11 @@ Measured in the same run:
   by this script) on the 5 (``--quick``) or 10 million point scan: wall
   time, the command's and the workers' peak memory, and whether its LAS and
   CSV are byte for byte those of the single-process ``--stream on`` run.
+  The ground filter, the components, the classification and the writing of
+  the output run on the workers (each piece of the output encoded, and for
+  LAZ compressed, on a worker; the client assembles them in order).
+  ``--dask-only N`` runs these rows alone, on a scan of ``N`` points, with
+  LAZ and LAS output (``results/predict_dask.*``).
 
 The model is the command line's default, trained on simulated objects:
 ``python -m sklearn_mls simulate objects`` + ``python -m sklearn_mls train``.
@@ -39,7 +44,8 @@ bytes, and the start-up of each (importing the command line, loading the
 model, the heavy packages imported by then).
 
 Run: ``python benchmarks/bench_predict.py [--quick | --full] [--reference
-DIR]`` (``--full``, the default, takes about half an hour on two cores).
+DIR]`` (``--full``, the default, takes about half an hour on two cores), or
+``python benchmarks/bench_predict.py --dask-only 2000000`` (minutes).
 """
 
 from __future__ import annotations
@@ -406,16 +412,13 @@ def scans_points(path):
     return int(las_header(path)["point_count"])
 
 
-def dask_rows(scan, model, tmp, workers=(1, 2)):
-    """``predict --scheduler`` on LocalClusters of 1 and 2 worker processes;
-    outputs compared byte for byte with the single-process streamed run."""
+def dask_rows(scan, model, tmp, refs, workers=(1, 2)):
+    """``predict --scheduler`` on LocalClusters of 1 and 2 worker processes,
+    one output per suffix of ``refs`` (``{".laz": path}``: the
+    single-process ``--stream on`` output of the same scan, compared byte
+    for byte with the cluster's output and CSV)."""
     from dask.distributed import Client, LocalCluster
 
-    ref = tmp / f"out_{scan.stem.split('_')[-1]}_on.laz"
-    ref_bytes = (
-        ref.read_bytes(),
-        ref.with_name(ref.stem + "_objects.csv").read_bytes(),
-    )
     rows = []
     for w in workers:
         with (
@@ -427,24 +430,95 @@ def dask_rows(scan, model, tmp, workers=(1, 2)):
             ) as cluster,
             Client(cluster) as client,
         ):
-            out = tmp / f"dask_{w}.laz"
-            argv = ["predict", str(scan), "--model", str(model), "-o", str(out), "-q"]
-            r = _cli(argv + ["--scheduler", cluster.scheduler_address])
-            worker_peak = client.run(peak_rss_gib)
-            got = (
-                out.read_bytes(),
-                out.with_name(out.stem + "_objects.csv").read_bytes(),
-            )
-            r.update(
-                points=scans_points(scan),
-                workers=w,
-                worker_peak_rss_gib=max(worker_peak.values()),
-                same_las_bytes=got[0] == ref_bytes[0],
-                same_csv_bytes=got[1] == ref_bytes[1],
-            )
-        rows.append(r)
-        print(r, flush=True)
+            for suffix, ref in refs.items():
+                out = tmp / f"dask_{w}{suffix}"
+                argv = ["predict", str(scan), "--model", str(model), "-q", "-o"]
+                r = _cli(argv + [str(out), "--scheduler", cluster.scheduler_address])
+                worker_peak = client.run(peak_rss_gib)
+                got = _outputs(out)
+                want = _outputs(ref, keep=True)
+                r.update(
+                    points=scans_points(scan),
+                    workers=w,
+                    output=suffix[1:].upper(),
+                    worker_peak_rss_gib=max(worker_peak.values()),
+                    same_las_bytes=got[0] == want[0],
+                    same_csv_bytes=got[1] == want[1],
+                )
+                rows.append(r)
+                print(r, flush=True)
     return rows
+
+
+def _dask_md(single, drows):
+    """The dask section: ``single`` the single-process ``--stream on`` run
+    of each output format (``{"LAZ": run}``)."""
+    md = [f"## Out of core on a dask cluster ({drows[0]['points']:,} points)", ""]
+    md.append(
+        "`predict --scheduler ADDRESS` against a `LocalCluster` of "
+        "single-threaded worker processes on this machine, a fresh one per "
+        "worker count (cold: each worker imports the package and loads the "
+        "compiled kernels on its first task); peak GiB of the command (client) "
+        "and of the largest worker; bytes compared with the single-process "
+        "`--stream on` output of the same scan and format. The ground filter, "
+        "the components, the classification and the writing run on the "
+        "workers: each piece of the output (about `--chunk-size` points) is "
+        "read again, encoded and, for LAZ, compressed on a worker (whole LAZ "
+        "chunks; the client appends them and writes the header and chunk "
+        "table), for LAS written by the worker into the output in place. The "
+        "client still spills and gathers the scan."
+    )
+    md.append("")
+    md.append(
+        "| run | output | seconds | vs one process | command peak GiB "
+        "| worker peak GiB | same LAS bytes | same CSV bytes |"
+    )
+    md.append("|---|---|---:|---:|---:|---:|---|---|")
+    for fmt, one in single.items():
+        md.append(
+            f"| one process | {fmt} | {one['seconds']:.1f} | 1.00x | "
+            f"{one['peak_rss_gib']:.2f} | - | - | - |"
+        )
+    for r in drows:
+        t1 = single[r["output"]]["seconds"]
+        md.append(
+            f"| dask, {r['workers']} worker{'s' * (r['workers'] > 1)} | "
+            f"{r['output']} | {r['seconds']:.1f} | {r['seconds'] / t1:.2f}x | "
+            f"{r['peak_rss_gib']:.2f} | {r['worker_peak_rss_gib']:.2f} | "
+            f"{r['same_las_bytes']} | {r['same_csv_bytes']} |"
+        )
+    md.append("")
+    return md
+
+
+def dask_only(n):
+    """The dask rows alone on a scan of ``n`` points, LAZ and LAS output,
+    each beside the single-process ``--stream on`` run of the same output."""
+    info = print_machine()
+    results = {"machine": info, "points": n}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        model, results["model"] = train_default_model(tmp)
+        scan = make_scans(tmp, [n])[n][0]
+        single, refs = {}, {}
+        for suffix in (".laz", ".las"):
+            refs[suffix] = tmp / f"one_process{suffix}"
+            argv = ["predict", str(scan), "--model", str(model), "-q"]
+            r = _cli(argv + ["--stream", "on", "-o", str(refs[suffix])])
+            single[suffix[1:].upper()] = r
+            print(r, flush=True)
+        results["one_process"] = single
+        results["dask"] = dask_rows(scan, model, tmp, refs)
+    md = [f"# `sklearn-mls predict` on a dask cluster ({n:,} points)", ""]
+    md.append(
+        f"Machine: {info['processor']}, {info['cpu_count']} CPUs. Default "
+        "model; the scan is the simulated street of `bench_predict.py` (LAZ "
+        "in). `python benchmarks/bench_predict.py --dask-only N`."
+    )
+    md.append("")
+    md = "\n".join(md + _dask_md(single, results["dask"])) + "\n"
+    save_results("predict_dask", results, md)
+    return results
 
 
 def _reference_md(rows, boot, reference):
@@ -563,37 +637,7 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
             for r in rows
             if r["points"] == drows[0]["points"] and r["format"] == "LAZ"
         )
-        md.append(f"## Out of core on a dask cluster ({drows[0]['points']:,} points)")
-        md.append("")
-        md.append(
-            "`predict --scheduler ADDRESS` against a `LocalCluster` of "
-            "single-threaded worker processes on this machine, a fresh one per "
-            "row (cold: each worker imports the package and loads the compiled "
-            "kernels on its first task); peak GiB of the command (client) and of "
-            "the largest worker; bytes compared with the single-process "
-            "`--stream on` output of the same scan. The client still spills, "
-            "gathers and writes the scan: only the ground filter, the "
-            "components and the classification run on the workers."
-        )
-        md.append("")
-        md.append(
-            "| run | seconds | vs one process | command peak GiB | worker peak GiB "
-            "| same LAS bytes | same CSV bytes |"
-        )
-        md.append("|---|---:|---:|---:|---:|---|---|")
-        t1 = single["stream_on"]["seconds"]
-        md.append(
-            f"| one process | {t1:.1f} | 1.00x | "
-            f"{single['stream_on']['peak_rss_gib']:.2f} | - | - | - |"
-        )
-        for r in drows:
-            md.append(
-                f"| dask, {r['workers']} worker{'s' * (r['workers'] > 1)} | "
-                f"{r['seconds']:.1f} | {r['seconds'] / t1:.2f}x | "
-                f"{r['peak_rss_gib']:.2f} | {r['worker_peak_rss_gib']:.2f} | "
-                f"{r['same_las_bytes']} | {r['same_csv_bytes']} |"
-            )
-        md.append("")
+        md += _dask_md({"LAZ": single["stream_on"]}, drows)
     return "\n".join(md) + "\n"
 
 
@@ -634,7 +678,8 @@ def main(quick: bool = False, reference=None, repeat=1) -> dict:
         except ImportError:
             print("dask.distributed missing: no dask rows")
         else:
-            drows = dask_rows(scans[dask_n][0], model, tmp)
+            ref = tmp / f"out_{dask_n}_on.laz"  # kept by whole_command
+            drows = dask_rows(scans[dask_n][0], model, tmp, {".laz": ref})
         results["dask"] = drows
     md = _markdown(info, train, prof, rows, drows, quick, boot, reference)
     save_results("predict_quick" if quick else "predict", results, md)
@@ -664,7 +709,20 @@ if __name__ == "__main__":
         metavar="N",
         help="run each whole command N times, interleaved; the fastest is kept",
     )
+    ap.add_argument(
+        "--dask-only",
+        type=int,
+        default=None,
+        metavar="N",
+        help=(
+            "only the dask rows (1 and 2 workers, LAZ and LAS output) on a scan "
+            "of N points, into results/predict_dask.*"
+        ),
+    )
     a = ap.parse_args()
+    if a.dask_only:
+        dask_only(a.dask_only)
+        sys.exit(0)
     ref = None
     if a.reference:
         root = Path(a.reference).resolve()
