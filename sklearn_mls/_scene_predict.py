@@ -14,16 +14,25 @@ point by point) while its memory stays bounded whatever the scan's size:
    and put in file order within each segment, as in memory;
    only the per-segment results (class, probability, rule, centroid, size)
    stay in memory;
-4. the scan is read again, chunk by chunk (a LAZ scan from its raw records,
-   kept in the work folder by the first reading: it is decoded once), and
-   written out with each point's class and ``segment_id``.
+4. the output is written in pieces of about ``chunk_size`` points (for a
+   LAZ output, whole LAZ chunks of 50 000 points): each reads its part of
+   the scan again (a LAZ scan from its raw records, kept in the work folder
+   by the first reading: it is decoded once) and encodes it with each
+   point's class and ``segment_id``; a LAS piece is written into the output
+   at its place, a LAZ piece compressed and appended in order, and the
+   header (counts, bounds, chunk table) is finished last
+   (:mod:`sklearn_mls.datasets._las_pieces`), with the bytes one writer
+   would give.
 
 Every independent piece of work (the ground filter's buckets or tiles, the
-buckets' components, the batches of segments) goes through a *mapper*
-(:mod:`sklearn_mls.utils._dask`): in this process, or on the workers of a
-``dask.distributed`` cluster (``scheduler=`` or ``client=``) that share the
-work folder's file system. Results are assembled in order, so both give the
-same bytes.
+buckets' components, the batches of segments, the pieces of the output)
+goes through a *mapper* (:mod:`sklearn_mls.utils._dask`): in this process,
+or on the workers of a ``dask.distributed`` cluster (``scheduler=`` or
+``client=``). The workers must see the work folder, the output's folder (a
+LAS piece is written there; the output is a temporary beside it until it
+is complete) and an uncompressed scan at the same paths. Results are
+assembled in order, so both give the same bytes; an error anywhere leaves
+no output.
 """
 
 from __future__ import annotations
@@ -210,7 +219,8 @@ def predict_las(
     min_probability : float in [0, 1], default=None
         As for :func:`~sklearn_mls.classify_segments`.
     chunk_size : int, default=2_000_000
-        Points read at a time.
+        Points read at a time; the output is written in pieces of about as
+        many points.
     bucket_size : float, default=50.0
         Edge of the spill buckets, in metres.
     batch_size : int, default=2048
@@ -225,8 +235,10 @@ def predict_las(
         dask cluster's workers must see it at the same path.
     scheduler : str, default=None
         Address of a ``dask.distributed`` scheduler: the ground filter's
-        buckets or tiles, the buckets' components and the batches of
-        segments run on its workers (same outputs).
+        buckets or tiles, the buckets' components, the batches of segments
+        and the pieces of the output run on its workers (same outputs); they
+        must see the work folder, the folder of ``out_scan`` and a LAS
+        ``path`` at the same paths.
     client : dask.distributed.Client, default=None
         An open client, instead of ``scheduler``.
     verbose : int, default=0
