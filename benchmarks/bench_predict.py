@@ -491,32 +491,67 @@ def _dask_md(single, drows):
     return md
 
 
-def dask_only(n):
+def dask_only(n, reference=None):
     """The dask rows alone on a scan of ``n`` points, LAZ and LAS output,
-    each beside the single-process ``--stream on`` run of the same output."""
+    each beside the single-process ``--stream on`` run of the same output;
+    with ``reference`` (``{"root", "label"}`` of a checkout, e.g. the main
+    branch) also its single-process run, just before, bytes compared."""
     info = print_machine()
-    results = {"machine": info, "points": n}
+    results = {"machine": info, "points": n, "reference": reference}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         model, results["model"] = train_default_model(tmp)
         scan = make_scans(tmp, [n])[n][0]
-        single, refs = {}, {}
+        single, refs, others = {}, {}, {}
+        argv = ["predict", str(scan), "--model", str(model), "-q", "--stream", "on"]
         for suffix in (".laz", ".las"):
+            fmt = suffix[1:].upper()
+            if reference:
+                ref_out = tmp / f"reference{suffix}"
+                others[fmt] = _cli(argv + ["-o", str(ref_out)], root=reference["root"])
             refs[suffix] = tmp / f"one_process{suffix}"
-            argv = ["predict", str(scan), "--model", str(model), "-q"]
-            r = _cli(argv + ["--stream", "on", "-o", str(refs[suffix])])
-            single[suffix[1:].upper()] = r
-            print(r, flush=True)
-        results["one_process"] = single
+            single[fmt] = _cli(argv + ["-o", str(refs[suffix])])
+            if reference:
+                got, want = _outputs(ref_out), _outputs(refs[suffix], keep=True)
+                others[fmt].update(
+                    same_las_bytes=got[0] == want[0], same_csv_bytes=got[1] == want[1]
+                )
+            print(single[fmt], others.get(fmt), flush=True)
+        results["one_process"], results["reference_one_process"] = single, others
         results["dask"] = dask_rows(scan, model, tmp, refs)
     md = [f"# `sklearn-mls predict` on a dask cluster ({n:,} points)", ""]
     md.append(
         f"Machine: {info['processor']}, {info['cpu_count']} CPUs. Default "
         "model; the scan is the simulated street of `bench_predict.py` (LAZ "
-        "in). `python benchmarks/bench_predict.py --dask-only N`."
+        "in). `python benchmarks/bench_predict.py --dask-only N "
+        "[--reference DIR]`."
     )
     md.append("")
-    md = "\n".join(md + _dask_md(single, results["dask"])) + "\n"
+    md += _dask_md(single, results["dask"])
+    if reference:
+        md.append(
+            f"Single process, {reference['label']} (run just before this "
+            "package's, same scan and model; bytes compared with this "
+            "package's single-process output):"
+        )
+        md.append("")
+        md.append(
+            "| package | output | seconds | peak GiB | same LAS bytes | same CSV bytes |"
+        )
+        md.append("|---|---|---:|---:|---|---|")
+        for fmt, r in others.items():
+            one = single[fmt]
+            md.append(
+                f"| this | {fmt} | {one['seconds']:.1f} | {one['peak_rss_gib']:.2f} "
+                "| - | - |"
+            )
+            md.append(
+                f"| {reference['label']} | {fmt} | {r['seconds']:.1f} | "
+                f"{r['peak_rss_gib']:.2f} | {r['same_las_bytes']} | "
+                f"{r['same_csv_bytes']} |"
+            )
+        md.append("")
+    md = "\n".join(md) + "\n"
     save_results("predict_dask", results, md)
     return results
 
@@ -720,9 +755,6 @@ if __name__ == "__main__":
         ),
     )
     a = ap.parse_args()
-    if a.dask_only:
-        dask_only(a.dask_only)
-        sys.exit(0)
     ref = None
     if a.reference:
         root = Path(a.reference).resolve()
@@ -732,4 +764,7 @@ if __name__ == "__main__":
             text=True,
         ).stdout.strip()
         ref = {"root": str(root), "label": f"{root.name}-{head}" if head else root.name}
-    main(a.quick, ref, a.repeat)
+    if a.dask_only:
+        dask_only(a.dask_only, ref)
+    else:
+        main(a.quick, ref, a.repeat)
