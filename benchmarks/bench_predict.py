@@ -460,7 +460,9 @@ def _dask_md(single, drows):
         "worker count (cold: each worker imports the package and loads the "
         "compiled kernels on its first task); peak GiB of the command (client) "
         "and of the largest worker; bytes compared with the single-process "
-        "`--stream on` output of the same scan and format. The ground filter, "
+        "`--stream on` output of the same scan and format; CPU seconds of the "
+        "command's own process (its threads included, not the workers'). The "
+        "ground filter, "
         "the components, the classification and the writing run on the "
         "workers: each piece of the output (about `--chunk-size` points) is "
         "read again, encoded and, for LAZ, compressed on a worker (whole LAZ "
@@ -470,21 +472,22 @@ def _dask_md(single, drows):
     )
     md.append("")
     md.append(
-        "| run | output | seconds | vs one process | command peak GiB "
-        "| worker peak GiB | same LAS bytes | same CSV bytes |"
+        "| run | output | seconds | vs one process | command CPU s "
+        "| command peak GiB | worker peak GiB | same LAS bytes | same CSV bytes |"
     )
-    md.append("|---|---|---:|---:|---:|---:|---|---|")
+    md.append("|---|---|---:|---:|---:|---:|---:|---|---|")
     for fmt, one in single.items():
         md.append(
             f"| one process | {fmt} | {one['seconds']:.1f} | 1.00x | "
-            f"{one['peak_rss_gib']:.2f} | - | - | - |"
+            f"{one['cpu_s']:.1f} | {one['peak_rss_gib']:.2f} | - | - | - |"
         )
     for r in drows:
         t1 = single[r["output"]]["seconds"]
         md.append(
             f"| dask, {r['workers']} worker{'s' * (r['workers'] > 1)} | "
             f"{r['output']} | {r['seconds']:.1f} | {r['seconds'] / t1:.2f}x | "
-            f"{r['peak_rss_gib']:.2f} | {r['worker_peak_rss_gib']:.2f} | "
+            f"{r['cpu_s']:.1f} | {r['peak_rss_gib']:.2f} | "
+            f"{r['worker_peak_rss_gib']:.2f} | "
             f"{r['same_las_bytes']} | {r['same_csv_bytes']} |"
         )
     md.append("")
@@ -536,18 +539,19 @@ def dask_only(n, reference=None):
         )
         md.append("")
         md.append(
-            "| package | output | seconds | peak GiB | same LAS bytes | same CSV bytes |"
+            "| package | output | seconds | CPU s | peak GiB | same LAS bytes "
+            "| same CSV bytes |"
         )
-        md.append("|---|---|---:|---:|---|---|")
+        md.append("|---|---|---:|---:|---:|---|---|")
         for fmt, r in others.items():
             one = single[fmt]
             md.append(
-                f"| this | {fmt} | {one['seconds']:.1f} | {one['peak_rss_gib']:.2f} "
-                "| - | - |"
+                f"| this | {fmt} | {one['seconds']:.1f} | {one['cpu_s']:.1f} | "
+                f"{one['peak_rss_gib']:.2f} | - | - |"
             )
             md.append(
                 f"| {reference['label']} | {fmt} | {r['seconds']:.1f} | "
-                f"{r['peak_rss_gib']:.2f} | {r['same_las_bytes']} | "
+                f"{r['cpu_s']:.1f} | {r['peak_rss_gib']:.2f} | {r['same_las_bytes']} | "
                 f"{r['same_csv_bytes']} |"
             )
         md.append("")
