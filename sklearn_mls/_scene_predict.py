@@ -145,11 +145,12 @@ def _write_piece(bounds, plan, spill, labelled, labels, names, keep):
 
 def _write_classes(
     spill, out_scan, labelled, labels, n_kept, chunk_size, mapper, verbose
-):  # fmt: skip
+):
     """The scan (read again from ``spill``) with each point's class and
     segment, written in pieces through ``mapper`` (the bytes of one
     :class:`~sklearn_mls.datasets.LasWriter` writing ``chunk_size`` points
-    at a time); returns the class names."""
+    at a time); returns the class names and the ground and segment point
+    counts."""
     from .datasets._io import LasWriter, carried_dimensions
     from .datasets._las_pieces import LasPieces, piece_ranges
 
