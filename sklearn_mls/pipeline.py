@@ -363,13 +363,13 @@ def make_transfer_classifier(
         from ._open_set import OpenSetClassifier
 
         methods = None if method == "auto" else [method.replace("-", "_")]
-        # every candidate's model carries both rules of the model ``train``
-        # builds without a target: the probability rule and the novelty rule
-        # (fitted on the samples each candidate trains on: a target far from
-        # the source is not novel while it is near its own labelled samples)
+        # every candidate's model carries the probability rule of the model
+        # ``train`` builds without a target; not its novelty rule: a target
+        # far from the source (airborne -> mobile) would be novel throughout
         base = OpenSetClassifier(
             make_classifier("auto", random_state=random_state, n_jobs=n_jobs),
             min_probability=0.25,
+            novelty=None,
             random_state=random_state,
         )
         final = DomainAdaptiveClassifier(

@@ -213,7 +213,7 @@ def test_transfer_models_carry_the_probability_rule():
     guard = model[-1]
     assert isinstance(guard, DomainAdaptiveClassifier)
     assert isinstance(guard.estimator, OpenSetClassifier)
-    assert guard.estimator.novelty == "knn"  # both rules of ``train``'s model
+    assert guard.estimator.novelty is None
     assert guard.estimator.min_probability == 0.25
     assert not hasattr(guard, "predict_with_rule")  # not fitted yet
     with sklearn.config_context(enable_metadata_routing=True):
@@ -221,12 +221,8 @@ def test_transfer_models_carry_the_probability_rule():
     assert isinstance(guard.best_estimator_, OpenSetClassifier)
     labels, proba, rule = classify_segments(model, Xt)
     np.testing.assert_allclose(proba, model.predict_proba(Xt).max(axis=1))
-    assert set(rule) <= {"classifier", "min_probability", "novelty"}
+    assert set(rule) <= {"classifier", "min_probability"}
     assert np.array_equal(labels == "unknown", rule != "classifier")
-    # the target's own labelled segments are not novel; a 40 m "car" is
-    assert "novelty" not in set(rule)
-    huge = SegmentArray.from_list([Xt[0] * 20.0])
-    assert classify_segments(model, huge)[2].tolist() == ["novelty"]
     # a threshold above every probability: every segment is rejected by it
     model.set_params(domainadaptiveclassifier__estimator__min_probability=1.0)
     with sklearn.config_context(enable_metadata_routing=True):
