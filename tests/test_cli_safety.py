@@ -241,18 +241,18 @@ def test_predict_full_disk_keeps_earlier_outputs(work, capsys, monkeypatch, stre
 
 
 def test_predict_full_disk_in_the_las_writer(work, capsys, monkeypatch):
-    from sklearn_mls.datasets import _io
+    from sklearn_mls.datasets import _las_pieces
 
     root = work["root"]
     before = _snapshot(root)
-    real = _io.LasWriter.write
+    real = _las_pieces.LasPieces.add
 
-    def write(self, *args, **kwargs):
-        real(self, *args, **kwargs)
-        if Path(self.path).parent == root:  # the final output, not a work file
+    def add(self, piece):  # the streamed output is written in pieces
+        real(self, piece)
+        if Path(self.plan.path).parent == root:  # the final output's temporary
             _enospc()
 
-    monkeypatch.setattr(_io.LasWriter, "write", write)
+    monkeypatch.setattr(_las_pieces.LasPieces, "add", add)
     argv = ["--stream", "on", "--chunk-size", "50000"]
     assert _predict(work, root / "out.las", *argv) == 2
     assert "No space left on device" in capsys.readouterr().err
@@ -303,6 +303,15 @@ def write(self, *args, **kwargs):
         Path(os.environ["MLS_MARK"]).touch()
         time.sleep(120)
 _io.LasWriter.write = write
+from sklearn_mls.datasets import _las_pieces
+real_add = _las_pieces.LasPieces.add
+def add(self, piece):  # the out-of-core output is written in pieces
+    real_add(self, piece)
+    if os.environ["MLS_MATCH"] in str(self.plan.path):
+        self._fh.flush()
+        Path(os.environ["MLS_MARK"]).touch()
+        time.sleep(120)
+_las_pieces.LasPieces.add = add
 from sklearn_mls._cli import main
 sys.exit(main(sys.argv[1:]))
 """
