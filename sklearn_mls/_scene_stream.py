@@ -39,6 +39,7 @@ refused before the scan is read.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -53,10 +54,17 @@ from ._components import (
 from ._ground import fit_predict_buckets
 from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
-from .utils._dask import local_map
+from .utils._dask import local_map, make_mapper
 from .utils._progress import progress
 
-__all__ = ["segment_las", "label_scan", "ScanLabels", "DiskVector"]
+__all__ = [
+    "segment_las",
+    "label_scan",
+    "ScanLabels",
+    "DiskVector",
+    "piece_chunks",
+    "write_pieces",
+]
 
 _RECORD = np.dtype([("x", "f8"), ("y", "f8"), ("z", "f8"), ("i", "i8")])
 
@@ -133,13 +141,6 @@ def _positions(seg, offsets):
             out[i] = offsets[s]
             offsets[s] += 1
     return out
-
-
-def _disk_array(path, shape, dtype=np.float64):
-    """A zeroed array backed by a ``.npy`` file (in memory when empty)."""
-    if 0 in shape:
-        return np.zeros(shape, dtype=dtype)
-    return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
 
 
 class DiskVector:
@@ -234,6 +235,12 @@ class DiskVector:
             m.flush()
             del m
 
+    def array(self):
+        """The whole array, memory-mapped read-only (in memory when empty)."""
+        if 0 in self.shape:
+            return np.zeros(self.shape, dtype=self.dtype)
+        return np.load(self.path, mmap_mode="r")
+
     def count_nonzero(self, block=1 << 22):
         """Non-zero entries, read in blocks of rows."""
         return int(
@@ -326,6 +333,8 @@ def segment_las(
     chunk_size=2_000_000,
     bucket_size=50.0,
     work_dir=None,
+    scheduler=None,
+    client=None,
     verbose=0,
 ):
     """Ground filter and segment a LAS/LAZ scan out of core.
@@ -358,7 +367,16 @@ def segment_las(
     work_dir : path-like, default=None
         Folder in which the work folder of the spill files is made (the
         folder of ``out_segments`` by default); the work folder is removed at
-        the end.
+        the end. A dask cluster's workers must see it at the same path.
+    scheduler : str, default=None
+        Address of a ``dask.distributed`` scheduler: the ground filter's
+        buckets or tiles, the buckets' components and the pieces of the
+        output scan (each also writing its segments' points into the work
+        folder) run on its workers (same outputs); they must see the work
+        folder, the folder of ``out_scan`` and a LAS ``path`` at the same
+        paths.
+    client : dask.distributed.Client, default=None
+        An open client, instead of ``scheduler``.
     verbose : int, default=0
         Progress bars.
 
@@ -397,25 +415,33 @@ def segment_las(
         work = group.scratch(work_dir or out_segments.resolve().parent)
         return _segment(
             path, tmp_scan, tmp_segments, ground_filter, seg, attributes,
-            chunk_size, bucket_size, work, verbose,
+            chunk_size, bucket_size, work, (scheduler, client), verbose,
         )  # fmt: skip
 
 
 def _segment(
     path, out_scan, out_segments, ground_filter, seg, attributes,
-    chunk_size, bucket_size, work, verbose,
+    chunk_size, bucket_size, work, cluster, verbose,
 ):  # fmt: skip
-    """:func:`segment_las` with its outputs' temporaries and work folder."""
+    """:func:`segment_las` with its outputs' temporaries and work folder,
+    on the cluster ``(scheduler, client)`` (neither: in this process)."""
     from .datasets._las_spill import LasSpill
 
-    spill = LasSpill(path, Path(work) / "records.bin")  # a LAZ scan decoded once
-    labelled = label_scan(
-        path, ground_filter, seg, work, chunk_size=chunk_size,
-        bucket_size=bucket_size, verbose=verbose, spill=spill,
-    )  # fmt: skip
-    return _write(
-        spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
-    )
+    mapper, close = make_mapper(*cluster)
+    work = Path(work).resolve()  # the same path on every worker
+    # a LAZ scan decoded once: its records kept in the work folder
+    spill = LasSpill(os.path.abspath(path), work / "records.bin")
+    try:
+        labelled = label_scan(
+            path, ground_filter, seg, work, chunk_size=chunk_size,
+            bucket_size=bucket_size, mapper=mapper, verbose=verbose, spill=spill,
+        )  # fmt: skip
+        return _write(
+            spill, out_scan, out_segments, attributes, chunk_size, labelled, work,
+            mapper, verbose,
+        )  # fmt: skip
+    finally:
+        close()
 
 
 class ScanLabels:
@@ -564,60 +590,143 @@ def _coarse_of_first(coarse, fine, parts):
     return out
 
 
+def piece_chunks(bounds, spill, chunk_size, attributes):
+    """The chunks of the scan that the output's piece ``bounds`` encodes
+    (:func:`~sklearn_mls.datasets._las_pieces.piece_reads`), read again from
+    ``spill`` ``chunk_size`` points at a time."""
+    from .datasets._las_pieces import piece_reads
+
+    for lo, hi in piece_reads(*bounds, chunk_size):
+        yield from spill.chunks(chunk_size, attributes=attributes, start=lo, stop=hi)
+
+
+def write_pieces(writer, items, mapper, func, *shared, chunk_size, verbose=0):
+    """Write ``writer``'s file from pieces: ``func(item, plan, *shared)``
+    encodes the piece of each item through ``mapper``
+    (:func:`~sklearn_mls.datasets._las_pieces.encode_piece`), and the pieces
+    are assembled in order into the bytes of one writer writing
+    ``chunk_size`` points at a time. The writer's layout is fixed first."""
+    from .datasets._las_pieces import LasPieces
+
+    with LasPieces(writer, chunk_size) as out:
+        done = mapper(func, items, out.plan, *shared)
+        for piece in progress(done, verbose=verbose, desc="write", total=len(items)):
+            out.add(piece)
+
+
+def _ground_classes(chunk, labelled, carried):
+    """``(points, class, segment, attributes)`` of a chunk as the output
+    scan of :func:`segment_las` holds it: class 2 ground, 1 other."""
+    a, b = chunk.start, chunk.stop
+    classes = np.where(labelled.ground[a:b], 2, 1).astype(np.uint8)
+    attrs = {k: chunk.attributes[k] for k in carried}
+    return chunk.points, classes, labelled.segments_of(a, b), attrs
+
+
+def _piece_counts(bounds, labelled):
+    """The segments of the points ``bounds[0] .. bounds[1] - 1`` (sorted),
+    their point counts there, and the ground points there."""
+    a, b = bounds
+    s = labelled.segments_of(a, b)
+    present, counts = np.unique(s[s >= 0], return_counts=True)
+    ground = int(np.count_nonzero(labelled.ground[a:b]))
+    return present, counts.astype(np.int64), ground
+
+
+def _segment_slots(pieces, labelled, mapper, verbose):
+    """Segment offsets, ground points, and each piece as ``(bounds,
+    present, first)``: its segments and the slot in the segment-ordered
+    output of each one's first point there (points in file order within a
+    segment, as one pass over the scan would place them)."""
+    done = mapper(_piece_counts, pieces, labelled)
+    counts = list(progress(done, verbose=verbose, desc="count", total=len(pieces)))
+    sizes = np.zeros(labelled.n_segments, dtype=np.int64)
+    for present, c, _ in counts:
+        sizes[present] += c
+    offsets = np.zeros(sizes.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    cursor, items = offsets[:-1].copy(), []
+    for bounds, (present, c, _) in zip(pieces, counts):
+        items.append((bounds, present, cursor[present]))
+        cursor[present] += c
+    return offsets, sum(g for *_, g in counts), items
+
+
+def _store_segment_points(chunk, seg, stop, present, cursor, store):
+    """Write the segment points of a chunk, up to the point ``stop - 1``,
+    into ``store`` (points, scan indices, columns) at their slots;
+    ``cursor``, the next slot of each segment ``present``, advances."""
+    points, index, columns = store
+    n = max(0, min(chunk.stop, stop) - chunk.start)
+    s = seg[:n]
+    pos = _positions(np.where(s >= 0, np.searchsorted(present, s), -1), cursor)
+    m = pos >= 0
+    if m.any():
+        attrs = [
+            np.asarray(chunk.attributes[k][:n], np.float64)[m] for k in columns[3:]
+        ]
+        points[pos[m]] = np.column_stack([chunk.points[:n][m], *attrs])
+        index[pos[m]] = np.arange(chunk.start, chunk.start + n, dtype=np.int64)[m]
+
+
+def _segment_piece(item, plan, spill, labelled, store, carried):
+    """The output scan's piece ``item[0]`` encoded
+    (:func:`~sklearn_mls.datasets._las_pieces.encode_piece`), its segment
+    points written into ``store`` at their slots (``item[1:]``, from
+    :func:`_segment_slots`)."""
+    from .datasets._las_pieces import encode_piece
+
+    (a, b), present, first = item
+    cursor = first.copy()
+
+    def chunks():
+        for chunk in piece_chunks((a, b), spill, plan.chunk_size, "all"):
+            out = _ground_classes(chunk, labelled, carried)
+            _store_segment_points(chunk, out[2], b, present, cursor, store)
+            yield out
+
+    return encode_piece(plan, a, b, chunks())
+
+
 def _write(
-    spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
-):
+    spill, out_scan, out_segments, attributes, chunk_size, labelled, work, mapper,
+    verbose,
+):  # fmt: skip
+    """Stage 5 of :func:`segment_las`: the output scan in pieces through
+    ``mapper``, each also writing its segment points into files of ``work``
+    (the bytes and arrays of one pass over the scan), then ``segments.npz``."""
     from .datasets._io import LasWriter, carried_dimensions
+    from .datasets._las_pieces import piece_ranges
 
     n, n_seg, header = labelled.n, labelled.n_segments, labelled.header
-    ground, segments_of = labelled.ground, labelled.segments_of
-    sizes = labelled.sizes(chunk_size)
-    offsets = np.zeros(n_seg + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    n_kept = int(offsets[-1])
-    columns = None
-    points = index = None
-    cursor = offsets[:-1].copy()
     # the output scan keeps every input dimension, in the input's point format
     writer = LasWriter(out_scan, like=header)
     carried = carried_dimensions(header)
-    with writer:
-        for chunk in progress(
-            spill.chunks(chunk_size, attributes="all"), verbose=verbose, desc="write"
-        ):
-            a, b = chunk.start, chunk.stop
-            keep = {k: chunk.attributes[k] for k in attributes if k in chunk.attributes}
-            if columns is None:
-                columns = ["x", "y", "z", *keep]
-                points = _disk_array(work / "points.npy", (n_kept, len(columns)))
-                index = _disk_array(work / "index.npy", (n_kept,), np.int64)
-            g = ground[a:b]
-            s = segments_of(a, b)
-            writer.write(
-                chunk.points,
-                np.where(g, 2, 1).astype(np.uint8),
-                segment_id=s,
-                attributes={k: chunk.attributes[k] for k in carried},
-            )
-            pos = _positions(s, cursor)
-            m = pos >= 0
-            if m.any():
-                rows = np.column_stack(
-                    [chunk.points[m]]
-                    + [np.asarray(keep[k], np.float64)[m] for k in keep]
-                )
-                points[pos[m]] = rows
-                index[pos[m]] = np.arange(a, b, dtype=np.int64)[m]
+    (first,) = spill.chunks(1, attributes="all", start=0, stop=1)
+    writer.encode(*_ground_classes(first, labelled, carried))  # the layout
+    columns = ["x", "y", "z", *(k for k in attributes if k in first.attributes)]
+    pieces = piece_ranges(n, chunk_size, writer.compressed)
+    offsets, n_ground, items = _segment_slots(pieces, labelled, mapper, verbose)
+    n_kept = int(offsets[-1])
+    store = (
+        DiskVector(Path(work) / "points.npy", (n_kept, len(columns)), np.float64),
+        DiskVector(Path(work) / "index.npy", n_kept, np.int64),
+        columns,
+    )
+    write_pieces(
+        writer, items, mapper, _segment_piece, spill, labelled, store, carried,
+        chunk_size=chunk_size, verbose=verbose,
+    )  # fmt: skip
     np.savez_compressed(
         out_segments,
-        points=points,
+        points=store[0].array(),
         offsets=offsets,
         columns=np.array(columns),
-        point_index=index,
+        point_index=store[1].array(),
     )
     return {
         "points": int(n),
-        "ground_points": labelled.ground.count_nonzero(chunk_size),
+        "ground_points": int(n_ground),
         "segments": int(n_seg),
         "segment_points": n_kept,
         "columns": columns,
