@@ -44,7 +44,13 @@ import numpy as np
 from sklearn.base import clone
 
 from ._open_set import classify_segments
-from ._scene_stream import DiskVector, _positions, label_scan
+from ._scene_stream import (
+    DiskVector,
+    _positions,
+    label_scan,
+    piece_chunks,
+    write_pieces,
+)
 from ._segments import SegmentArray, segment_geometry
 from .utils._atomic import OutputGroup, check_outputs
 from .utils._dask import make_mapper
@@ -132,15 +138,13 @@ def _classified(chunk, labelled, labels, names):
 def _write_piece(bounds, plan, spill, labelled, labels, names, keep):
     """The output's points ``bounds[0] .. bounds[1] - 1``, from the scan read
     again: encoded (a LAS piece written at its place in the output)."""
-    from .datasets._las_pieces import encode_piece, piece_reads
+    from .datasets._las_pieces import encode_piece
 
-    (a, b), size = bounds, plan.chunk_size
     chunks = (
         _classified(chunk, labelled, labels, names)
-        for lo, hi in piece_reads(a, b, size)
-        for chunk in spill.chunks(size, attributes=keep, start=lo, stop=hi)
+        for chunk in piece_chunks(bounds, spill, plan.chunk_size, keep)
     )
-    return encode_piece(plan, a, b, chunks)
+    return encode_piece(plan, *bounds, chunks)
 
 
 def _write_classes(
@@ -152,7 +156,7 @@ def _write_classes(
     at a time); returns the class names and the ground and segment point
     counts."""
     from .datasets._io import LasWriter, carried_dimensions
-    from .datasets._las_pieces import LasPieces, piece_ranges
+    from .datasets._las_pieces import piece_ranges
 
     n, header = labelled.n, labelled.header
     n_ground = labelled.ground.count_nonzero(chunk_size)
@@ -168,12 +172,10 @@ def _write_classes(
         (first,) = spill.chunks(1, attributes=keep, start=0, stop=1)
         writer.encode(*_classified(first, labelled, labels, names))
     pieces = piece_ranges(n, chunk_size, writer.compressed)
-    with LasPieces(writer, chunk_size) as out:
-        done = mapper(
-            _write_piece, pieces, out.plan, spill, labelled, labels, names, keep
-        )
-        for piece in progress(done, verbose=verbose, desc="write", total=len(pieces)):
-            out.add(piece)
+    write_pieces(
+        writer, pieces, mapper, _write_piece, spill, labelled, labels, names, keep,
+        chunk_size=chunk_size, verbose=verbose,
+    )  # fmt: skip
     return names, n_ground, n_kept
 
 
