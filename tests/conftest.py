@@ -97,3 +97,17 @@ def las_records():
         ]
 
     return records
+
+
+@pytest.fixture(scope="session")
+def cluster():
+    """A ``dask.distributed`` cluster of two single-threaded worker processes."""
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        worker_dashboard_address=None,
+    ) as c:
+        yield c

@@ -160,19 +160,6 @@ def test_predict_las_refuses_its_input_as_output(files):
         predict_las(files["scan"], "x.laz", files["model"], gf, seg, batch_size=0)
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        worker_dashboard_address=None,
-    ) as c:
-        yield c
-
-
 @pytest.mark.parametrize("tile_size, suffix", [("auto", ".laz"), (8, ".las")])
 def test_dask_cluster_gives_the_bytes_of_one_process(
     files, tmp_path, cluster, tile_size, suffix

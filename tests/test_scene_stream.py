@@ -255,3 +255,113 @@ def test_disk_vector_reads_and_writes_like_an_array(tmp_path, shape, dtype, fill
     assert v[none].shape == (0, *shape[1:])
     v[none] = 3  # writes nothing
     np.testing.assert_array_equal(v[:], ref)
+
+
+@pytest.fixture(scope="module")
+def scans(scan, tmp_path_factory):
+    """The street scan as LAS and as LAZ."""
+    path, _ = scan
+    laz = tmp_path_factory.mktemp("laz") / "street.laz"
+    laspy.read(path).write(laz)
+    return {".las": path, ".laz": laz}
+
+
+def _one_pass(scan_path, out, ref, chunk_size):
+    """``out`` as one LasWriter writes it chunk after chunk, and the
+    ``segments.npz`` arrays of that pass, from the scan and the classes and
+    segments ``out`` holds."""
+    from sklearn_mls.datasets import (
+        LasWriter,
+        carried_dimensions,
+        iter_las_chunks,
+        read_las,
+    )
+
+    done = read_las(out, attributes=["classification", "segment_id"]).attributes
+    cls, seg = done["classification"], done["segment_id"]
+    with LasWriter(ref, like=scan_path) as w:
+        for c in iter_las_chunks(scan_path, chunk_size, attributes="all"):
+            keep = {k: c.attributes[k] for k in carried_dimensions(c.header)}
+            w.write(c.points, cls[c.start : c.stop], seg[c.start : c.stop], keep)
+    X = read_las(scan_path, attributes="default")
+    rows = np.column_stack([X.points, *[X.attributes[k] for k in ATTRS]])
+    kept = np.flatnonzero(seg >= 0)
+    index = kept[np.argsort(seg[kept], kind="stable")]  # file order in a segment
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(seg[kept]))])
+    arrays = {"points": rows[index], "offsets": offsets, "point_index": index}
+    return ref.read_bytes(), arrays
+
+
+def _segment(path, out, **kw):
+    """The output scan's bytes and ``segments.npz``'s arrays of a run."""
+    gf = GroundFilter(tile_size=kw.pop("tile_size", "auto"))
+    segment_las(
+        path, out, out.with_suffix(".npz"), gf, ConnectedComponentSegmenter(), **kw
+    )
+    with np.load(out.with_suffix(".npz")) as f:
+        return out.read_bytes(), {k: f[k] for k in f.files}
+
+
+@pytest.mark.parametrize("source, suffix", [(".laz", ".las"), (".las", ".laz")])
+def test_pieces_give_the_bytes_of_one_pass(scans, tmp_path, source, suffix):
+    """The output scan, written in pieces (LAZ: whole LAZ chunks, crossed by
+    the chunks of 12 345 points), is the file one LasWriter writes chunk after
+    chunk, and the segments' points those of one pass over the scan; the
+    input is untouched."""
+    before = scans[source].read_bytes()
+    data, arrays = _segment(scans[source], tmp_path / f"out{suffix}", chunk_size=12_345)
+    ref, expected = _one_pass(
+        scans[source], tmp_path / f"out{suffix}", tmp_path / f"ref{suffix}", 12_345
+    )
+    assert data == ref
+    assert len(expected["offsets"]) > 3
+    for k, v in expected.items():
+        assert arrays[k].dtype == v.dtype
+        np.testing.assert_array_equal(arrays[k], v)
+    assert list(arrays["columns"]) == ["x", "y", "z", *ATTRS]
+    assert scans[source].read_bytes() == before
+
+
+@pytest.mark.parametrize("tile_size, suffix", [("auto", ".laz"), (8, ".las")])
+def test_dask_cluster_gives_the_outputs_of_one_process(
+    scans, tmp_path, cluster, tile_size, suffix
+):
+    """Ground buckets or tiles, components and the output's pieces (LAZ:
+    three, compressed on the workers; LAS: five, written there in place,
+    each storing its segments' points) on two worker processes: the same
+    bytes and arrays as in this process."""
+    kw = {"chunk_size": 25_000, "tile_size": tile_size}
+    data, arrays = _segment(scans[".las"], tmp_path / f"local{suffix}", **kw)
+    ddata, darrays = _segment(
+        scans[".las"],
+        tmp_path / f"dask{suffix}",
+        scheduler=cluster.scheduler_address,
+        **kw,
+    )
+    assert ddata == data
+    assert darrays.keys() == arrays.keys()
+    for k, v in arrays.items():
+        np.testing.assert_array_equal(darrays[k], v)
+    assert len(arrays["offsets"]) > 3
+
+
+def test_cli_segment_scheduler_gives_the_outputs_of_stream_on(scans, tmp_path, cluster):
+    """``segment --scheduler``: the scan and ``segments.npz`` of
+    ``--stream on``; with ``--stream off`` it is refused."""
+    from sklearn_mls._cli import main
+
+    out = {}
+    for name, extra in {
+        "stream": ["--stream", "on"],
+        "dask": ["--scheduler", cluster.scheduler_address],
+    }.items():
+        o = tmp_path / name
+        argv = ["segment", str(scans[".laz"]), "-o", str(o), "-q"]
+        assert main(argv + ["--chunk-size", "30000", *extra]) == 0
+        with np.load(o / "segments.npz") as f:
+            out[name] = (o / "street_segmented.laz").read_bytes(), dict(f)
+    assert out["dask"][0] == out["stream"][0]
+    for k, v in out["stream"][1].items():
+        np.testing.assert_array_equal(out["dask"][1][k], v)
+    argv = ["segment", str(scans[".laz"]), "-o", str(tmp_path / "x")]
+    assert main(argv + ["--scheduler", "tcp://x:1", "--stream", "off"]) == 2

@@ -19,7 +19,8 @@ Writes into ``OUT/``:
 ``--stream on`` (the default above 30 million points) processes the scan out
 of core with ``sklearn_mls._scene_stream.segment_las``: the same outputs
 as the in-memory run, a few tiles of points in memory at a time
-(``--per-segment`` is not available there).
+(``--per-segment`` is not available there). ``--scheduler ADDRESS`` runs
+that path on a ``dask.distributed`` cluster (the same outputs).
 
 ``OUT/`` appears only when complete: everything is written into a temporary
 folder beside it, which then takes its place. An earlier ``OUT/`` is replaced
@@ -40,6 +41,7 @@ import numpy as np
 from . import CLIError
 from ._common import (
     add_file_command,
+    add_scheduler_arg,
     add_stream_args,
     output_files,
     read_scan,
@@ -109,6 +111,7 @@ def add_parser(sub):
         help="also write one file per segment into OUT/segments/",
     )
     add_stream_args(p)
+    add_scheduler_arg(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
@@ -204,10 +207,19 @@ def _run_streamed(args, scan, work, copy, ground_filter, segmenter):
             attributes=_ATTRS,
             chunk_size=args.chunk_size,
             bucket_size=args.bucket_size,
+            scheduler=args.scheduler,
             verbose=0 if args.quiet else 1,
         )
-    except (ValueError, OSError) as exc:
+    except ImportError as exc:  # --scheduler without dask.distributed
         raise CLIError(str(exc)) from None
+    except (ValueError, OSError) as exc:
+        hint = ""
+        if args.scheduler and isinstance(exc, OSError):
+            hint = (
+                f" (the workers of {args.scheduler} must reach it and see "
+                "the scan and the output folder at the same paths)"
+            )
+        raise CLIError(f"{exc}{hint}") from None
     counts.pop("columns")
     seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
     return counts, seconds, "stream"
