@@ -27,9 +27,20 @@ whole scan in memory, while holding only a few tiles of points at a time:
    numbering segments by first appearance in the file;
 5. *write*: the scan is read again in file order (a LAZ scan from the raw
    records kept in the work folder while it was spilled: it is decoded
-   once); each chunk is written to
-   the output LAS/LAZ with ground class and ``segment_id``, and its segment
-   points are scattered into a disk-backed array saved as ``segments.npz``.
+   once), in pieces of about ``chunk_size`` points (:func:`write_pieces`,
+   :mod:`sklearn_mls.datasets._las_pieces`): each piece is encoded for the
+   output LAS/LAZ with ground class and ``segment_id`` and scatters its
+   segment points into a disk-backed segment-ordered array, at slots that
+   a first pass counted per piece, saved as ``segments.npz`` at the end.
+   The output scan has the bytes of one writer, the arrays those of one
+   pass over the scan.
+
+Every independent piece of work (the ground filter's buckets or tiles, the
+buckets' components, the counts and pieces of the output) goes through a
+*mapper* (:mod:`sklearn_mls.utils._dask`): in this process, or on the
+workers of a ``dask.distributed`` cluster (``scheduler=`` or ``client=``),
+which must see the work folder, the output scan's folder and an
+uncompressed scan at the same paths.
 
 Per-point state (ground flag, component ids) lives in memory-mapped files in
 a work folder, removed at the end. The outputs are written to temporaries and
