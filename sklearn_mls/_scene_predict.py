@@ -46,9 +46,10 @@ from sklearn.base import clone
 from ._open_set import classify_segments
 from ._scene_stream import (
     DiskVector,
-    _positions,
     label_scan,
     piece_chunks,
+    segment_slots,
+    slots_of,
     write_pieces,
 )
 from ._segments import SegmentArray, segment_geometry
@@ -89,23 +90,45 @@ def _classify_batch(bounds, model, points, index, offsets, unit, min_probability
     return labels, probs, rules, centroid, size
 
 
-def _gather_segments(labelled, offsets, work, verbose):
-    """The segments' points (x, y, z), segment by segment, and their scan
-    indices, in two files; read from the spill buckets, so within a segment
-    the points are in bucket order (:func:`_classify_batch` sorts them)."""
+def _bucket_counts(key, labelled):
+    """The segments of a spill bucket's points (sorted) and their counts."""
+    _, idx = labelled.buckets.read(key)
+    s = labelled.segments_at(idx)
+    present, counts = np.unique(s[s >= 0], return_counts=True)
+    return present, counts.astype(np.int64)
+
+
+def _gather_bucket(item, labelled, points, index):
+    """Write a bucket's segment points and scan indices into ``points`` and
+    ``index`` at their slots (``item``: key, segments, first slots)."""
+    key, present, first = item
+    xyz, idx = labelled.buckets.read(key)
+    pos = slots_of(labelled.segments_at(idx), present, first.copy())
+    m = pos >= 0
+    if m.any():
+        points[pos[m]] = xyz[m]
+        index[pos[m]] = idx[m]
+
+
+def _gather_segments(labelled, work, mapper, verbose):
+    """The segments' offsets, and their points (x, y, z) segment by segment
+    and scan indices, in two files of ``work``: read from the spill
+    buckets through ``mapper`` (a first pass counts each bucket's points
+    per segment, a second writes them at their slots), so within a
+    segment the points are in bucket order (:func:`_classify_batch` sorts
+    them)."""
+    keys = sorted(labelled.buckets.counts)
+    done = mapper(_bucket_counts, keys, labelled)
+    counts = list(progress(done, verbose=verbose, desc="count", total=len(keys)))
+    offsets, first = segment_slots(counts, labelled.n_segments)
     n_kept = int(offsets[-1])
     points = DiskVector(Path(work) / "segment_points.npy", (n_kept, 3), "f8")
     index = DiskVector(Path(work) / "segment_index.npy", n_kept, np.int64)
-    cursor = offsets[:-1].copy()
-    buckets = labelled.buckets
-    for key in progress(sorted(buckets.counts), verbose=verbose, desc="gather"):
-        xyz, idx = buckets.read(key)
-        pos = _positions(labelled.segments_at(idx), cursor)
-        m = pos >= 0
-        if m.any():
-            points[pos[m]] = xyz[m]
-            index[pos[m]] = idx[m]
-    return points, index
+    items = [(k, c[0], f) for k, c, f in zip(keys, counts, first)]
+    done = mapper(_gather_bucket, items, labelled, points, index)
+    for _ in progress(done, verbose=verbose, desc="gather", total=len(items)):
+        pass
+    return offsets, (points, index)
 
 
 def _classify(
@@ -301,10 +324,8 @@ def predict_into(
             chunk_size=chunk_size, bucket_size=bucket_size, mapper=mapper,
             verbose=verbose, spill=spill,
         )  # fmt: skip
-        sizes = labelled.sizes(chunk_size)
-        offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=offsets[1:])
-        gathered = _gather_segments(labelled, offsets, work, verbose)
+        offsets, gathered = _gather_segments(labelled, work, mapper, verbose)
+        sizes = np.diff(offsets)
         batches = _batches(offsets, batch_size, batch_points)
         if callable(model) and not hasattr(model, "get_params"):
             model = model()

@@ -75,6 +75,8 @@ __all__ = [
     "DiskVector",
     "piece_chunks",
     "write_pieces",
+    "segment_slots",
+    "slots_of",
 ]
 
 _RECORD = np.dtype([("x", "f8"), ("y", "f8"), ("z", "f8"), ("i", "i8")])
@@ -644,23 +646,44 @@ def _piece_counts(bounds, labelled):
     return present, counts.astype(np.int64), ground
 
 
-def _segment_slots(pieces, labelled, mapper, verbose):
-    """Segment offsets, ground points, and each piece as ``(bounds,
-    present, first)``: its segments and the slot in the segment-ordered
-    output of each one's first point there (points in file order within a
-    segment, as one pass over the scan would place them)."""
-    done = mapper(_piece_counts, pieces, labelled)
-    counts = list(progress(done, verbose=verbose, desc="count", total=len(pieces)))
-    sizes = np.zeros(labelled.n_segments, dtype=np.int64)
-    for present, c, _ in counts:
+def segment_slots(counts, n_segments):
+    """Where the items of a pass over the scan put their segment points.
+
+    ``counts`` holds, for each item in order (a piece of the scan, a spill
+    bucket), its segments ``present`` (sorted) and their point counts in it.
+    Returns the segments' ``offsets`` in the segment-ordered output and, for
+    each item, the slot of the first point there of each segment
+    ``present``: the slots one pass over the items in order gives
+    (:func:`slots_of` places the points from them).
+    """
+    sizes = np.zeros(n_segments, dtype=np.int64)
+    for present, c in counts:
         sizes[present] += c
     offsets = np.zeros(sizes.size + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
-    cursor, items = offsets[:-1].copy(), []
-    for bounds, (present, c, _) in zip(pieces, counts):
-        items.append((bounds, present, cursor[present]))
+    cursor, first = offsets[:-1].copy(), []
+    for present, c in counts:
+        first.append(cursor[present])
         cursor[present] += c
-    return offsets, sum(g for *_, g in counts), items
+    return offsets, first
+
+
+def slots_of(seg, present, cursor):
+    """Slot of each point (segment ``seg``, -1: none) of an item, from the
+    first slots ``cursor`` of its segments ``present``
+    (:func:`segment_slots`), which advance; -1 outside segments."""
+    return _positions(np.where(seg >= 0, np.searchsorted(present, seg), -1), cursor)
+
+
+def _segment_slots(pieces, labelled, mapper, verbose):
+    """Segment offsets, ground points, and each piece as ``(bounds,
+    present, first)``: its segments and their first slots there
+    (:func:`segment_slots`)."""
+    done = mapper(_piece_counts, pieces, labelled)
+    counts = list(progress(done, verbose=verbose, desc="count", total=len(pieces)))
+    offsets, first = segment_slots([c[:2] for c in counts], labelled.n_segments)
+    items = [(b, c[0], f) for b, c, f in zip(pieces, counts, first)]
+    return offsets, sum(c[2] for c in counts), items
 
 
 def _store_segment_points(chunk, seg, stop, present, cursor, store):
@@ -669,8 +692,7 @@ def _store_segment_points(chunk, seg, stop, present, cursor, store):
     ``cursor``, the next slot of each segment ``present``, advances."""
     points, index, columns = store
     n = max(0, min(chunk.stop, stop) - chunk.start)
-    s = seg[:n]
-    pos = _positions(np.where(s >= 0, np.searchsorted(present, s), -1), cursor)
+    pos = slots_of(seg[:n], present, cursor)
     m = pos >= 0
     if m.any():
         attrs = [

@@ -274,3 +274,42 @@ def test_cli_scheduler_without_dask_distributed(files, tmp_path, monkeypatch, ca
     assert main(argv + ["-o", str(out), "-q", "--scheduler", "tcp://h:1"]) == 2
     assert "sklearn-mls[dask]" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_gathering_on_a_cluster_places_the_points_of_one_pass(files, tmp_path, cluster):
+    """The segments' points gathered from 5 m buckets (segments across
+    several), in this process and on two workers: every segment point once,
+    at the slot one pass over the buckets in order gives it."""
+    distributed = pytest.importorskip("dask.distributed")
+    from sklearn_mls._scene_predict import _gather_segments
+    from sklearn_mls._scene_stream import label_scan
+    from sklearn_mls.datasets import read_las
+    from sklearn_mls.utils._dask import dask_map, local_map
+
+    gf, seg = _estimators()
+    labelled = label_scan(files["scan"], gf, seg, tmp_path, bucket_size=5.0)
+    segments = labelled.segments_of(0, labelled.n)
+    xyz = read_las(files["scan"]).points
+    # one pass: the buckets in order, file order within each
+    keys = sorted(labelled.buckets.counts)
+    idx = np.concatenate([labelled.buckets.read(k)[1] for k in keys])
+    bucket = np.repeat(np.arange(len(keys)), [labelled.buckets.counts[k] for k in keys])
+    kept = segments[idx] >= 0
+    idx, bucket = idx[kept], bucket[kept]
+    crossing = [
+        np.unique(bucket[segments[idx] == s]).size > 1
+        for s in range(labelled.n_segments)
+    ]
+    assert any(crossing)  # segments across bucket borders
+    expected = idx[np.argsort(segments[idx], kind="stable")]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(segments[segments >= 0]))])
+    assert len(labelled.buckets.counts) > 4 and len(offsets) > 4
+    with distributed.Client(cluster) as client:
+        for name, mapper in {"local": local_map, "dask": dask_map(client)}.items():
+            (tmp_path / name).mkdir()
+            off, (points, index) = _gather_segments(
+                labelled, tmp_path / name, mapper, 0
+            )
+            np.testing.assert_array_equal(off, offsets)
+            np.testing.assert_array_equal(index[:], expected)
+            np.testing.assert_array_equal(points[:], xyz[expected])

@@ -197,7 +197,7 @@ def test_streamed_never_writes_over_its_input_and_writes_whole_files(
     import errno
     import os
 
-    from sklearn_mls.datasets import _io
+    from sklearn_mls.datasets import _las_pieces
     from sklearn_mls.utils._atomic import SameFileError
 
     path, _ = scan
@@ -213,16 +213,14 @@ def test_streamed_never_writes_over_its_input_and_writes_whole_files(
     _run(path, tmp_path, gf, seg, chunk_size=30_000)
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     assert sorted(before) == ["out.las", "segments.npz"]
-    real = _io.LasWriter.write
-    calls = []
+    encode = _las_pieces.encode_piece
 
-    def write(self, *args, **kwargs):
-        real(self, *args, **kwargs)
-        calls.append(1)
-        if len(calls) == 2:
+    def failing(plan, start, stop, chunks):  # the second piece of the scan
+        if start:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return encode(plan, start, stop, chunks)
 
-    monkeypatch.setattr(_io.LasWriter, "write", write)
+    monkeypatch.setattr(_las_pieces, "encode_piece", failing)
     with pytest.raises(OSError, match="No space left"):
         _run(path, tmp_path, gf, ConnectedComponentSegmenter(), chunk_size=30_000)
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before
