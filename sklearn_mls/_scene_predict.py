@@ -8,7 +8,9 @@ point by point) while its memory stays bounded whatever the scan's size:
    :func:`~sklearn_mls._scene_stream.label_scan` (spill to buckets, ground,
    components, rules), held in files of the work folder;
 2. the segments' points are gathered from the spill buckets (the scan is not
-   decoded again) into a segment-ordered file, with their scan indices;
+   decoded again) into a segment-ordered file, with their scan indices: a
+   first pass counts each bucket's points per segment, a second writes
+   them at their slots;
 3. the segments are classified in batches (at most ``batch_size`` segments
    and about ``batch_points`` points at a time), read back from that file
    and put in file order within each segment, as in memory;
@@ -25,7 +27,8 @@ point by point) while its memory stays bounded whatever the scan's size:
    would give.
 
 Every independent piece of work (the ground filter's buckets or tiles, the
-buckets' components, the batches of segments, the pieces of the output)
+buckets' components, the gathering of the segments' points bucket by
+bucket, the batches of segments, the pieces of the output)
 goes through a *mapper* (:mod:`sklearn_mls.utils._dask`): in this process,
 or on the workers of a ``dask.distributed`` cluster (``scheduler=`` or
 ``client=``). The workers must see the work folder, the output's folder (a
@@ -106,8 +109,8 @@ def _gather_bucket(item, labelled, points, index):
     pos = slots_of(labelled.segments_at(idx), present, first.copy())
     m = pos >= 0
     if m.any():
-        points[pos[m]] = xyz[m]
-        index[pos[m]] = idx[m]
+        points.put(pos[m], xyz[m])
+        index.put(pos[m], idx[m])
 
 
 def _gather_segments(labelled, work, mapper, verbose):
@@ -261,8 +264,9 @@ def predict_las(
         dask cluster's workers must see it at the same path.
     scheduler : str, default=None
         Address of a ``dask.distributed`` scheduler: the ground filter's
-        buckets or tiles, the buckets' components, the batches of segments
-        and the pieces of the output run on its workers (same outputs); they
+        buckets or tiles, the buckets' components, the gathering of the
+        segments' points, the batches of segments and the pieces of the
+        output run on its workers (same outputs); they
         must see the work folder, the folder of ``out_scan`` and a LAS
         ``path`` at the same paths.
     client : dask.distributed.Client, default=None

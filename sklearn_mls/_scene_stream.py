@@ -162,8 +162,8 @@ class DiskVector:
     time: the file, not the process, holds the scan's per-point state, so
     the memory used does not grow with the scan. ``v[a:b]`` and
     ``v[rows]`` (an integer array) read a copy; ``v[a:b] = x`` and
-    ``v[rows] = x`` write. Picklable: a worker sharing the file system
-    opens the same file."""
+    ``v[rows] = x`` write (:meth:`put` writes rows without a map).
+    Picklable: a worker sharing the file system opens the same file."""
 
     def __init__(self, path, shape, dtype, fill=0, block_bytes=8 << 20):
         self.path, self.dtype = str(path), np.dtype(dtype)
@@ -247,6 +247,23 @@ class DiskVector:
             m[rows[sel] - lo] = value[sel] if per_row else value
             m.flush()
             del m
+
+    def put(self, rows, values):
+        """``v[rows] = values`` (one value per row) with file writes, one
+        per run of consecutive rows, rather than a memory map: processes on
+        several machines may then fill disjoint rows of one file on a
+        network file system (which writes a mapped page back whole)."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        values = np.ascontiguousarray(values, dtype=self.dtype)
+        if not rows.size:
+            return
+        order = np.argsort(rows, kind="stable")
+        rows, values = rows[order], values[order]
+        cuts = np.flatnonzero(np.diff(rows) != 1) + 1
+        with open(self.path, "r+b") as f:
+            for i, j in zip([0, *cuts], [*cuts, rows.size]):
+                f.seek(self.offset + int(rows[i]) * self._row)
+                f.write(values[i:j].tobytes())
 
     def array(self):
         """The whole array, memory-mapped read-only (in memory when empty)."""
@@ -698,8 +715,8 @@ def _store_segment_points(chunk, seg, stop, present, cursor, store):
         attrs = [
             np.asarray(chunk.attributes[k][:n], np.float64)[m] for k in columns[3:]
         ]
-        points[pos[m]] = np.column_stack([chunk.points[:n][m], *attrs])
-        index[pos[m]] = np.arange(chunk.start, chunk.start + n, dtype=np.int64)[m]
+        points.put(pos[m], np.column_stack([chunk.points[:n][m], *attrs]))
+        index.put(pos[m], np.arange(chunk.start, chunk.start + n, dtype=np.int64)[m])
 
 
 def _segment_piece(item, plan, spill, labelled, store, carried):

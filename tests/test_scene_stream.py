@@ -253,6 +253,16 @@ def test_disk_vector_reads_and_writes_like_an_array(tmp_path, shape, dtype, fill
     assert v[none].shape == (0, *shape[1:])
     v[none] = 3  # writes nothing
     np.testing.assert_array_equal(v[:], ref)
+    # put: the same rows with file writes (runs of consecutive rows and
+    # single rows, in any order)
+    rows = np.concatenate([np.arange(40, 90), rng.choice(shape[0], 30, replace=False)])
+    rows = np.unique(rows)[rng.permutation(np.unique(rows).size)]
+    values = rng.integers(0, 100, (rows.size, *shape[1:])).astype(dtype)
+    v.put(rows, values)
+    ref[rows] = values
+    v.put(none, values[:0])
+    np.testing.assert_array_equal(v[:], ref)
+    np.testing.assert_array_equal(np.load(tmp_path / "v.npy"), ref)
 
 
 @pytest.fixture(scope="module")
