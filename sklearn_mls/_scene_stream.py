@@ -481,8 +481,7 @@ class ScanLabels:
     ``n_segments``, ``buckets`` (the spilled points: ``counts`` and
     ``read(key)``, as :func:`label_scan` left them); ``ground[a:b]``,
     :meth:`segments_of` and :meth:`segments_at` read the labels of a block
-    of points or of given points; :meth:`sizes` gives every segment's point
-    count.
+    of points or of given points.
     """
 
     def __init__(self, header, ground, comps, rank, over, n_seg, buckets=None):
@@ -506,14 +505,6 @@ class ScanLabels:
             split = (c1 >= 0) & self.over[np.maximum(c1, 0)]
             out = np.where(split, self.rank[self.comps[0].n + np.maximum(c2, 0)], out)
         return out
-
-    def sizes(self, block):
-        """Point count of every segment (one pass over the labels, in blocks)."""
-        sizes = np.zeros(max(self.n_segments, 1), dtype=np.int64)
-        for a in range(0, self.n, block):
-            s = self.segments_of(a, min(a + block, self.n))
-            sizes += np.bincount(s[s >= 0], minlength=sizes.size)
-        return sizes[: self.n_segments]
 
 
 def label_scan(
