@@ -111,3 +111,35 @@ def cluster():
         worker_dashboard_address=None,
     ) as c:
         yield c
+
+
+@pytest.fixture
+def failing_client(cluster):
+    """A client of ``cluster`` whose workers fail to encode every piece of
+    an output but the first (``RuntimeError("worker disk full")``), mended
+    after the test."""
+    distributed = pytest.importorskip("dask.distributed")
+
+    def break_writing():  # run on each worker
+        from sklearn_mls.datasets import _las_pieces
+
+        encode = _las_pieces.__dict__.setdefault("_kept", _las_pieces.encode_piece)
+
+        def failing(plan, start, stop, chunks):
+            if start:
+                raise RuntimeError("worker disk full")
+            return encode(plan, start, stop, chunks)
+
+        _las_pieces.encode_piece = failing
+
+    def mend_writing():
+        from sklearn_mls.datasets import _las_pieces
+
+        _las_pieces.encode_piece = _las_pieces.__dict__.pop("_kept")
+
+    with distributed.Client(cluster) as client:
+        client.run(break_writing)
+        try:
+            yield client
+        finally:
+            client.run(mend_writing)

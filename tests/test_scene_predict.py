@@ -182,35 +182,11 @@ def test_dask_cluster_gives_the_bytes_of_one_process(
         np.testing.assert_array_equal(dres[k], res[k])
 
 
-def test_an_error_on_a_worker_leaves_no_output(files, tmp_path, cluster):
+def test_an_error_on_a_worker_leaves_no_output(files, tmp_path, failing_client):
     """A piece that fails on a worker while others are written there into
     the LAS output: the error reaches the caller and nothing is left."""
-    distributed = pytest.importorskip("dask.distributed")
-
-    def break_writing():  # run on each worker
-        from sklearn_mls.datasets import _las_pieces
-
-        encode = _las_pieces.__dict__.setdefault("_kept", _las_pieces.encode_piece)
-
-        def failing(plan, start, stop, chunks):
-            if start:
-                raise RuntimeError("worker disk full")
-            return encode(plan, start, stop, chunks)
-
-        _las_pieces.encode_piece = failing
-
-    def mend_writing():
-        from sklearn_mls.datasets import _las_pieces
-
-        _las_pieces.encode_piece = _las_pieces.__dict__.pop("_kept")
-
-    with distributed.Client(cluster) as client:
-        client.run(break_writing)
-        try:
-            with pytest.raises(RuntimeError, match="worker disk full"):
-                _predict(files, tmp_path / "out.las", chunk_size=100_000, client=client)
-        finally:
-            client.run(mend_writing)
+    with pytest.raises(RuntimeError, match="worker disk full"):
+        _predict(files, tmp_path / "out.las", chunk_size=100_000, client=failing_client)
     assert list(tmp_path.iterdir()) == []
 
 

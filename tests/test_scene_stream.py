@@ -373,3 +373,17 @@ def test_cli_segment_scheduler_gives_the_outputs_of_stream_on(scans, tmp_path, c
         np.testing.assert_array_equal(out["dask"][1][k], v)
     argv = ["segment", str(scans[".laz"]), "-o", str(tmp_path / "x")]
     assert main(argv + ["--scheduler", "tcp://x:1", "--stream", "off"]) == 2
+
+
+def test_an_error_on_a_worker_leaves_no_output(scans, tmp_path, failing_client):
+    """A piece that fails on a worker while others are written there (LAS
+    records in place, segment points into the work folder): the error
+    reaches the caller and neither output nor the work folder is left."""
+    with pytest.raises(RuntimeError, match="worker disk full"):
+        _segment(
+            scans[".las"],
+            tmp_path / "out.las",
+            chunk_size=25_000,
+            client=failing_client,
+        )
+    assert list(tmp_path.iterdir()) == []
