@@ -344,6 +344,12 @@ class _Components:
         self.width = (self.hi - self.lo).max(axis=1)
         self.strip_xyz = self.strip_comp = self.stats = None
 
+    def drop_statistics(self):
+        """Free the per-component statistics once the rules have used them:
+        labelling points needs only ``comp`` and ``root`` (and so does each
+        worker a :class:`ScanLabels` is sent to)."""
+        self.count = self.lo = self.hi = self.first = self.width = None
+
     def roots(self, key):
         """Root component of the points ``key`` (a slice or scan indices)."""
         c = self.comp[key]
@@ -565,6 +571,8 @@ def label_scan(
     for c in comps:
         c.finish()
     rank, over, n_seg = _rules(seg, comps)
+    for c in comps:
+        c.drop_statistics()
     return ScanLabels(header, ground, comps, rank, over, n_seg, buckets)
 
 
