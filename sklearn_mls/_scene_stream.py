@@ -634,7 +634,9 @@ def write_pieces(writer, items, mapper, func, *shared, chunk_size, verbose=0):
     encodes the piece of each item through ``mapper``
     (:func:`~sklearn_mls.datasets._las_pieces.encode_piece`), and the pieces
     are assembled in order into the bytes of one writer writing
-    ``chunk_size`` points at a time. The writer's layout is fixed first."""
+    ``chunk_size`` points at a time. The caller fixes the writer's layout
+    first (:meth:`~sklearn_mls.datasets.LasWriter.encode` of a first
+    chunk)."""
     from .datasets._las_pieces import LasPieces
 
     with LasPieces(writer, chunk_size) as out:
