@@ -8,7 +8,9 @@ point by point) while its memory stays bounded whatever the scan's size:
    :func:`~sklearn_mls._scene_stream.label_scan` (spill to buckets, ground,
    components, rules), held in files of the work folder;
 2. the segments' points are gathered from the spill buckets (the scan is not
-   decoded again) into a segment-ordered file, with their scan indices;
+   decoded again) into a segment-ordered file, with their scan indices: a
+   first pass counts each bucket's points per segment, a second writes
+   them at their slots;
 3. the segments are classified in batches (at most ``batch_size`` segments
    and about ``batch_points`` points at a time), read back from that file
    and put in file order within each segment, as in memory;
@@ -25,7 +27,8 @@ point by point) while its memory stays bounded whatever the scan's size:
    would give.
 
 Every independent piece of work (the ground filter's buckets or tiles, the
-buckets' components, the batches of segments, the pieces of the output)
+buckets' components, the gathering of the segments' points bucket by
+bucket, the batches of segments, the pieces of the output)
 goes through a *mapper* (:mod:`sklearn_mls.utils._dask`): in this process,
 or on the workers of a ``dask.distributed`` cluster (``scheduler=`` or
 ``client=``). The workers must see the work folder, the output's folder (a
@@ -44,7 +47,14 @@ import numpy as np
 from sklearn.base import clone
 
 from ._open_set import classify_segments
-from ._scene_stream import DiskVector, _positions, label_scan
+from ._scene_stream import (
+    DiskVector,
+    label_scan,
+    piece_chunks,
+    segment_slots,
+    slots_of,
+    write_pieces,
+)
 from ._segments import SegmentArray, segment_geometry
 from .utils._atomic import OutputGroup, check_outputs
 from .utils._dask import make_mapper
@@ -83,23 +93,45 @@ def _classify_batch(bounds, model, points, index, offsets, unit, min_probability
     return labels, probs, rules, centroid, size
 
 
-def _gather_segments(labelled, offsets, work, verbose):
-    """The segments' points (x, y, z), segment by segment, and their scan
-    indices, in two files; read from the spill buckets, so within a segment
-    the points are in bucket order (:func:`_classify_batch` sorts them)."""
+def _bucket_counts(key, labelled):
+    """The segments of a spill bucket's points (sorted) and their counts."""
+    _, idx = labelled.buckets.read(key)
+    s = labelled.segments_at(idx)
+    present, counts = np.unique(s[s >= 0], return_counts=True)
+    return present, counts.astype(np.int64)
+
+
+def _gather_bucket(item, labelled, points, index):
+    """Write a bucket's segment points and scan indices into ``points`` and
+    ``index`` at their slots (``item``: key, segments, first slots)."""
+    key, present, first = item
+    xyz, idx = labelled.buckets.read(key)
+    pos = slots_of(labelled.segments_at(idx), present, first.copy())
+    m = pos >= 0
+    if m.any():
+        points.put(pos[m], xyz[m])
+        index.put(pos[m], idx[m])
+
+
+def _gather_segments(labelled, work, mapper, verbose):
+    """The segments' offsets, and their points (x, y, z) segment by segment
+    and scan indices, in two files of ``work``: read from the spill
+    buckets through ``mapper`` (a first pass counts each bucket's points
+    per segment, a second writes them at their slots), so within a
+    segment the points are in bucket order (:func:`_classify_batch` sorts
+    them)."""
+    keys = sorted(labelled.buckets.counts)
+    done = mapper(_bucket_counts, keys, labelled)
+    counts = list(progress(done, verbose=verbose, desc="count", total=len(keys)))
+    offsets, first = segment_slots(counts, labelled.n_segments)
     n_kept = int(offsets[-1])
     points = DiskVector(Path(work) / "segment_points.npy", (n_kept, 3), "f8")
     index = DiskVector(Path(work) / "segment_index.npy", n_kept, np.int64)
-    cursor = offsets[:-1].copy()
-    buckets = labelled.buckets
-    for key in progress(sorted(buckets.counts), verbose=verbose, desc="gather"):
-        xyz, idx = buckets.read(key)
-        pos = _positions(labelled.segments_at(idx), cursor)
-        m = pos >= 0
-        if m.any():
-            points[pos[m]] = xyz[m]
-            index[pos[m]] = idx[m]
-    return points, index
+    items = [(k, c[0], f) for k, c, f in zip(keys, counts, first)]
+    done = mapper(_gather_bucket, items, labelled, points, index)
+    for _ in progress(done, verbose=verbose, desc="gather", total=len(items)):
+        pass
+    return offsets, (points, index)
 
 
 def _classify(
@@ -132,15 +164,13 @@ def _classified(chunk, labelled, labels, names):
 def _write_piece(bounds, plan, spill, labelled, labels, names, keep):
     """The output's points ``bounds[0] .. bounds[1] - 1``, from the scan read
     again: encoded (a LAS piece written at its place in the output)."""
-    from .datasets._las_pieces import encode_piece, piece_reads
+    from .datasets._las_pieces import encode_piece
 
-    (a, b), size = bounds, plan.chunk_size
     chunks = (
         _classified(chunk, labelled, labels, names)
-        for lo, hi in piece_reads(a, b, size)
-        for chunk in spill.chunks(size, attributes=keep, start=lo, stop=hi)
+        for chunk in piece_chunks(bounds, spill, plan.chunk_size, keep)
     )
-    return encode_piece(plan, a, b, chunks)
+    return encode_piece(plan, *bounds, chunks)
 
 
 def _write_classes(
@@ -152,7 +182,7 @@ def _write_classes(
     at a time); returns the class names and the ground and segment point
     counts."""
     from .datasets._io import LasWriter, carried_dimensions
-    from .datasets._las_pieces import LasPieces, piece_ranges
+    from .datasets._las_pieces import piece_ranges
 
     n, header = labelled.n, labelled.header
     n_ground = labelled.ground.count_nonzero(chunk_size)
@@ -168,12 +198,10 @@ def _write_classes(
         (first,) = spill.chunks(1, attributes=keep, start=0, stop=1)
         writer.encode(*_classified(first, labelled, labels, names))
     pieces = piece_ranges(n, chunk_size, writer.compressed)
-    with LasPieces(writer, chunk_size) as out:
-        done = mapper(
-            _write_piece, pieces, out.plan, spill, labelled, labels, names, keep
-        )
-        for piece in progress(done, verbose=verbose, desc="write", total=len(pieces)):
-            out.add(piece)
+    write_pieces(
+        writer, pieces, mapper, _write_piece, spill, labelled, labels, names, keep,
+        chunk_size=chunk_size, verbose=verbose,
+    )  # fmt: skip
     return names, n_ground, n_kept
 
 
@@ -236,8 +264,9 @@ def predict_las(
         dask cluster's workers must see it at the same path.
     scheduler : str, default=None
         Address of a ``dask.distributed`` scheduler: the ground filter's
-        buckets or tiles, the buckets' components, the batches of segments
-        and the pieces of the output run on its workers (same outputs); they
+        buckets or tiles, the buckets' components, the gathering of the
+        segments' points, the batches of segments and the pieces of the
+        output run on its workers (same outputs); they
         must see the work folder, the folder of ``out_scan`` and a LAS
         ``path`` at the same paths.
     client : dask.distributed.Client, default=None
@@ -299,10 +328,8 @@ def predict_into(
             chunk_size=chunk_size, bucket_size=bucket_size, mapper=mapper,
             verbose=verbose, spill=spill,
         )  # fmt: skip
-        sizes = labelled.sizes(chunk_size)
-        offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
-        np.cumsum(sizes, out=offsets[1:])
-        gathered = _gather_segments(labelled, offsets, work, verbose)
+        offsets, gathered = _gather_segments(labelled, work, mapper, verbose)
+        sizes = np.diff(offsets)
         batches = _batches(offsets, batch_size, batch_points)
         if callable(model) and not hasattr(model, "get_params"):
             model = model()

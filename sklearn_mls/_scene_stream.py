@@ -27,9 +27,20 @@ whole scan in memory, while holding only a few tiles of points at a time:
    numbering segments by first appearance in the file;
 5. *write*: the scan is read again in file order (a LAZ scan from the raw
    records kept in the work folder while it was spilled: it is decoded
-   once); each chunk is written to
-   the output LAS/LAZ with ground class and ``segment_id``, and its segment
-   points are scattered into a disk-backed array saved as ``segments.npz``.
+   once), in pieces of about ``chunk_size`` points (:func:`write_pieces`,
+   :mod:`sklearn_mls.datasets._las_pieces`): each piece is encoded for the
+   output LAS/LAZ with ground class and ``segment_id`` and scatters its
+   segment points into a disk-backed segment-ordered array, at slots that
+   a first pass counted per piece, saved as ``segments.npz`` at the end.
+   The output scan has the bytes of one writer, the arrays those of one
+   pass over the scan.
+
+Every independent piece of work (the ground filter's buckets or tiles, the
+buckets' components, the counts and pieces of the output) goes through a
+*mapper* (:mod:`sklearn_mls.utils._dask`): in this process, or on the
+workers of a ``dask.distributed`` cluster (``scheduler=`` or ``client=``),
+which must see the work folder, the output scan's folder and an
+uncompressed scan at the same paths.
 
 Per-point state (ground flag, component ids) lives in memory-mapped files in
 a work folder, removed at the end. The outputs are written to temporaries and
@@ -39,6 +50,7 @@ refused before the scan is read.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -53,10 +65,19 @@ from ._components import (
 from ._ground import fit_predict_buckets
 from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
-from .utils._dask import local_map
+from .utils._dask import local_map, make_mapper
 from .utils._progress import progress
 
-__all__ = ["segment_las", "label_scan", "ScanLabels", "DiskVector"]
+__all__ = [
+    "segment_las",
+    "label_scan",
+    "ScanLabels",
+    "DiskVector",
+    "piece_chunks",
+    "write_pieces",
+    "segment_slots",
+    "slots_of",
+]
 
 _RECORD = np.dtype([("x", "f8"), ("y", "f8"), ("z", "f8"), ("i", "i8")])
 
@@ -135,21 +156,14 @@ def _positions(seg, offsets):
     return out
 
 
-def _disk_array(path, shape, dtype=np.float64):
-    """A zeroed array backed by a ``.npy`` file (in memory when empty)."""
-    if 0 in shape:
-        return np.zeros(shape, dtype=dtype)
-    return np.lib.format.open_memmap(path, mode="w+", dtype=dtype, shape=shape)
-
-
 class DiskVector:
     """A per-point array in a ``.npy`` file, of which only the rows being
     read or written are mapped, a window of at most ``block_bytes`` at a
     time: the file, not the process, holds the scan's per-point state, so
     the memory used does not grow with the scan. ``v[a:b]`` and
     ``v[rows]`` (an integer array) read a copy; ``v[a:b] = x`` and
-    ``v[rows] = x`` write. Picklable: a worker sharing the file system
-    opens the same file."""
+    ``v[rows] = x`` write (:meth:`put` writes rows without a map).
+    Picklable: a worker sharing the file system opens the same file."""
 
     def __init__(self, path, shape, dtype, fill=0, block_bytes=8 << 20):
         self.path, self.dtype = str(path), np.dtype(dtype)
@@ -234,6 +248,29 @@ class DiskVector:
             m.flush()
             del m
 
+    def put(self, rows, values):
+        """``v[rows] = values`` (one value per row) with file writes, one
+        per run of consecutive rows, rather than a memory map: processes on
+        several machines may then fill disjoint rows of one file on a
+        network file system (which writes a mapped page back whole)."""
+        rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+        values = np.ascontiguousarray(values, dtype=self.dtype)
+        if not rows.size:
+            return
+        order = np.argsort(rows, kind="stable")
+        rows, values = rows[order], values[order]
+        cuts = np.flatnonzero(np.diff(rows) != 1) + 1
+        with open(self.path, "r+b") as f:
+            for i, j in zip([0, *cuts], [*cuts, rows.size]):
+                f.seek(self.offset + int(rows[i]) * self._row)
+                f.write(values[i:j].tobytes())
+
+    def array(self):
+        """The whole array, memory-mapped read-only (in memory when empty)."""
+        if 0 in self.shape:
+            return np.zeros(self.shape, dtype=self.dtype)
+        return np.load(self.path, mmap_mode="r")
+
     def count_nonzero(self, block=1 << 22):
         """Non-zero entries, read in blocks of rows."""
         return int(
@@ -307,6 +344,12 @@ class _Components:
         self.width = (self.hi - self.lo).max(axis=1)
         self.strip_xyz = self.strip_comp = self.stats = None
 
+    def drop_statistics(self):
+        """Free the per-component statistics once the rules have used them:
+        labelling points needs only ``comp`` and ``root`` (and so does each
+        worker a :class:`ScanLabels` is sent to)."""
+        self.count = self.lo = self.hi = self.first = self.width = None
+
     def roots(self, key):
         """Root component of the points ``key`` (a slice or scan indices)."""
         c = self.comp[key]
@@ -326,6 +369,8 @@ def segment_las(
     chunk_size=2_000_000,
     bucket_size=50.0,
     work_dir=None,
+    scheduler=None,
+    client=None,
     verbose=0,
 ):
     """Ground filter and segment a LAS/LAZ scan out of core.
@@ -358,7 +403,16 @@ def segment_las(
     work_dir : path-like, default=None
         Folder in which the work folder of the spill files is made (the
         folder of ``out_segments`` by default); the work folder is removed at
-        the end.
+        the end. A dask cluster's workers must see it at the same path.
+    scheduler : str, default=None
+        Address of a ``dask.distributed`` scheduler: the ground filter's
+        buckets or tiles, the buckets' components and the pieces of the
+        output scan (each also writing its segments' points into the work
+        folder) run on its workers (same outputs); they must see the work
+        folder, the folder of ``out_scan`` and a LAS ``path`` at the same
+        paths.
+    client : dask.distributed.Client, default=None
+        An open client, instead of ``scheduler``.
     verbose : int, default=0
         Progress bars.
 
@@ -397,25 +451,33 @@ def segment_las(
         work = group.scratch(work_dir or out_segments.resolve().parent)
         return _segment(
             path, tmp_scan, tmp_segments, ground_filter, seg, attributes,
-            chunk_size, bucket_size, work, verbose,
+            chunk_size, bucket_size, work, (scheduler, client), verbose,
         )  # fmt: skip
 
 
 def _segment(
     path, out_scan, out_segments, ground_filter, seg, attributes,
-    chunk_size, bucket_size, work, verbose,
+    chunk_size, bucket_size, work, cluster, verbose,
 ):  # fmt: skip
-    """:func:`segment_las` with its outputs' temporaries and work folder."""
+    """:func:`segment_las` with its outputs' temporaries and work folder,
+    on the cluster ``(scheduler, client)`` (neither: in this process)."""
     from .datasets._las_spill import LasSpill
 
-    spill = LasSpill(path, Path(work) / "records.bin")  # a LAZ scan decoded once
-    labelled = label_scan(
-        path, ground_filter, seg, work, chunk_size=chunk_size,
-        bucket_size=bucket_size, verbose=verbose, spill=spill,
-    )  # fmt: skip
-    return _write(
-        spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
-    )
+    mapper, close = make_mapper(*cluster)
+    work = Path(work).resolve()  # the same path on every worker
+    # a LAZ scan decoded once: its records kept in the work folder
+    spill = LasSpill(os.path.abspath(path), work / "records.bin")
+    try:
+        labelled = label_scan(
+            path, ground_filter, seg, work, chunk_size=chunk_size,
+            bucket_size=bucket_size, mapper=mapper, verbose=verbose, spill=spill,
+        )  # fmt: skip
+        return _write(
+            spill, out_scan, out_segments, attributes, chunk_size, labelled, work,
+            mapper, verbose,
+        )  # fmt: skip
+    finally:
+        close()
 
 
 class ScanLabels:
@@ -425,8 +487,7 @@ class ScanLabels:
     ``n_segments``, ``buckets`` (the spilled points: ``counts`` and
     ``read(key)``, as :func:`label_scan` left them); ``ground[a:b]``,
     :meth:`segments_of` and :meth:`segments_at` read the labels of a block
-    of points or of given points; :meth:`sizes` gives every segment's point
-    count.
+    of points or of given points.
     """
 
     def __init__(self, header, ground, comps, rank, over, n_seg, buckets=None):
@@ -450,14 +511,6 @@ class ScanLabels:
             split = (c1 >= 0) & self.over[np.maximum(c1, 0)]
             out = np.where(split, self.rank[self.comps[0].n + np.maximum(c2, 0)], out)
         return out
-
-    def sizes(self, block):
-        """Point count of every segment (one pass over the labels, in blocks)."""
-        sizes = np.zeros(max(self.n_segments, 1), dtype=np.int64)
-        for a in range(0, self.n, block):
-            s = self.segments_of(a, min(a + block, self.n))
-            sizes += np.bincount(s[s >= 0], minlength=sizes.size)
-        return sizes[: self.n_segments]
 
 
 def label_scan(
@@ -518,6 +571,8 @@ def label_scan(
     for c in comps:
         c.finish()
     rank, over, n_seg = _rules(seg, comps)
+    for c in comps:
+        c.drop_statistics()
     return ScanLabels(header, ground, comps, rank, over, n_seg, buckets)
 
 
@@ -564,60 +619,165 @@ def _coarse_of_first(coarse, fine, parts):
     return out
 
 
+def piece_chunks(bounds, spill, chunk_size, attributes):
+    """The chunks of the scan that the output's piece ``bounds`` encodes
+    (:func:`~sklearn_mls.datasets._las_pieces.piece_reads`), read again from
+    ``spill`` ``chunk_size`` points at a time."""
+    from .datasets._las_pieces import piece_reads
+
+    for lo, hi in piece_reads(*bounds, chunk_size):
+        yield from spill.chunks(chunk_size, attributes=attributes, start=lo, stop=hi)
+
+
+def write_pieces(writer, items, mapper, func, *shared, chunk_size, verbose=0):
+    """Write ``writer``'s file from pieces: ``func(item, plan, *shared)``
+    encodes the piece of each item through ``mapper``
+    (:func:`~sklearn_mls.datasets._las_pieces.encode_piece`), and the pieces
+    are assembled in order into the bytes of one writer writing
+    ``chunk_size`` points at a time. The caller fixes the writer's layout
+    first (:meth:`~sklearn_mls.datasets.LasWriter.encode` of a first
+    chunk)."""
+    from .datasets._las_pieces import LasPieces
+
+    with LasPieces(writer, chunk_size) as out:
+        done = mapper(func, items, out.plan, *shared)
+        for piece in progress(done, verbose=verbose, desc="write", total=len(items)):
+            out.add(piece)
+
+
+def _ground_classes(chunk, labelled, carried):
+    """``(points, class, segment, attributes)`` of a chunk as the output
+    scan of :func:`segment_las` holds it: class 2 ground, 1 other."""
+    a, b = chunk.start, chunk.stop
+    classes = np.where(labelled.ground[a:b], 2, 1).astype(np.uint8)
+    attrs = {k: chunk.attributes[k] for k in carried}
+    return chunk.points, classes, labelled.segments_of(a, b), attrs
+
+
+def _piece_counts(bounds, labelled):
+    """The segments of the points ``bounds[0] .. bounds[1] - 1`` (sorted),
+    their point counts there, and the ground points there."""
+    a, b = bounds
+    s = labelled.segments_of(a, b)
+    present, counts = np.unique(s[s >= 0], return_counts=True)
+    ground = int(np.count_nonzero(labelled.ground[a:b]))
+    return present, counts.astype(np.int64), ground
+
+
+def segment_slots(counts, n_segments):
+    """Where the items of a pass over the scan put their segment points.
+
+    ``counts`` holds, for each item in order (a piece of the scan, a spill
+    bucket), its segments ``present`` (sorted) and their point counts in it.
+    Returns the segments' ``offsets`` in the segment-ordered output and, for
+    each item, the slot of the first point there of each segment
+    ``present``: the slots one pass over the items in order gives
+    (:func:`slots_of` places the points from them).
+    """
+    sizes = np.zeros(n_segments, dtype=np.int64)
+    for present, c in counts:
+        sizes[present] += c
+    offsets = np.zeros(sizes.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    cursor, first = offsets[:-1].copy(), []
+    for present, c in counts:
+        first.append(cursor[present])
+        cursor[present] += c
+    return offsets, first
+
+
+def slots_of(seg, present, cursor):
+    """Slot of each point (segment ``seg``, -1: none) of an item, from the
+    first slots ``cursor`` of its segments ``present``
+    (:func:`segment_slots`), which advance; -1 outside segments."""
+    return _positions(np.where(seg >= 0, np.searchsorted(present, seg), -1), cursor)
+
+
+def _segment_slots(pieces, labelled, mapper, verbose):
+    """Segment offsets, ground points, and each piece as ``(bounds,
+    present, first)``: its segments and their first slots there
+    (:func:`segment_slots`)."""
+    done = mapper(_piece_counts, pieces, labelled)
+    counts = list(progress(done, verbose=verbose, desc="count", total=len(pieces)))
+    offsets, first = segment_slots([c[:2] for c in counts], labelled.n_segments)
+    items = [(b, c[0], f) for b, c, f in zip(pieces, counts, first)]
+    return offsets, sum(c[2] for c in counts), items
+
+
+def _store_segment_points(chunk, seg, stop, present, cursor, store):
+    """Write the segment points of a chunk, up to the point ``stop - 1``,
+    into ``store`` (points, scan indices, columns) at their slots;
+    ``cursor``, the next slot of each segment ``present``, advances."""
+    points, index, columns = store
+    n = max(0, min(chunk.stop, stop) - chunk.start)
+    pos = slots_of(seg[:n], present, cursor)
+    m = pos >= 0
+    if m.any():
+        attrs = [
+            np.asarray(chunk.attributes[k][:n], np.float64)[m] for k in columns[3:]
+        ]
+        points.put(pos[m], np.column_stack([chunk.points[:n][m], *attrs]))
+        index.put(pos[m], np.arange(chunk.start, chunk.start + n, dtype=np.int64)[m])
+
+
+def _segment_piece(item, plan, spill, labelled, store, carried):
+    """The output scan's piece ``item[0]`` encoded
+    (:func:`~sklearn_mls.datasets._las_pieces.encode_piece`), its segment
+    points written into ``store`` at their slots (``item[1:]``, from
+    :func:`_segment_slots`)."""
+    from .datasets._las_pieces import encode_piece
+
+    (a, b), present, first = item
+    cursor = first.copy()
+
+    def chunks():
+        for chunk in piece_chunks((a, b), spill, plan.chunk_size, "all"):
+            out = _ground_classes(chunk, labelled, carried)
+            _store_segment_points(chunk, out[2], b, present, cursor, store)
+            yield out
+
+    return encode_piece(plan, a, b, chunks())
+
+
 def _write(
-    spill, out_scan, out_segments, attributes, chunk_size, labelled, work, verbose
-):
+    spill, out_scan, out_segments, attributes, chunk_size, labelled, work, mapper,
+    verbose,
+):  # fmt: skip
+    """Stage 5 of :func:`segment_las`: the output scan in pieces through
+    ``mapper``, each also writing its segment points into files of ``work``
+    (the bytes and arrays of one pass over the scan), then ``segments.npz``."""
     from .datasets._io import LasWriter, carried_dimensions
+    from .datasets._las_pieces import piece_ranges
 
     n, n_seg, header = labelled.n, labelled.n_segments, labelled.header
-    ground, segments_of = labelled.ground, labelled.segments_of
-    sizes = labelled.sizes(chunk_size)
-    offsets = np.zeros(n_seg + 1, dtype=np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    n_kept = int(offsets[-1])
-    columns = None
-    points = index = None
-    cursor = offsets[:-1].copy()
     # the output scan keeps every input dimension, in the input's point format
     writer = LasWriter(out_scan, like=header)
     carried = carried_dimensions(header)
-    with writer:
-        for chunk in progress(
-            spill.chunks(chunk_size, attributes="all"), verbose=verbose, desc="write"
-        ):
-            a, b = chunk.start, chunk.stop
-            keep = {k: chunk.attributes[k] for k in attributes if k in chunk.attributes}
-            if columns is None:
-                columns = ["x", "y", "z", *keep]
-                points = _disk_array(work / "points.npy", (n_kept, len(columns)))
-                index = _disk_array(work / "index.npy", (n_kept,), np.int64)
-            g = ground[a:b]
-            s = segments_of(a, b)
-            writer.write(
-                chunk.points,
-                np.where(g, 2, 1).astype(np.uint8),
-                segment_id=s,
-                attributes={k: chunk.attributes[k] for k in carried},
-            )
-            pos = _positions(s, cursor)
-            m = pos >= 0
-            if m.any():
-                rows = np.column_stack(
-                    [chunk.points[m]]
-                    + [np.asarray(keep[k], np.float64)[m] for k in keep]
-                )
-                points[pos[m]] = rows
-                index[pos[m]] = np.arange(a, b, dtype=np.int64)[m]
+    (first,) = spill.chunks(1, attributes="all", start=0, stop=1)
+    writer.encode(*_ground_classes(first, labelled, carried))  # the layout
+    columns = ["x", "y", "z", *(k for k in attributes if k in first.attributes)]
+    pieces = piece_ranges(n, chunk_size, writer.compressed)
+    offsets, n_ground, items = _segment_slots(pieces, labelled, mapper, verbose)
+    n_kept = int(offsets[-1])
+    store = (
+        DiskVector(Path(work) / "points.npy", (n_kept, len(columns)), np.float64),
+        DiskVector(Path(work) / "index.npy", n_kept, np.int64),
+        columns,
+    )
+    write_pieces(
+        writer, items, mapper, _segment_piece, spill, labelled, store, carried,
+        chunk_size=chunk_size, verbose=verbose,
+    )  # fmt: skip
     np.savez_compressed(
         out_segments,
-        points=points,
+        points=store[0].array(),
         offsets=offsets,
         columns=np.array(columns),
-        point_index=index,
+        point_index=store[1].array(),
     )
     return {
         "points": int(n),
-        "ground_points": labelled.ground.count_nonzero(chunk_size),
+        "ground_points": int(n_ground),
         "segments": int(n_seg),
         "segment_points": n_kept,
         "columns": columns,

@@ -160,19 +160,6 @@ def test_predict_las_refuses_its_input_as_output(files):
         predict_las(files["scan"], "x.laz", files["model"], gf, seg, batch_size=0)
 
 
-@pytest.fixture(scope="module")
-def cluster():
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        worker_dashboard_address=None,
-    ) as c:
-        yield c
-
-
 @pytest.mark.parametrize("tile_size, suffix", [("auto", ".laz"), (8, ".las")])
 def test_dask_cluster_gives_the_bytes_of_one_process(
     files, tmp_path, cluster, tile_size, suffix
@@ -195,35 +182,11 @@ def test_dask_cluster_gives_the_bytes_of_one_process(
         np.testing.assert_array_equal(dres[k], res[k])
 
 
-def test_an_error_on_a_worker_leaves_no_output(files, tmp_path, cluster):
+def test_an_error_on_a_worker_leaves_no_output(files, tmp_path, failing_client):
     """A piece that fails on a worker while others are written there into
     the LAS output: the error reaches the caller and nothing is left."""
-    distributed = pytest.importorskip("dask.distributed")
-
-    def break_writing():  # run on each worker
-        from sklearn_mls.datasets import _las_pieces
-
-        encode = _las_pieces.__dict__.setdefault("_kept", _las_pieces.encode_piece)
-
-        def failing(plan, start, stop, chunks):
-            if start:
-                raise RuntimeError("worker disk full")
-            return encode(plan, start, stop, chunks)
-
-        _las_pieces.encode_piece = failing
-
-    def mend_writing():
-        from sklearn_mls.datasets import _las_pieces
-
-        _las_pieces.encode_piece = _las_pieces.__dict__.pop("_kept")
-
-    with distributed.Client(cluster) as client:
-        client.run(break_writing)
-        try:
-            with pytest.raises(RuntimeError, match="worker disk full"):
-                _predict(files, tmp_path / "out.las", chunk_size=100_000, client=client)
-        finally:
-            client.run(mend_writing)
+    with pytest.raises(RuntimeError, match="worker disk full"):
+        _predict(files, tmp_path / "out.las", chunk_size=100_000, client=failing_client)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -287,3 +250,42 @@ def test_cli_scheduler_without_dask_distributed(files, tmp_path, monkeypatch, ca
     assert main(argv + ["-o", str(out), "-q", "--scheduler", "tcp://h:1"]) == 2
     assert "sklearn-mls[dask]" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_gathering_on_a_cluster_places_the_points_of_one_pass(files, tmp_path, cluster):
+    """The segments' points gathered from 5 m buckets (segments across
+    several), in this process and on two workers: every segment point once,
+    at the slot one pass over the buckets in order gives it."""
+    distributed = pytest.importorskip("dask.distributed")
+    from sklearn_mls._scene_predict import _gather_segments
+    from sklearn_mls._scene_stream import label_scan
+    from sklearn_mls.datasets import read_las
+    from sklearn_mls.utils._dask import dask_map, local_map
+
+    gf, seg = _estimators()
+    labelled = label_scan(files["scan"], gf, seg, tmp_path, bucket_size=5.0)
+    segments = labelled.segments_of(0, labelled.n)
+    xyz = read_las(files["scan"]).points
+    # one pass: the buckets in order, file order within each
+    keys = sorted(labelled.buckets.counts)
+    idx = np.concatenate([labelled.buckets.read(k)[1] for k in keys])
+    bucket = np.repeat(np.arange(len(keys)), [labelled.buckets.counts[k] for k in keys])
+    kept = segments[idx] >= 0
+    idx, bucket = idx[kept], bucket[kept]
+    crossing = [
+        np.unique(bucket[segments[idx] == s]).size > 1
+        for s in range(labelled.n_segments)
+    ]
+    assert any(crossing)  # segments across bucket borders
+    expected = idx[np.argsort(segments[idx], kind="stable")]
+    offsets = np.concatenate([[0], np.cumsum(np.bincount(segments[segments >= 0]))])
+    assert len(labelled.buckets.counts) > 4 and len(offsets) > 4
+    with distributed.Client(cluster) as client:
+        for name, mapper in {"local": local_map, "dask": dask_map(client)}.items():
+            (tmp_path / name).mkdir()
+            off, (points, index) = _gather_segments(
+                labelled, tmp_path / name, mapper, 0
+            )
+            np.testing.assert_array_equal(off, offsets)
+            np.testing.assert_array_equal(index[:], expected)
+            np.testing.assert_array_equal(points[:], xyz[expected])
