@@ -35,11 +35,16 @@ With ``--reference DIR`` (a checkout of the package, e.g. the main
 branch), the whole command is also run from that checkout's package on the
 same scans and model, just before this one's: both times, their ratios to
 the laspy copy of the same row, whether both wrote the same LAS and CSV
-bytes, and the start-up of each (importing the command line, loading the
-model, the heavy packages imported by then).
+bytes, and the start-up of each.
 
-Run: ``python benchmarks/bench_predict.py [--quick | --full] [--reference
-DIR]`` (``--full``, the default, takes about half an hour on two cores).
+The start-up (importing the command line, loading the model, the heavy
+packages imported by then) is measured in a child process beside a peer in
+the same rounds: a child that imports ``sklearn.ensemble``.
+
+Run: ``python benchmarks/bench_predict.py [--quick | --full | --points N]
+[--reference DIR] [--repeat N]`` (``--full``, the default, takes about half
+an hour on two cores; ``--points 2000000``, one scan and no dask rows, a few
+minutes).
 """
 
 from __future__ import annotations
@@ -117,13 +122,35 @@ heavy = sorted({{m.split(".")[0] for m in sys.modules}} & {{
 print(json.dumps(dict(parser_s=t1 - t0, load_model_s=t2 - t1, heavy=heavy)))
 """
 
+# the peer of the start-up: a process that imports scikit-learn's ensembles
+# (what a model of random trees needs at the least)
+_STARTUP_PEER = r"""
+import json, time
+t0 = time.perf_counter()
+import sklearn.ensemble
+print(json.dumps(dict(import_s=time.perf_counter() - t0)))
+"""
+
 
 def startup(model, root=None):
     """The command's fixed start-up in a child process: importing the
     command line (every subcommand's module) and loading the model, and
-    the heavy packages imported by then."""
+    the heavy packages imported by then; ``process_s``: the child's wall
+    time from this process (interpreter start included)."""
     root = str(root or HERE.parent)
-    return _child(_STARTUP.format(root=root, model=str(model)))
+    t0 = time.perf_counter()
+    res = _child(_STARTUP.format(root=root, model=str(model)))
+    res["process_s"] = time.perf_counter() - t0
+    return res
+
+
+def startup_peer():
+    """The start-up's peer in a child process: ``import sklearn.ensemble``
+    (``import_s`` in the child, ``process_s`` its wall time from here)."""
+    t0 = time.perf_counter()
+    res = _child(_STARTUP_PEER)
+    res["process_s"] = time.perf_counter() - t0
+    return res
 
 
 def _child(code):
@@ -477,27 +504,44 @@ def _reference_md(rows, boot, reference):
                 f"| {ref['same_csv_bytes']} |"
             )
     md.append("")
+    return md
+
+
+def _startup_md(boot, peer):
+    md = ["## Start-up", ""]
     md.append(
-        "Start-up in a child process (the fastest of as many runs): importing "
-        "the command line (every subcommand) and loading the default model; "
-        "heavy packages imported by then."
+        "In a child process (the fastest of as many runs as `--repeat`, "
+        "interleaved): importing the command line (every subcommand) and "
+        "loading the default model, the heavy packages imported by then, and "
+        "the child's wall time seen from the benchmark (interpreter start "
+        "included); beside it the peer, a child that runs `import "
+        "sklearn.ensemble`, measured in the same rounds."
     )
     md.append("")
-    md.append("| package | import + parser s | load_model s | heavy packages |")
-    md.append("|---|---:|---:|---|")
+    md.append(
+        "| run | import + parser s | load_model s | in-process s | process s "
+        "| process / peer | heavy packages |"
+    )
+    md.append("|---|---:|---:|---:|---:|---:|---|")
     for name, b in boot.items():
         md.append(
             f"| {name} | {b['parser_s']:.2f} | {b['load_model_s']:.2f} "
+            f"| {b['parser_s'] + b['load_model_s']:.2f} | {b['process_s']:.2f} "
+            f"| {b['process_s'] / peer['process_s']:.1f}x "
             f"| {', '.join(b['heavy']) or 'none'} |"
         )
+    md.append(
+        f"| peer: `import sklearn.ensemble` | - | - | {peer['import_s']:.2f} "
+        f"| {peer['process_s']:.2f} | 1.0x | - |"
+    )
     md.append("")
     return md
 
 
-def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
+def _markdown(info, train, prof, rows, drows, label, boot, peer, reference=None):
     st = prof["seconds"]
     n = prof["points"]
-    md = [f"# `sklearn-mls predict`{' (quick)' if quick else ''}", ""]
+    md = [f"# `sklearn-mls predict`{f' ({label})' if label else ''}", ""]
     md.append(
         f"Machine: {info['processor']}, {info['cpu_count']} CPUs; numpy "
         f"{info['numpy']}, numba {info['numba']}, scikit-learn {info['scikit-learn']}. "
@@ -557,6 +601,7 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     md.append("")
     if reference:
         md += _reference_md(rows, boot, reference)
+    md += _startup_md(boot, peer)
     if drows:
         single = next(
             r
@@ -597,14 +642,18 @@ def _markdown(info, train, prof, rows, drows, quick, boot=None, reference=None):
     return "\n".join(md) + "\n"
 
 
-def main(quick: bool = False, reference=None, repeat=1) -> dict:
+def main(quick: bool = False, reference=None, repeat=1, points=None) -> dict:
     """``reference``: ``{"root": checkout folder, "label": its name}`` or
-    ``None``."""
+    ``None``. ``points``: one scan of that many points only (the stage
+    profile on it, LAZ and LAS rows, no dask rows): a bounded run."""
     info = print_machine()
     counts = [1_000_000, 5_000_000] if quick else [1_000_000, 10_000_000, 30_000_000]
     profile_n = 5_000_000
     dask_n = 5_000_000 if quick else 10_000_000
-    results = {"machine": info, "quick": quick}
+    if points:
+        counts, profile_n, dask_n = [points], points, None
+    las_n = dask_n or points
+    results = {"machine": info, "quick": quick, "points": points}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         model, train = train_default_model(tmp)
@@ -615,18 +664,20 @@ def main(quick: bool = False, reference=None, repeat=1) -> dict:
         print(json.dumps(prof, indent=1))
         root = reference and reference["root"]
         rows = whole_command(
-            scans, counts, model, tmp, reference=root, repeat=repeat, las=[dask_n]
+            scans, counts, model, tmp, reference=root, repeat=repeat, las=[las_n]
         )
         results["predict"] = rows
         boot = {"this": [], reference["label"]: []} if reference else {"this": []}
+        peers = []
         for _ in range(repeat):
             for name in boot:
                 boot[name].append(startup(model, root if name != "this" else None))
-        boot = {
-            name: min(b, key=lambda r: r["parser_s"] + r["load_model_s"])
-            for name, b in boot.items()
-        }
+            peers.append(startup_peer())
+        boot = {name: min(b, key=lambda r: r["process_s"]) for name, b in boot.items()}
+        peer = min(peers, key=lambda r: r["process_s"])
+        print({"startup": boot, "peer": peer}, flush=True)
         results["startup"] = boot
+        results["startup_peer"] = peer
         results["reference"] = reference
         drows = []
         try:
@@ -634,10 +685,12 @@ def main(quick: bool = False, reference=None, repeat=1) -> dict:
         except ImportError:
             print("dask.distributed missing: no dask rows")
         else:
-            drows = dask_rows(scans[dask_n][0], model, tmp)
+            if dask_n:
+                drows = dask_rows(scans[dask_n][0], model, tmp)
         results["dask"] = drows
-    md = _markdown(info, train, prof, rows, drows, quick, boot, reference)
-    save_results("predict_quick" if quick else "predict", results, md)
+    label = f"{points // 1_000_000}M" if points else "quick" if quick else None
+    md = _markdown(info, train, prof, rows, drows, label, boot, peer, reference)
+    save_results(f"predict_{label}" if label else "predict", results, md)
     return results
 
 
@@ -664,7 +717,19 @@ if __name__ == "__main__":
         metavar="N",
         help="run each whole command N times, interleaved; the fastest is kept",
     )
+    mode.add_argument(
+        "--points",
+        type=int,
+        default=None,
+        metavar="N",
+        help=(
+            "a bounded run: one scan of N points (stage profile, LAZ and LAS "
+            "rows, start-up), no dask rows; e.g. 2000000 takes a few minutes"
+        ),
+    )
     a = ap.parse_args()
+    if a.points is not None and a.points < 1_000_000:
+        ap.error("--points must be at least 1000000")
     ref = None
     if a.reference:
         root = Path(a.reference).resolve()
@@ -674,4 +739,4 @@ if __name__ == "__main__":
             text=True,
         ).stdout.strip()
         ref = {"root": str(root), "label": f"{root.name}-{head}" if head else root.name}
-    main(a.quick, ref, a.repeat)
+    main(a.quick, ref, a.repeat, a.points)
