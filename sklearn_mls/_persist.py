@@ -324,17 +324,17 @@ def model_file_problem(header, *, path="MODEL", check_versions=True):
 def _schema_nodes(zf):
     """``{type name: set of skops loaders}`` of every node of a skops file."""
     found = {}
-    stack = [json.loads(zf.read("schema.json"))]
-    while stack:
-        node = stack.pop()
-        if isinstance(node, dict):
-            loader = node.get("__loader__")
-            if isinstance(loader, str):
-                name = f"{node.get('__module__')}.{node.get('__class__')}"
-                found.setdefault(name, set()).add(loader)
-            stack.extend(node.values())
-        elif isinstance(node, list):
-            stack.extend(node)
+
+    def visit(node):  # every JSON object of the schema, nested ones included
+        loader = node.get("__loader__")
+        if isinstance(loader, str):
+            name = f"{node.get('__module__')}.{node.get('__class__')}"
+            found.setdefault(name, set()).add(loader)
+        return node
+
+    # the decoder hands each object to the hook as it is parsed: no second
+    # walk over the tree in Python
+    json.loads(zf.read("schema.json"), object_hook=visit)
     return found
 
 

@@ -28,6 +28,7 @@ from sklearn.base import BaseEstimator, ClusterMixin, clone
 
 from ._components import ConnectedComponentSegmenter
 from ._ground import GroundFilter
+from ._scene_presets import AIRBORNE_DENSITY, SEGMENTATION_PRESETS
 from ._segments import SegmentArray
 from .utils._sklearn import HasMethods, StrOptions, _fit_context
 from .utils._spatial import validate_scan_points
@@ -39,17 +40,6 @@ __all__ = [
     "make_scene_segmenter",
     "scan_density",
 ]
-
-#: Points per square metre (over the bounding box) below which ``"auto"``
-#: takes a scan as airborne.
-AIRBORNE_DENSITY = 50.0
-#: Connected-component parameters of each preset (metres).
-SEGMENTATION_PRESETS = {
-    # mobile lidar: dense, side-on (the segmenter's own defaults)
-    "mobile": dict(max_distance=0.2, min_points=500, max_extent=30.0, refine=True),
-    # airborne: ~1-20 points/m2, top-down
-    "airborne": dict(max_distance=1.5, min_points=30, max_extent=60.0, refine=False),
-}
 
 
 class SceneSegmenter(ClusterMixin, BaseEstimator):

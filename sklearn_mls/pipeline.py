@@ -7,9 +7,6 @@ model trained in Python equals the one the CLI trains with the same choices.
 
 from __future__ import annotations
 
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
-
 __all__ = [
     "CLASSIFIERS",
     "FEATURES",
@@ -264,6 +261,9 @@ def make_segment_classifier(
                 min_probability=min_probability,
                 random_state=random_state,
             )
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
     return make_pipeline(*steps, StandardScaler(), final_estimator)
 
 
@@ -343,6 +343,9 @@ def make_transfer_classifier(
         raise ValueError(
             f"unknown transfer method {method!r}; choose from {TRANSFER_METHODS}."
         )
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
     if method == "cdan":
         from ._voxel import VoxelGridTransformer
         from .deep import CDANClassifier

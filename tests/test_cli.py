@@ -34,6 +34,20 @@ def test_python_dash_m_entry_point():
     assert out.returncode == 0 and __version__ in out.stdout
 
 
+def test_building_the_parser_imports_no_heavy_library():
+    # every command builds the whole parser first: its help and choices must
+    # come without scikit-learn, numba or laspy (each subcommand imports what
+    # it runs)
+    code = (
+        "import sys; from sklearn_mls._cli import build_parser; build_parser(); "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'sklearn', 'scipy', 'numba', 'laspy', 'skops', 'torch'}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
 def test_unknown_subcommand_exits_2():
     with pytest.raises(SystemExit) as exc:
         main(["no-such-command"])

@@ -148,7 +148,7 @@ def add_unit_arg(p, *, objects=False):
 
 def add_segmentation_args(p):
     """Scene segmentation options (metres), as in ``sklearn-mls segment``."""
-    from .._scene import AIRBORNE_DENSITY
+    from .._scene_presets import AIRBORNE_DENSITY
 
     g = p.add_argument_group(
         "scene segmentation (metres; LAS/LAZ input)",

@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .._open_set import classify_segments
 from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
@@ -285,6 +284,8 @@ class _BackgroundModel:
 
 def _run_folder(args):
     """``predict OBJECTS/ -o predictions.csv``: one row per object file."""
+    from .._open_set import classify_segments
+
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise CLIError(
@@ -326,6 +327,7 @@ def _run_folder(args):
 def _run_memory(args, loading, paths, prog):
     """``predict`` in memory (the model from ``loading``, a
     :class:`_BackgroundModel`); writes the temporaries ``paths[2:]``."""
+    from .._open_set import classify_segments
     from .._segments import SegmentArray
     from ..datasets import carried_dimensions, point_class_indices, write_las
 
