@@ -46,3 +46,23 @@ def test_import_is_light():
     code = "import sys, sklearn_mls; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "False", "importing sklearn_mls must not import torch"
+
+
+def test_scene_estimators_do_not_import_sklearn_metrics():
+    # the scorer helpers (all of sklearn.metrics) load only for model
+    # selection; segmenting a scan needs none of it, unless scikit-learn's
+    # own base imports it
+    code = (
+        "import sys, sklearn.base, sklearn.utils.validation; "
+        "before = 'sklearn.metrics' in sys.modules; "
+        "import sklearn_mls._scene, sklearn_mls.datasets._io; "
+        "print(before or 'sklearn.metrics' not in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "True"
+    from sklearn.metrics._scorer import _BaseScorer
+
+    from sklearn_mls.utils._sklearn import _BaseScorer as loaded
+
+    assert loaded is _BaseScorer

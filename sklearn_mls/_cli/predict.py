@@ -327,7 +327,6 @@ def _run_folder(args):
 def _run_memory(args, loading, paths, prog):
     """``predict`` in memory (the model from ``loading``, a
     :class:`_BackgroundModel`); writes the temporaries ``paths[2:]``."""
-    from .._open_set import classify_segments
     from .._segments import SegmentArray
     from ..datasets import carried_dimensions, point_class_indices, write_las
 
@@ -345,6 +344,9 @@ def _run_memory(args, loading, paths, prog):
     )
 
     model = loading.get()
+    # after the model: its loading thread has imported this module already
+    from .._open_set import classify_segments
+
     prog.step(f"classifying {len(segments)} segments")
     labels, probs, rules = classify_segments(
         model,

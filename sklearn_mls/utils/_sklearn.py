@@ -29,12 +29,17 @@ __all__ = [
     "validate_params",
 ]
 
-# --- model selection: scorer protocol and metadata helpers ---
-from sklearn.metrics._scorer import _BaseScorer, _cached_call  # noqa: E402
+# --- model selection: scorer protocol and metadata helpers; the scorer's
+# names load on first use (they import all of sklearn.metrics, which the
+# estimators and the command line's predict never need) ---
 from sklearn.utils.metadata_routing import _raise_for_params  # noqa: E402
 from sklearn.utils.validation import _check_method_params  # noqa: E402
 
-__all__ += ["_BaseScorer", "_cached_call", "_check_method_params", "_raise_for_params"]
+from ._lazy import lazy_attributes  # noqa: E402
+
+_LAZY = {name: "sklearn.metrics._scorer" for name in ("_BaseScorer", "_cached_call")}
+__all__ += ["_check_method_params", "_raise_for_params", *_LAZY]
+__getattr__, __dir__ = lazy_attributes(__name__, globals(), _LAZY)
 
 # --- CDANClassifier: skorch nets shadow BaseEstimator._validate_params,
 # so they validate their own constraints with this helper ---
