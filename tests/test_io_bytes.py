@@ -265,10 +265,10 @@ def test_factorize_object_labels_matches_unique_of_str(values):
 def test_read_las_dimensions_equal_laspy(tmp_path, monkeypatch, copy_rows):
     import laspy
 
-    from sklearn_mls.datasets import _io, iter_las_chunks, read_las
+    from sklearn_mls.datasets import _las_records, iter_las_chunks, read_las
 
     if copy_rows:  # many blocks of the field copy, the last one short
-        monkeypatch.setattr(_io, "_COPY_ROWS", copy_rows)
+        monkeypatch.setattr(_las_records, "_COPY_ROWS", copy_rows)
     _, made = _inputs(tmp_path)
     for src in made.values():
         las = laspy.read(src)

@@ -64,6 +64,7 @@ from ._las_classes import (
     class_codes,
 )
 from ._las_layout import LasLayout, carried_dimensions, template_header
+from ._las_records import dimension_arrays
 from ._textio import read_xyz, write_xyz
 
 __all__ = [
@@ -220,40 +221,6 @@ def _points_of(pts, header):
     return out
 
 
-_COPY_ROWS = 1 << 15  # records per block of _dimension_arrays' copy
-
-
-def _dimension_arrays(pts, names):
-    """``{name: array}`` of the dimensions ``names`` of a laspy record, as
-    ``np.array(pts[name])`` gives them.
-
-    The record's fields (and the bytes that hold bit fields) are copied out
-    block by block, every field of a block while it is in cache: one pass
-    over the record, not one strided pass per field. The bit fields sharing
-    a byte are unpacked from its one contiguous copy.
-    """
-    out, fields, bits = {}, {}, []
-    for name in names:
-        view = pts[name]
-        mask = getattr(view, "bit_mask", None)
-        if mask is not None:
-            key = view.array.__array_interface__["data"][0]  # the byte's field
-            fields.setdefault(key, view.array)
-            bits.append((name, key, view))
-        elif type(view) is np.ndarray and view.ndim == 1:
-            fields[name] = view
-        else:  # e.g. a scaled extra dimension: laspy's own conversion
-            out[name] = np.array(view)
-    copies = {key: np.empty(len(v), dtype=v.dtype) for key, v in fields.items()}
-    for a in range(0, len(pts), _COPY_ROWS):
-        b = a + _COPY_ROWS
-        for key, view in fields.items():
-            copies[key][a:b] = view[a:b]
-    for name, key, view in bits:
-        out[name] = (copies[key] & view.bit_mask) >> view.lsb
-    return {name: copies[name] if name in copies else out[name] for name in names}
-
-
 def _class_names(info, attrs):
     names = {}
     if "classification" in attrs:
@@ -357,7 +324,7 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
             f"{header.point_count}",
         )
     points = _points_of(pts, header)
-    attrs = _dimension_arrays(pts, names)
+    attrs = dimension_arrays(pts, names)
     order = None
     if sort == "morton" and len(points):
         order = morton_order(points, cell=sort_cell)
@@ -459,7 +426,7 @@ def _record_chunks(path, chunk_size, attributes):
 
 def _chunk_of(pts, header, info, names, start, path):
     """A chunk of :func:`iter_las_chunks` from a laspy record of its points."""
-    points, attrs = _points_of(pts, header), _dimension_arrays(pts, names)
+    points, attrs = _points_of(pts, header), dimension_arrays(pts, names)
     chunk = Bunch(points=points, attributes=attrs, start=start, stop=start + len(pts))
     chunk.update(header=info, filename=path)
     return chunk
