@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .._open_set import classify_segments
 from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
@@ -285,6 +284,8 @@ class _BackgroundModel:
 
 def _run_folder(args):
     """``predict OBJECTS/ -o predictions.csv``: one row per object file."""
+    from .._open_set import classify_segments
+
     out = Path(args.output)
     if out.suffix.lower() != ".csv":
         raise CLIError(
@@ -343,6 +344,9 @@ def _run_memory(args, loading, paths, prog):
     )
 
     model = loading.get()
+    # after the model: its loading thread has imported this module already
+    from .._open_set import classify_segments
+
     prog.step(f"classifying {len(segments)} segments")
     labels, probs, rules = classify_segments(
         model,

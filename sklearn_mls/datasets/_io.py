@@ -65,6 +65,7 @@ from ._las_classes import (
 )
 from ._las_layout import LasLayout, carried_dimensions, template_header
 from ._las_records import KERNEL_POINTS as _KERNEL_POINTS
+from ._las_records import dimension_arrays
 from ._las_records import fill_record as _fill_record
 from ._textio import read_xyz, write_xyz
 
@@ -218,25 +219,6 @@ def _points_of(pts, header):
     return out
 
 
-def _dimension_arrays(pts, names):
-    """``{name: array}`` of the dimensions ``names`` of a laspy record, as
-    ``np.array(pts[name])`` gives them; the bit fields sharing a byte are
-    unpacked from one contiguous copy of it (not one strided pass each)."""
-    out, packed = {}, {}
-    for name in names:
-        view = pts[name]
-        mask = getattr(view, "bit_mask", None)
-        if mask is None:
-            out[name] = np.array(view)
-            continue
-        parent = view.array
-        key = parent.__array_interface__["data"][0]
-        if key not in packed:
-            packed[key] = np.ascontiguousarray(parent)
-        out[name] = (packed[key] & mask) >> view.lsb
-    return out
-
-
 def _class_names(info, attrs):
     names = {}
     if "classification" in attrs:
@@ -340,7 +322,7 @@ def read_las(path, attributes="default", *, sort=None, sort_cell=None):
             f"{header.point_count}",
         )
     points = _points_of(pts, header)
-    attrs = _dimension_arrays(pts, names)
+    attrs = dimension_arrays(pts, names)
     order = None
     if sort == "morton" and len(points):
         order = morton_order(points, cell=sort_cell)
@@ -445,7 +427,7 @@ def _record_chunks(path, chunk_size, attributes, start=0, stop=None):
 
 def _chunk_of(pts, header, info, names, start, path):
     """A chunk of :func:`iter_las_chunks` from a laspy record of its points."""
-    points, attrs = _points_of(pts, header), _dimension_arrays(pts, names)
+    points, attrs = _points_of(pts, header), dimension_arrays(pts, names)
     chunk = Bunch(points=points, attributes=attrs, start=start, stop=start + len(pts))
     chunk.update(header=info, filename=path)
     return chunk

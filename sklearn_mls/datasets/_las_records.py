@@ -1,20 +1,22 @@
-"""laspy point records filled from arrays, as laspy's setters would fill them.
+"""laspy point records to and from per-dimension arrays.
 
-:class:`~sklearn_mls.datasets.LasWriter` encodes every chunk it writes with
-:func:`fill_record`; records of at least :data:`KERNEL_POINTS` points go
-through the compiled kernels of :mod:`._las_kernels` (imported, with numba,
-on first use).
+Writing: :class:`~sklearn_mls.datasets.LasWriter` encodes every chunk with
+:func:`fill_record`, as laspy's setters would fill the record; records of at
+least :data:`KERNEL_POINTS` points go through the compiled kernels of
+:mod:`._las_kernels` (imported, with numba, on first use). Reading:
+:func:`dimension_arrays` copies the fields out in one pass over the record.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["KERNEL_POINTS", "fill_record"]
+__all__ = ["KERNEL_POINTS", "dimension_arrays", "fill_record"]
 
 #: records of at least this many points go through the compiled kernels
 KERNEL_POINTS = 1 << 16
 _BLOCK = 1 << 16  # points per block of the coordinate quantisation
+_COPY_ROWS = 1 << 15  # records per block of the read copy
 
 
 def fill_record(rec, pts, values):
@@ -76,3 +78,34 @@ def fill_record(rec, pts, values):
         acc |= value.astype(parent.dtype) << parent.dtype.type(view.lsb)
     for parent, acc in packed.values():
         np.bitwise_or(parent, acc, out=parent)
+
+
+def dimension_arrays(pts, names):
+    """``{name: array}`` of the dimensions ``names`` of a laspy record, as
+    ``np.array(pts[name])`` gives them.
+
+    The record's fields (and the bytes that hold bit fields) are copied out
+    block by block, every field of a block while it is in cache: one pass
+    over the record, not one strided pass per field. The bit fields sharing
+    a byte are unpacked from its one contiguous copy.
+    """
+    out, fields, bits = {}, {}, []
+    for name in names:
+        view = pts[name]
+        mask = getattr(view, "bit_mask", None)
+        if mask is not None:
+            key = view.array.__array_interface__["data"][0]  # the byte's field
+            fields.setdefault(key, view.array)
+            bits.append((name, key, view))
+        elif type(view) is np.ndarray and view.ndim == 1:
+            fields[name] = view
+        else:  # e.g. a scaled extra dimension: laspy's own conversion
+            out[name] = np.array(view)
+    copies = {key: np.empty(len(v), dtype=v.dtype) for key, v in fields.items()}
+    for a in range(0, len(pts), _COPY_ROWS):
+        b = a + _COPY_ROWS
+        for key, view in fields.items():
+            copies[key][a:b] = view[a:b]
+    for name, key, view in bits:
+        out[name] = (copies[key] & view.bit_mask) >> view.lsb
+    return {name: copies[name] if name in copies else out[name] for name in names}
