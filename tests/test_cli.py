@@ -52,3 +52,17 @@ def test_unknown_subcommand_exits_2():
     with pytest.raises(SystemExit) as exc:
         main(["no-such-command"])
     assert exc.value.code == 2
+
+
+def test_out_of_core_error_says_what_the_workers_must_see():
+    from sklearn_mls._cli._common import out_of_core_error
+
+    err = out_of_core_error(OSError("no such file"), "tcp://h:8786", "failed: ")
+    assert str(err).startswith("failed: no such file (the workers of tcp://h:8786")
+    assert "output folder at the same paths" in str(err)
+    # no cluster: no hint; a missing dask.distributed: its own message alone
+    assert str(out_of_core_error(OSError("x"), None, "failed: ")) == "failed: x"
+    assert str(out_of_core_error(ImportError("pip install"), "a", "p: ")) == (
+        "pip install"
+    )
+    assert str(out_of_core_error(ValueError("bad"), "a", "p: ")) == "p: bad"

@@ -220,6 +220,20 @@ def add_scheduler_arg(p):
     )
 
 
+def out_of_core_error(exc, scheduler, prefix=""):
+    """The :class:`CLIError` of a failed out-of-core run: ``exc`` (an
+    ``ImportError`` for ``--scheduler`` without dask.distributed, a
+    ``ValueError`` or ``OSError`` otherwise), with what a cluster's workers
+    must see when an ``OSError`` came from one."""
+    hint = ""
+    if scheduler and isinstance(exc, OSError):
+        hint = (
+            f" (the workers of {scheduler} must reach it and see the scan and "
+            "the output folder at the same paths)"
+        )
+    return CLIError(f"{'' if isinstance(exc, ImportError) else prefix}{exc}{hint}")
+
+
 def scan_header(path):
     """The header of a LAS/LAZ scan; user errors become :class:`CLIError`."""
     from ..datasets._io import las_header

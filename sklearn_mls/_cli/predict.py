@@ -46,6 +46,7 @@ from ._common import (
     add_stream_args,
     add_unit_arg,
     build_scene_segmenter,
+    out_of_core_error,
     output_files,
     read_object_folder,
     read_scan,
@@ -446,16 +447,9 @@ def _run_streamed(args, loading, paths, prog):
                 chunk_size=args.chunk_size, bucket_size=args.bucket_size,
                 scheduler=args.scheduler, verbose=prog.verbose,
             )  # fmt: skip
-        except ImportError as exc:  # --scheduler without dask.distributed
-            raise CLIError(str(exc)) from None
-        except (ValueError, OSError) as exc:
-            hint = ""
-            if args.scheduler and isinstance(exc, OSError):
-                hint = (
-                    f" (the workers of {args.scheduler} must reach it and see "
-                    "the scan and the output folder at the same paths)"
-                )
-            raise CLIError(f"prediction failed: {exc}{hint}") from None
+        except (ImportError, ValueError, OSError) as exc:
+            failed = out_of_core_error(exc, args.scheduler, "prediction failed: ")
+            raise failed from None
     labels = res["labels"]
     prog.done(
         f": {res['points']:,} points (unit {unit:g} m), "

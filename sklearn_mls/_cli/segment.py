@@ -43,6 +43,7 @@ from ._common import (
     add_file_command,
     add_scheduler_arg,
     add_stream_args,
+    out_of_core_error,
     output_files,
     read_scan,
     replaceable_folder,
@@ -210,16 +211,8 @@ def _run_streamed(args, scan, work, copy, ground_filter, segmenter):
             scheduler=args.scheduler,
             verbose=0 if args.quiet else 1,
         )
-    except ImportError as exc:  # --scheduler without dask.distributed
-        raise CLIError(str(exc)) from None
-    except (ValueError, OSError) as exc:
-        hint = ""
-        if args.scheduler and isinstance(exc, OSError):
-            hint = (
-                f" (the workers of {args.scheduler} must reach it and see "
-                "the scan and the output folder at the same paths)"
-            )
-        raise CLIError(f"{exc}{hint}") from None
+    except (ImportError, ValueError, OSError) as exc:
+        raise out_of_core_error(exc, args.scheduler) from None
     counts.pop("columns")
     seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
     return counts, seconds, "stream"
