@@ -674,6 +674,71 @@ def _ex_chapter5(d):
     return rows
 
 
+def _ex_predict(d):
+    area = "city-scale predict (issue 17)"
+    rows = []
+    for r in d.get("predict", []):
+        copy = _get(r, "laspy_copy.seconds")
+        for mode, key in (("in memory", "stream_off"), ("streamed", "stream_on")):
+            s = _get(r, f"{key}.seconds")
+            if s is None or not copy or r["points"] < 5_000_000:
+                continue
+            ratio = s / copy
+            rows.append(
+                _row(
+                    area,
+                    f"predict {mode}, {r['points']:,} points {r['format']}: "
+                    "time / laspy read + write of the same file",
+                    _x(ratio),
+                    "<= 6x (bound)",
+                    "peer, same run",
+                    _meets(ratio <= 6),
+                )
+            )
+            gib = _get(r, f"{key}.peak_rss_gib")
+            if key == "stream_on" and r["points"] >= 25_000_000 and gib:
+                rows.append(
+                    _row(
+                        area,
+                        f"predict streamed, {r['points']:,} points: peak GiB",
+                        f"{gib:.2f}",
+                        "< 2 GiB (bound)",
+                        "bound",
+                        _meets(gib < 2),
+                    )
+                )
+    sec = _get(d, "stages.seconds", {})
+    ours = sec.get("write_las from point_class_indices")
+    peer = sec.get("laspy LasData write, same layout (peer)")
+    if ours and peer:
+        rows.append(
+            _row(
+                area,
+                "LAS/LAZ writer / laspy write, same layout",
+                _x(ours / peer),
+                "<= 1.5x (bound)",
+                "peer, same run",
+                _meets(ours / peer <= 1.5),
+            )
+        )
+    dask = d.get("dask") or []
+    if dask:
+        same = all(r.get("same_las_bytes") and r.get("same_csv_bytes") for r in dask)
+        rows.append(
+            _row(
+                area,
+                "predict --scheduler (LocalCluster of "
+                + ", ".join(str(r["workers"]) for r in dask)
+                + " workers): output bytes equal one process",
+                _num(same),
+                "required",
+                "bound",
+                _meets(same),
+            )
+        )
+    return rows
+
+
 EXTRACTORS = {
     "pfh": _ex_pfh,
     "voxel": _ex_voxel,
@@ -688,6 +753,7 @@ EXTRACTORS = {
     "chapter3": _ex_chapter3,
     "chapter4": _ex_chapter4,
     "chapter5": _ex_chapter5,
+    "predict": _ex_predict,
 }
 
 
