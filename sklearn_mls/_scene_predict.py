@@ -51,6 +51,7 @@ from ._scene_stream import (
     DiskVector,
     label_scan,
     piece_chunks,
+    segment_counts,
     segment_slots,
     slots_of,
     write_pieces,
@@ -96,9 +97,7 @@ def _classify_batch(bounds, model, points, index, offsets, unit, min_probability
 def _bucket_counts(key, labelled):
     """The segments of a spill bucket's points (sorted) and their counts."""
     _, idx = labelled.buckets.read(key)
-    s = labelled.segments_at(idx)
-    present, counts = np.unique(s[s >= 0], return_counts=True)
-    return present, counts.astype(np.int64)
+    return segment_counts(labelled.segments_at(idx))
 
 
 def _gather_bucket(item, labelled, points, index):

@@ -654,14 +654,19 @@ def _ground_classes(chunk, labelled, carried):
     return chunk.points, classes, labelled.segments_of(a, b), attrs
 
 
+def segment_counts(seg):
+    """The segments present in ``seg`` (sorted; -1, no segment, left out)
+    and their point counts: an item's entry for :func:`segment_slots`."""
+    present, counts = np.unique(seg[seg >= 0], return_counts=True)
+    return present, counts.astype(np.int64)
+
+
 def _piece_counts(bounds, labelled):
     """The segments of the points ``bounds[0] .. bounds[1] - 1`` (sorted),
     their point counts there, and the ground points there."""
     a, b = bounds
-    s = labelled.segments_of(a, b)
-    present, counts = np.unique(s[s >= 0], return_counts=True)
     ground = int(np.count_nonzero(labelled.ground[a:b]))
-    return present, counts.astype(np.int64), ground
+    return (*segment_counts(labelled.segments_of(a, b)), ground)
 
 
 def segment_slots(counts, n_segments):

@@ -28,6 +28,14 @@ def test_all_names_resolve(module):
         assert getattr(module, name) is not None, f"{module.__name__}.{name}"
 
 
+def _python(code):
+    """The stripped standard output of ``code`` run in a fresh interpreter
+    (which must succeed)."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
+
+
 def test_import_changes_no_global_config():
     code = (
         "import sklearn; before = dict(sklearn.get_config()); "
@@ -37,15 +45,12 @@ def test_import_changes_no_global_config():
         "assert before == after, (before, after); "
         "print(after['enable_metadata_routing'])"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "False"
+    assert _python(code) == "False"
 
 
 def test_import_is_light():
     code = "import sys, sklearn_mls; print('torch' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.stdout.strip() == "False", "importing sklearn_mls must not import torch"
+    assert _python(code) == "False", "importing sklearn_mls must not import torch"
 
 
 def test_scene_estimators_do_not_import_sklearn_metrics():
@@ -58,9 +63,7 @@ def test_scene_estimators_do_not_import_sklearn_metrics():
         "import sklearn_mls._scene, sklearn_mls.datasets._io; "
         "print(before or 'sklearn.metrics' not in sys.modules)"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "True"
+    assert _python(code) == "True"
     from sklearn.metrics._scorer import _BaseScorer
 
     from sklearn_mls.utils._sklearn import _BaseScorer as loaded
