@@ -22,15 +22,18 @@ same features:
 Scenarios: real DALES (airborne) -> LiDARNet (mobile) on car, pole,
 tree ~ bush, and simulated HDL-64E objects (``make_street_objects``) ->
 real LiDARNet on car, pedestrian, pole, tree ~ bush (both skipped without
-``../shared/data``; ``--scenarios`` picks).
+``../shared/data``), and simulated Lynx objects -> simulated HDL-64E objects
+on car, pedestrian, pole, traffic_sign, tree (a mobile mapper to a spinning
+sensor, no real data needed); ``--scenarios`` picks.
 
 The feature step is :func:`featurize` (one place): by default the package's
 default segment-classifier features, taken from
 :func:`~sklearn_mls.pipeline.make_segment_classifier` at run time, so a rerun
 follows the library's default. Run
 ``python benchmarks/bench_transfer.py [--quick]``; results go to
-``benchmarks/results/transfer[_quick][_sim].{md,json}`` and a learning-curve
-plot (``_sim`` when only the simulated scenario runs).
+``benchmarks/results/transfer[_quick][_SCENARIOS].{md,json}`` and a
+learning-curve plot (``_SCENARIOS``, e.g. ``_sim``, when the real scenario is
+not among those run).
 """
 
 from __future__ import annotations
@@ -212,6 +215,18 @@ def load_simulated(quick):
     lt = np.flatnonzero(np.isin(L.target, list(SIM_SHARED)))
     yt = np.array([SIM_SHARED[c] for c in L.target[lt]])
     return Xs, np.asarray(ys), L.data[lt], yt
+
+
+def load_lynx(quick):
+    """Simulated Lynx objects (source) and simulated HDL-64E objects (target)."""
+    from sklearn_mls.datasets import make_street_objects
+
+    classes = ["car", "pedestrian", "pole", "traffic_sign", "tree"]
+    n = 20 if quick else 50
+    Xs, ys = make_street_objects(n, classes, sensor="lynx", random_state=0)
+    # the target pool: up to 20 labelled per class, the rest is the test set
+    Xt, yt = make_street_objects(n + 10, classes, sensor="hdl64e", random_state=1)
+    return Xs, np.asarray(ys), Xt, np.asarray(yt)
 
 
 def _table(title, rows, ks):
@@ -424,11 +439,12 @@ def main(
     loaders = {
         "real": ("DALES -> LiDARNet (real)", load_real),
         "sim": ("simulated HDL-64E -> LiDARNet (real target)", load_simulated),
+        "lynx": ("simulated Lynx -> simulated HDL-64E", load_lynx),
     }
     all_rows, step = {}, ""
     if not ((DATA / "dales-objects").exists() and (DATA / "lidarnet-v1").exists()):
-        log("scenarios skipped: ../shared/data is absent")
-        scenarios = ()
+        log("real-data scenarios skipped: ../shared/data is absent")
+        scenarios = [s for s in scenarios if s == "lynx"]
     for key in scenarios:
         name, load = loaders[key]
         Xs, ys, Xt, yt = load() if key == "real" else load(quick)
@@ -436,7 +452,9 @@ def main(
         c, n = np.unique(yt, return_counts=True)
         log(f"{name}: source {len(ys)}, target {len(yt)} {dict(zip(c, n.tolist()))}")
         all_rows[name] = curves(name, Fs, ys, Ft, yt, ks, n_draws, log)
-    suffix = ("_quick" if quick else "") + ("_sim" if scenarios == ["sim"] else "")
+    suffix = ("_quick" if quick else "") + (
+        "" if "real" in scenarios else "_" + "_".join(scenarios)
+    )
     plot = _plot(all_rows, list(ks), RESULTS / f"transfer{suffix}.png")
     md = [
         "# Transfer learning curves (macro-F1 on unseen target objects)",
@@ -475,7 +493,10 @@ if __name__ == "__main__":
         "--features", choices=["default", "shape", "segment"], default="default"
     )
     p.add_argument(
-        "--scenarios", nargs="+", choices=["real", "sim"], default=["real", "sim"]
+        "--scenarios",
+        nargs="+",
+        choices=["real", "sim", "lynx"],
+        default=["real", "sim"],
     )
     p.add_argument(
         "--pfh",
