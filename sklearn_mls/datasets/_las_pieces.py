@@ -34,6 +34,7 @@ from copy import deepcopy
 
 import numpy as np
 
+from ..utils._atomic import commit_or_abort
 from ._io import _laspy
 
 __all__ = ["LasPieces", "encode_piece", "piece_ranges", "piece_reads"]
@@ -358,12 +359,4 @@ class LasPieces:
                 os.remove(self.writer.path)
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            try:
-                self._finish()
-            except BaseException:
-                self._discard()
-                raise
-        else:
-            self._discard()
-        return False
+        return commit_or_abort(exc_type, self._finish, self._discard)

@@ -29,6 +29,7 @@ __all__ = [
     "OutputGroup",
     "SameFileError",
     "check_outputs",
+    "commit_or_abort",
     "final_name",
     "partial_name",
     "remove_stale_partials",
@@ -192,6 +193,35 @@ def _remove(path):
         pass
 
 
+def commit_or_abort(exc_type, commit, abort):
+    """Leave a ``with`` block: ``commit()`` when it succeeded, else ``abort()``.
+
+    The ``__exit__`` of an output that is either completed or removed: a
+    ``commit`` that fails is followed by ``abort`` and its exception goes on.
+
+    Parameters
+    ----------
+    exc_type : type or None
+        The ``__exit__`` argument: the exception's type, None on success.
+    commit, abort : callable
+        Called without arguments.
+
+    Returns
+    -------
+    False
+        The block's exception, if any, is not suppressed.
+    """
+    if exc_type is None:
+        try:
+            commit()
+        except BaseException:
+            abort()
+            raise
+    else:
+        abort()
+    return False
+
+
 class OutputGroup:
     """Outputs that appear together, complete, or not at all.
 
@@ -306,12 +336,4 @@ class OutputGroup:
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            try:
-                self.commit()
-            except BaseException:
-                self.abort()
-                raise
-        else:
-            self.abort()
-        return False
+        return commit_or_abort(exc_type, self.commit, self.abort)
