@@ -321,6 +321,23 @@ def add_model_args(p):
     )
 
 
+def add_labelled_data_args(p):
+    """Options of reading labelled data (``train``, ``evaluate``): the labels
+    of an object folder, the purity of a classified scan's segments."""
+    p.add_argument(
+        "--labels",
+        default=None,
+        metavar="MAP.csv",
+        help="CSV of file,label rows (file relative to DATA); folder input only",
+    )
+    p.add_argument(
+        "--min-purity",
+        type=float,
+        default=0.5,
+        help="scan input: least share of a segment's points in its class (0.5)",
+    )
+
+
 def add_training_args(p):
     """Options of the commands that fit a model on labelled objects (``train``,
     ``evaluate``): unit and up axis, model, segmentation, common."""

@@ -21,6 +21,7 @@ from . import CLIError
 from ._common import (
     Progress,
     add_file_command,
+    add_labelled_data_args,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -66,8 +67,7 @@ def add_parser(sub):
         default="auto",
         help="transfer method (as for train; tradaboost uses --n-estimators)",
     )
-    p.add_argument("--labels", default=None, metavar="MAP.csv", help="as for train")
-    p.add_argument("--min-purity", type=float, default=0.5, help="as for train")
+    add_labelled_data_args(p)
     p.add_argument("--n-splits", type=int, default=5, help="folds (default 5)")
     p.add_argument(
         "--n-estimators",

@@ -26,6 +26,7 @@ from . import CLIError
 from ._common import (
     Progress,
     add_file_command,
+    add_labelled_data_args,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -55,18 +56,7 @@ def add_parser(sub):
     p.add_argument(
         "-o", "--output", required=True, help="model file to write (not an input)"
     )
-    p.add_argument(
-        "--labels",
-        default=None,
-        metavar="MAP.csv",
-        help="CSV of file,label rows (file relative to DATA); folder input only",
-    )
-    p.add_argument(
-        "--min-purity",
-        type=float,
-        default=0.5,
-        help="scan input: least share of a segment's points in its class (0.5)",
-    )
+    add_labelled_data_args(p)
     g = p.add_argument_group(
         "transfer learning",
         "with --target, DATA is the labelled source (another sensor, city or the "
