@@ -321,9 +321,10 @@ def add_model_args(p):
     )
 
 
-def add_labelled_data_args(p):
-    """Options of reading labelled data (``train``, ``evaluate``): the labels
-    of an object folder, the purity of a classified scan's segments."""
+def add_training_args(p):
+    """Options of the commands that fit a model on labelled objects (``train``,
+    ``evaluate``): the labels of an object folder, the purity of a classified
+    scan's segments, unit and up axis, model, segmentation, common."""
     p.add_argument(
         "--labels",
         default=None,
@@ -336,11 +337,6 @@ def add_labelled_data_args(p):
         default=0.5,
         help="scan input: least share of a segment's points in its class (0.5)",
     )
-
-
-def add_training_args(p):
-    """Options of the commands that fit a model on labelled objects (``train``,
-    ``evaluate``): unit and up axis, model, segmentation, common."""
     add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)

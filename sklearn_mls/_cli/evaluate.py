@@ -21,7 +21,6 @@ from . import CLIError
 from ._common import (
     Progress,
     add_file_command,
-    add_labelled_data_args,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -67,7 +66,6 @@ def add_parser(sub):
         default="auto",
         help="transfer method (as for train; tradaboost uses --n-estimators)",
     )
-    add_labelled_data_args(p)
     p.add_argument("--n-splits", type=int, default=5, help="folds (default 5)")
     p.add_argument(
         "--n-estimators",

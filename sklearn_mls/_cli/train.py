@@ -26,7 +26,6 @@ from . import CLIError
 from ._common import (
     Progress,
     add_file_command,
-    add_labelled_data_args,
     add_training_args,
     build_model,
     build_transfer_model,
@@ -56,7 +55,6 @@ def add_parser(sub):
     p.add_argument(
         "-o", "--output", required=True, help="model file to write (not an input)"
     )
-    add_labelled_data_args(p)
     g = p.add_argument_group(
         "transfer learning",
         "with --target, DATA is the labelled source (another sensor, city or the "
