@@ -64,17 +64,18 @@ def _frame_from_axis(axis):
     return np.stack([ax, ay, az])
 
 
+def _new_rows(n, kind, refl, passp, part):
+    """``n`` rows of primitive type ``kind``: columns 0 to 3 set, the rest 0."""
+    rows = np.zeros((n, NCOL))
+    rows[:, 0] = kind
+    rows[:, 1], rows[:, 2], rows[:, 3] = refl, passp, part
+    return rows
+
+
 def box_row(center, half, axes=None, refl=0.5, passp=0.0, part=0):
     """One primitive row for an oriented box."""
-    row = np.zeros(NCOL)
-    row[0] = BOX
-    row[1], row[2], row[3] = refl, passp, part
-    row[4:7] = center
-    row[7:16] = (np.eye(3) if axes is None else np.asarray(axes)).ravel()
-    row[16:19] = half
-    row[19:22] = center
-    row[22] = float(np.linalg.norm(half))
-    return row
+    axes = np.eye(3) if axes is None else axes
+    return box_rows(center, half, axes, refl, passp, part)[0]
 
 
 def ellipsoid_rows(centers, radii, axes=None, refl=0.5, passp=0.0, part=0):
@@ -82,9 +83,7 @@ def ellipsoid_rows(centers, radii, axes=None, refl=0.5, passp=0.0, part=0):
     centers = np.atleast_2d(np.asarray(centers, dtype=np.float64))
     radii = np.atleast_2d(np.asarray(radii, dtype=np.float64))
     n = centers.shape[0]
-    rows = np.zeros((n, NCOL))
-    rows[:, 0] = ELLIPSOID
-    rows[:, 1], rows[:, 2], rows[:, 3] = refl, passp, part
+    rows = _new_rows(n, ELLIPSOID, refl, passp, part)
     rows[:, 4:7] = centers
     if axes is None:
         rows[:, 7:16] = np.eye(3).ravel()
@@ -112,9 +111,7 @@ def cone_rows(p0, p1, r0, r1, refl=0.5, passp=0.0, part=0):
     ax = np.cross(helper, az)
     ax /= np.linalg.norm(ax, axis=1, keepdims=True)
     ay = np.cross(az, ax)
-    rows = np.zeros((p0.shape[0], NCOL))
-    rows[:, 0] = CONE
-    rows[:, 1], rows[:, 2], rows[:, 3] = refl, passp, part
+    rows = _new_rows(p0.shape[0], CONE, refl, passp, part)
     rows[:, 4:7] = p0
     rows[:, 7:10], rows[:, 10:13], rows[:, 13:16] = ax, ay, az
     rows[:, 16], rows[:, 17], rows[:, 18] = r0, r1, np.maximum(h, 1e-6)
@@ -132,9 +129,7 @@ def box_rows(centers, halves, axes, refl=0.5, passp=0.0, part=0):
     """Rows for ``n`` oriented boxes; ``axes`` (n, 9) are the local axes as rows."""
     centers = np.atleast_2d(np.asarray(centers, dtype=np.float64))
     halves = np.atleast_2d(np.asarray(halves, dtype=np.float64))
-    rows = np.zeros((centers.shape[0], NCOL))
-    rows[:, 0] = BOX
-    rows[:, 1], rows[:, 2], rows[:, 3] = refl, passp, part
+    rows = _new_rows(centers.shape[0], BOX, refl, passp, part)
     rows[:, 4:7] = centers
     rows[:, 7:16] = np.asarray(axes, dtype=np.float64).reshape(-1, 9)
     rows[:, 16:19] = halves
@@ -151,9 +146,7 @@ def triangle_rows(v0, v1, v2, refl=0.5, passp=0.0, part=0):
     e1, e2 = v1 - v0, v2 - v0
     nrm = np.cross(e1, e2)
     nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), _EPS)
-    rows = np.zeros((v0.shape[0], NCOL))
-    rows[:, 0] = TRIANGLE
-    rows[:, 1], rows[:, 2], rows[:, 3] = refl, passp, part
+    rows = _new_rows(v0.shape[0], TRIANGLE, refl, passp, part)
     rows[:, 4:7] = v0
     rows[:, 7:10], rows[:, 10:13], rows[:, 13:16] = e1, e2, nrm
     cen = (v0 + v1 + v2) / 3.0
