@@ -38,6 +38,81 @@ def _as_offsets(offsets, n_rows):
     return offsets
 
 
+def sample_key(key, owner):
+    """The one index of ``owner[key]``: ``key``, or ``key[0]`` of ``(key,)``
+    and ``(key, ...)`` (scikit-learn's ``_safe_indexing`` calls
+    ``array[key, ...]``).
+
+    Parameters
+    ----------
+    key : object
+        The index given to ``owner.__getitem__``.
+    owner : object
+        The sample container, named in the error.
+
+    Returns
+    -------
+    key : object
+        An integer, a slice, a boolean mask or integer indices.
+
+    Raises
+    ------
+    IndexError
+        For any other tuple: the containers take one index, along the samples.
+    """
+    if isinstance(key, tuple):
+        if len(key) == 2 and key[1] is Ellipsis or len(key) == 1:
+            return key[0]
+        raise IndexError(
+            f"{type(owner).__name__} takes one index (samples); got {key!r}."
+        )
+    return key
+
+
+def array_indices(key, n, noun, owner):
+    """The sample indices, in ``[0, n)``, of a boolean mask or integer indices.
+
+    Parameters
+    ----------
+    key : array-like of bool of shape (n,), or array-like of int
+        The index; negative integers count from the end.
+    n : int
+        Number of samples of the container.
+    noun : str
+        What the samples are called in the errors (``"segments"``).
+    owner : object
+        The sample container, named in the errors.
+
+    Returns
+    -------
+    indices : ndarray of int64
+
+    Raises
+    ------
+    IndexError
+        For a mask of another length, non-integer indices or an index out of
+        bounds.
+    """
+    key = np.asarray(key)
+    if key.dtype == bool:
+        if key.shape != (n,):
+            raise IndexError(
+                f"boolean index of shape {key.shape} does not match {n} {noun}."
+            )
+        return np.flatnonzero(key)
+    if key.size == 0:
+        return np.empty(0, dtype=np.int64)
+    if not np.issubdtype(key.dtype, np.integer):
+        raise IndexError(
+            f"{type(owner).__name__} indices must be integers, slices or boolean "
+            f"masks, got dtype {key.dtype}."
+        )
+    key = key.astype(np.int64, copy=False).ravel()
+    if key.min() < -n or key.max() >= n:
+        raise IndexError(f"an index is out of bounds for {n} {noun}.")
+    return np.where(key < 0, key + n, key)
+
+
 class RaggedArray:
     """A collection of variable-length 2-D blocks with a common column count.
 
@@ -146,12 +221,7 @@ class RaggedArray:
 
     # ---------------------------------------------------------------- indexing
     def __getitem__(self, key):
-        if isinstance(key, tuple):
-            # scikit-learn's _safe_indexing calls ``array[key, ...]``.
-            if len(key) == 2 and key[1] is Ellipsis or len(key) == 1:
-                key = key[0]
-            else:
-                raise IndexError(f"{type(self).__name__} is 1-D; got index {key!r}.")
+        key = sample_key(key, self)
         n = len(self)
         if isinstance(key, numbers.Integral) and not isinstance(key, bool):
             i = int(key)
@@ -169,24 +239,7 @@ class RaggedArray:
                     self._data[lo:hi], self._offsets[start : stop + 1] - lo
                 )
             return self._take(np.arange(start, stop, step, dtype=np.int64))
-        key = np.asarray(key)
-        if key.dtype == bool:
-            if key.shape != (n,):
-                raise IndexError(
-                    f"boolean index of shape {key.shape} does not match {n} segments."
-                )
-            return self._take(np.flatnonzero(key))
-        if key.size == 0:
-            return self._take(np.empty(0, dtype=np.int64))
-        if not np.issubdtype(key.dtype, np.integer):
-            raise IndexError(
-                f"{type(self).__name__} indices must be integers, slices or boolean "
-                f"masks, got dtype {key.dtype}."
-            )
-        key = key.astype(np.int64, copy=False).ravel()
-        if key.size and (key.min() < -n or key.max() >= n):
-            raise IndexError(f"an index is out of bounds for {n} segments.")
-        return self._take(np.where(key < 0, key + n, key))
+        return self._take(array_indices(key, n, "segments", self))
 
     def _new(self, data, offsets):
         obj = object.__new__(type(self))

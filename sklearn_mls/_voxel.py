@@ -29,6 +29,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from . import _voxel_kernels as _k
+from ._segments import array_indices, sample_key
 from .base import SegmentInputMixin
 from .utils._sklearn import Interval, StrOptions, _fit_context
 from .utils._spatial import n_threads, numba_threads
@@ -138,32 +139,6 @@ class VoxelGridSpec:
         return out
 
 
-def _normalize_key(key):
-    if isinstance(key, tuple):
-        if len(key) == 2 and key[1] is Ellipsis:
-            return key[0]
-        if len(key) == 1:
-            return key[0]
-        raise IndexError("voxel grid containers take one index (samples).")
-    return key
-
-
-def _key_to_indices(key, n):
-    if isinstance(key, slice):
-        return np.arange(n, dtype=np.int64)[key]
-    key = np.asarray(key)
-    if key.dtype == bool:
-        if key.shape != (n,):
-            raise IndexError(f"boolean index of shape {key.shape} for {n} grids.")
-        return np.flatnonzero(key)
-    if key.size and not np.issubdtype(key.dtype, np.integer):
-        raise IndexError(f"indices must be integers, got dtype {key.dtype}.")
-    key = key.astype(np.int64).ravel()
-    if key.size and (key.min() < -n or key.max() >= n):
-        raise IndexError(f"an index is out of bounds for {n} grids.")
-    return np.where(key < 0, key + n, key)
-
-
 class _GridContainer:
     """Shared sample-container behaviour (``len``, ``shape``, indexing)."""
 
@@ -175,14 +150,16 @@ class _GridContainer:
         return (len(self), *self.grid_shape)
 
     def __getitem__(self, key):
-        key = _normalize_key(key)
+        key = sample_key(key, self)
         n = len(self)
         if isinstance(key, numbers.Integral) and not isinstance(key, bool):
             i = int(key)
             if i < -n or i >= n:
                 raise IndexError(f"index {i} is out of bounds for {n} grids.")
             return self.batch([i % n])[0]
-        return self._take(_key_to_indices(key, n))
+        if isinstance(key, slice):
+            return self._take(np.arange(n, dtype=np.int64)[key])
+        return self._take(array_indices(key, n, "grids", self))
 
     def toarray(self, rotation=0):
         """All grids as one dense ``(n, C, G, G, G)`` float32 array."""
