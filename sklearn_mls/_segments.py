@@ -69,6 +69,36 @@ def sample_key(key, owner):
     return key
 
 
+def integer_index(key, n, noun):
+    """``key`` as a sample number in ``[0, n)`` when it is one integer, else None.
+
+    Parameters
+    ----------
+    key : object
+        The index; a negative integer counts from the end, a bool is no
+        integer here.
+    n : int
+        Number of samples of the container.
+    noun : str
+        What the samples are called in the error (``"segments"``).
+
+    Returns
+    -------
+    i : int or None
+
+    Raises
+    ------
+    IndexError
+        For an integer out of bounds.
+    """
+    if not isinstance(key, numbers.Integral) or isinstance(key, bool):
+        return None
+    i = int(key)
+    if i < -n or i >= n:
+        raise IndexError(f"index {i} is out of bounds for {n} {noun}.")
+    return i + n if i < 0 else i
+
+
 def array_indices(key, n, noun, owner):
     """The sample indices, in ``[0, n)``, of a boolean mask or integer indices.
 
@@ -223,12 +253,8 @@ class RaggedArray:
     def __getitem__(self, key):
         key = sample_key(key, self)
         n = len(self)
-        if isinstance(key, numbers.Integral) and not isinstance(key, bool):
-            i = int(key)
-            if i < -n or i >= n:
-                raise IndexError(f"index {i} is out of bounds for {n} segments.")
-            if i < 0:
-                i += n
+        i = integer_index(key, n, "segments")
+        if i is not None:
             return self._data[self._offsets[i] : self._offsets[i + 1]]
         if isinstance(key, slice):
             start, stop, step = key.indices(n)

@@ -29,7 +29,7 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from . import _voxel_kernels as _k
-from ._segments import array_indices, sample_key
+from ._segments import array_indices, integer_index, sample_key
 from .base import SegmentInputMixin
 from .utils._sklearn import Interval, StrOptions, _fit_context
 from .utils._spatial import n_threads, numba_threads
@@ -152,11 +152,9 @@ class _GridContainer:
     def __getitem__(self, key):
         key = sample_key(key, self)
         n = len(self)
-        if isinstance(key, numbers.Integral) and not isinstance(key, bool):
-            i = int(key)
-            if i < -n or i >= n:
-                raise IndexError(f"index {i} is out of bounds for {n} grids.")
-            return self.batch([i % n])[0]
+        i = integer_index(key, n, "grids")
+        if i is not None:
+            return self.batch([i])[0]
         if isinstance(key, slice):
             return self._take(np.arange(n, dtype=np.int64)[key])
         return self._take(array_indices(key, n, "grids", self))
