@@ -249,6 +249,19 @@ def scan_header(path):
         raise CLIError(str(exc)) from None
 
 
+def read_model_file(reader, path):
+    """``reader(path)`` (``load_model``, ``read_model_header``), a missing file
+    or one that is no loadable model file raised as :class:`CLIError`."""
+    from .._persist import ModelFileError
+
+    try:
+        return reader(path)
+    except FileNotFoundError:
+        raise CLIError(f"no such model file: {path}") from None
+    except ModelFileError as exc:
+        raise CLIError(str(exc)) from None
+
+
 def use_stream(args):
     """Whether ``--stream`` (``auto``: by the header's point count, on with
     ``--scheduler``) is on."""

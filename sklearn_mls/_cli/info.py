@@ -4,13 +4,9 @@ from __future__ import annotations
 
 import json
 
-from .._persist import (
-    FORMAT_VERSION,
-    ModelFileError,
-    model_file_problem,
-    read_model_header,
-)
+from .._persist import FORMAT_VERSION, model_file_problem, read_model_header
 from . import CLIError
+from ._common import read_model_file
 
 
 def add_parser(sub):
@@ -40,10 +36,8 @@ def _text(value):
 
 def run(args):
     try:
-        header = read_model_header(args.model)
-    except FileNotFoundError:
-        raise CLIError(f"no such model file: {args.model}") from None
-    except (ModelFileError, OSError) as exc:
+        header = read_model_file(read_model_header, args.model)
+    except OSError as exc:
         raise CLIError(str(exc)) from None
     problem = model_file_problem(header, path=args.model)
     if args.json:

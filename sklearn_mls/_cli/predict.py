@@ -48,6 +48,7 @@ from ._common import (
     build_scene_segmenter,
     out_of_core_error,
     output_files,
+    read_model_file,
     read_object_folder,
     read_scan,
     resolve_unit,
@@ -127,14 +128,9 @@ def add_parser(sub):
 
 
 def _load(path):
-    from .._persist import ModelFileError, load_model
+    from .._persist import load_model
 
-    try:
-        return load_model(path)
-    except FileNotFoundError:
-        raise CLIError(f"no such model file: {path}") from None
-    except ModelFileError as exc:
-        raise CLIError(str(exc)) from None
+    return read_model_file(load_model, path)
 
 
 def _set_n_jobs(model, n_jobs):
@@ -228,17 +224,12 @@ class _BackgroundModel:
         self._thread = None
 
     def __enter__(self):
-        from .._persist import ModelFileError, model_file_problem, read_model_header
+        from .._persist import model_file_problem, read_model_header
 
         path = self.args.model
         prog = self.prog
         prog.step(f"loading model {path} (in the background)")
-        try:
-            header = read_model_header(path)
-        except FileNotFoundError:
-            raise CLIError(f"no such model file: {path}") from None
-        except ModelFileError as exc:
-            raise CLIError(str(exc)) from None
+        header = read_model_file(read_model_header, path)
         problem = model_file_problem(header, path=path)
         if problem:
             raise CLIError(f"{path}: {problem}.")
