@@ -249,6 +249,19 @@ def scan_header(path):
         raise CLIError(str(exc)) from None
 
 
+def read_model_file(reader, path):
+    """``reader(path)`` (``load_model``, ``read_model_header``), a missing file
+    or one that is no loadable model file raised as :class:`CLIError`."""
+    from .._persist import ModelFileError
+
+    try:
+        return reader(path)
+    except FileNotFoundError:
+        raise CLIError(f"no such model file: {path}") from None
+    except ModelFileError as exc:
+        raise CLIError(str(exc)) from None
+
+
 def use_stream(args):
     """Whether ``--stream`` (``auto``: by the header's point count, on with
     ``--scheduler``) is on."""
@@ -323,7 +336,20 @@ def add_model_args(p):
 
 def add_training_args(p):
     """Options of the commands that fit a model on labelled objects (``train``,
-    ``evaluate``): unit and up axis, model, segmentation, common."""
+    ``evaluate``): the labels of an object folder, the purity of a classified
+    scan's segments, unit and up axis, model, segmentation, common."""
+    p.add_argument(
+        "--labels",
+        default=None,
+        metavar="MAP.csv",
+        help="CSV of file,label rows (file relative to DATA); folder input only",
+    )
+    p.add_argument(
+        "--min-purity",
+        type=float,
+        default=0.5,
+        help="scan input: least share of a segment's points in its class (0.5)",
+    )
     add_unit_arg(p, objects=True)
     add_model_args(p)
     add_segmentation_args(p)

@@ -66,8 +66,6 @@ def add_parser(sub):
         default="auto",
         help="transfer method (as for train; tradaboost uses --n-estimators)",
     )
-    p.add_argument("--labels", default=None, metavar="MAP.csv", help="as for train")
-    p.add_argument("--min-purity", type=float, default=0.5, help="as for train")
     p.add_argument("--n-splits", type=int, default=5, help="folds (default 5)")
     p.add_argument(
         "--n-estimators",
