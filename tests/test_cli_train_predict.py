@@ -7,6 +7,7 @@ CSV, which are checked point by point and row by row.
 """
 
 import csv
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +82,11 @@ def test_train_writes_model_with_metadata(files):
     assert meta["features"] == "shape" and meta["classifier"] == "rf"
     assert meta["data"] == str(files["folder"])
     assert meta["class_counts"] == dict.fromkeys(sorted(CLASSES), 5)
-    assert "train" in meta["command_line"]
+    # the words main() parsed, whatever the interpreter's own sys.argv holds
+    assert meta["command_line"] == shlex.join(
+        ["sklearn-mls", "train", str(files["folder"]), "-o", str(files["model"])]
+        + ["--features", "shape", "--classifier", "rf", "-q"]
+    )
     assert [s for s in header["steps"]][0] == "globalshapefeatures"
     assert hasattr(model, "predict_proba")
 

@@ -44,7 +44,10 @@ def build_parser():
 def main(argv=None):
     """Run the command line; returns the exit code."""
     parser = build_parser()
+    argv = sys.argv[1:] if argv is None else [str(a) for a in argv]
     args = parser.parse_args(argv)
+    # the words the command was given, as a user would type them again
+    args.argv = argv
     if not getattr(args, "func", None):
         parser.print_help()
         return 0

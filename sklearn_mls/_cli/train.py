@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 
 import numpy as np
 
@@ -198,9 +197,8 @@ def transfer_summary(final, method):
 
 
 def _command_line(args):
-    if sys.argv and sys.argv[0].endswith(("sklearn-mls", "__main__.py")):
-        return shlex.join(["sklearn-mls", *sys.argv[1:]])
-    return "sklearn-mls train " + shlex.join(_argv_of(args))
+    """The command line that ran, ``sklearn-mls`` and the words ``main`` parsed."""
+    return shlex.join(["sklearn-mls", *getattr(args, "argv", [])])
 
 
 def _train(args, tmp_output):
@@ -239,21 +237,3 @@ def _train(args, tmp_output):
     save_model(model, tmp_output, metadata=metadata)
     prog.done()
     return X, classes, prog.elapsed
-
-
-def _argv_of(args):
-    """A reconstruction of the arguments (when called as a function)."""
-    out = [str(args.data), "-o", str(args.output)]
-    for key in (
-        "features",
-        "classifier",
-        "random_state",
-        "n_jobs",
-        "labels",
-        "unit",
-        "up_axis",
-    ):
-        value = getattr(args, key, None)
-        if value is not None:
-            out += [f"--{key.replace('_', '-')}", str(value)]
-    return out
