@@ -266,7 +266,7 @@ def stage_profile(scan_path, model_path, tmp):
     from sklearn_mls import classify_segments as classify
     from sklearn_mls._cli import build_parser
     from sklearn_mls._cli._common import build_scene_segmenter, resolve_unit
-    from sklearn_mls._cli.predict import _load
+    from sklearn_mls._cli.predict import _feature_threads, _load
     from sklearn_mls._scene import _segments_from_labels
     from sklearn_mls.datasets import (
         carried_dimensions,
@@ -304,6 +304,8 @@ def stage_profile(scan_path, model_path, tmp):
 
     t["grouping into segments"], segments = _timed(group)
     model, _ = _load(model_path)
+    if args.n_jobs is None:  # the command's threads for the features
+        _feature_threads(model)
     if hasattr(model, "steps") and len(model.steps) > 1:
         t["features"], F = _timed(lambda: model[:-1].transform(segments))
         t["classifier"], _ = _timed(lambda: model[-1].predict_proba(F))

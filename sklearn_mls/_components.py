@@ -29,6 +29,12 @@ Euclidean clustering, the same partition as DBSCAN with ``min_samples=1``).
    ``{-1, 0, 1}``) are processed in a first sweep, the two-cell offsets in a
    second, when dense surfaces are mostly joined already and the root check
    skips them.
+4. The sorted cells are cut into slabs between x columns; the slabs are
+   joined in parallel (numba threads, in the calling thread's numba thread
+   count; from other threads than the main one, serially), then the links
+   across the cuts, which start within two x columns before a cut. A root
+   is the smallest cell of its set whatever the order of the unions, so
+   the result does not depend on the cut or the thread count.
 
 Labels are canonical (numbered by first appearance in the input order), so
 tiled and untiled runs, or runs on permuted input, compare exactly.
@@ -37,14 +43,17 @@ tiled and untiled runs, or runs on permuted input, compare exactly.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from numbers import Integral, Real
 
+import numba
 import numpy as np
 from joblib import Parallel, delayed
+from numba import prange
 from sklearn.base import BaseEstimator, ClusterMixin
 
-from ._jit import njit
+from ._jit import njit, parallel_kernel
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
 from .utils._sklearn import Interval, _fit_context
@@ -68,7 +77,7 @@ _COLUMNS = np.array(
 )
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _find(parent, i):
     root = i
     while parent[root] != root:
@@ -118,11 +127,9 @@ def _cells_linked(xyz, s0, e0, s1, e1, lo, hi, r2):
 
 
 @njit(cache=True, nogil=True)
-def _try_link(parent, xyz, start, key, i, q, ny, nz, c, r2, lo, hi):
-    ri = _find(parent, i)
-    rq = _find(parent, q)
-    if ri == rq:
-        return
+def _try_link(parent, xyz, start, key, i, ri, q, rq, ny, nz, c, r2, lo, hi):
+    """Join cell ``i`` (of root ``ri``) and cell ``q`` (of another root,
+    ``rq``) when linked; returns the root of ``i`` afterwards."""
     kq = key[q]
     iz = kq % nz
     iy = (kq // nz) % ny
@@ -137,15 +144,16 @@ def _try_link(parent, xyz, start, key, i, q, ny, nz, c, r2, lo, hi):
     if _cells_linked(xyz, start[i], start[i + 1], start[q], start[q + 1], lo, hi, r2):
         if ri < rq:
             parent[rq] = ri
-        else:
-            parent[ri] = rq
+            return ri
+        parent[ri] = rq
+        return rq
+    return ri
 
 
 @njit(cache=True, nogil=True)
-def _grid_union_find(xyz, start, key, columns, ny, nz, c, r2):
-    """Union-find over occupied cells; returns each cell's root index."""
-    n_cells = key.shape[0]
-    parent = np.arange(n_cells)
+def _union_cells(parent, xyz, start, key, columns, ny, nz, c, r2, i0, i1, q0, q1):
+    """Join the cells ``i`` in ``[i0, i1)`` with their linked forward
+    neighbours ``q`` in ``[q0, q1)`` (``parent``: the union-find forest)."""
     n_col = columns.shape[0]
     lo = np.empty(3)
     hi = np.empty(3)
@@ -153,33 +161,117 @@ def _grid_union_find(xyz, start, key, columns, ny, nz, c, r2):
     for j in range(n_col):
         base[j] = (columns[j, 0] * ny + columns[j, 1]) * nz
     for sweep in range(2):
-        ptr = np.zeros(n_col, dtype=np.int64)
-        for i in range(n_cells):
+        ptr = np.full(n_col, q0, dtype=np.int64)
+        for i in range(i0, i1):
             ki = key[i]
+            # the root of cell i, kept up to date by _try_link (only the
+            # unions made here change it)
+            ri = _find(parent, i)
             # same (x, y) column, dz = 1 (sweep 0) or 2 (sweep 1)
-            for q in range(i + 1, min(i + 3, n_cells)):
+            for q in range(max(i + 1, q0), min(i + 3, q1)):
                 dz = key[q] - ki
                 if dz > 2:
                     break
                 if (dz == 1) == (sweep == 0):
-                    _try_link(parent, xyz, start, key, i, q, ny, nz, c, r2, lo, hi)
+                    # the root test inline: a call per pair costs more
+                    rq = _find(parent, q)
+                    if rq != ri:
+                        ri = _try_link(
+                            parent, xyz, start, key, i, ri, q, rq, ny, nz, c, r2, lo, hi
+                        )
             for j in range(n_col):
                 far_col = abs(columns[j, 0]) == 2 or abs(columns[j, 1]) == 2
                 if sweep == 0 and far_col:
                     continue
                 lo_key = ki + base[j] - 2
                 p = ptr[j]
-                while p < n_cells and key[p] < lo_key:
+                while p < q1 and key[p] < lo_key:
                     p += 1
                 ptr[j] = p
-                while p < n_cells and key[p] <= lo_key + 4:
+                while p < q1 and key[p] <= lo_key + 4:
                     dz = key[p] - lo_key - 2
                     near = not far_col and abs(dz) <= 1
                     if near == (sweep == 0):
-                        _try_link(parent, xyz, start, key, i, p, ny, nz, c, r2, lo, hi)
+                        rq = _find(parent, p)
+                        if rq != ri:
+                            ri = _try_link(
+                                parent, xyz, start, key, i, ri, p, rq,
+                                ny, nz, c, r2, lo, hi,
+                            )  # fmt: skip
                     p += 1
+
+
+@parallel_kernel
+def _union_slabs(xyz, start, key, columns, ny, nz, c, r2, bounds, parent):
+    """Each slab of cells ``[bounds[s], bounds[s + 1])`` joined on its own.
+
+    A slab's unions and path compressions only touch its own cells (a root
+    is the smallest cell of its set), so the slabs run in parallel.
+    """
+    for s in prange(bounds.shape[0] - 1):
+        a = bounds[s]
+        b = bounds[s + 1]
+        _union_cells(parent, xyz, start, key, columns, ny, nz, c, r2, a, b, a, b)
+
+
+@njit(cache=True, nogil=True)
+def _union_across(parent, xyz, start, key, columns, ny, nz, c, r2, bounds, col):
+    """Join the links that cross the slab boundaries ``bounds[1:-1]``.
+
+    A link spans at most two x columns of cells (``col`` cells per x
+    column), so only the cells within two columns before a boundary can
+    link past it.
+    """
+    n_cells = key.shape[0]
+    for s in range(1, bounds.shape[0] - 1):
+        b = bounds[s]
+        first = (key[b] // col - 2) * col
+        a = b
+        while a > 0 and key[a - 1] >= first:
+            a -= 1
+        _union_cells(parent, xyz, start, key, columns, ny, nz, c, r2, a, b, b, n_cells)
     for i in range(n_cells):
         parent[i] = _find(parent, i)
+
+
+# cells per parallel slab of the union-find (at least); the slabs are cut
+# between x columns of cells, about this many per numba thread and more
+_SLAB_CELLS = 20_000
+_SLABS_PER_THREAD = 4
+
+
+def _slab_bounds(start, key, col):
+    """Cell indices that cut the sorted cells into slabs of about equal point
+    counts, each cut at the start of an x column of cells."""
+    n_cells = key.shape[0]
+    slabs = min(numba.get_num_threads() * _SLABS_PER_THREAD, n_cells // _SLAB_CELLS)
+    if slabs < 2:
+        return np.array([0, n_cells], dtype=np.int64)
+    targets = start[-1] * np.arange(1, slabs) // slabs
+    cells = np.searchsorted(start, targets, side="right") - 1
+    ix = key // col
+    cuts = np.searchsorted(ix, ix[cells], side="left")
+    return np.unique(np.concatenate(([0], cuts, [n_cells]))).astype(np.int64)
+
+
+def _grid_union_find(xyz, start, key, columns, ny, nz, c, r2):
+    """Union-find over occupied cells; returns each cell's root index.
+
+    The sorted cells are cut into slabs along x (:func:`_slab_bounds`),
+    joined slab by slab in parallel, then across the slab boundaries; the
+    roots (and so the partition) do not depend on the cut.
+    """
+    parent = np.arange(key.shape[0], dtype=np.int64)
+    col = ny * nz
+    if threading.current_thread() is threading.main_thread():
+        bounds = _slab_bounds(start, key, col)
+        kernel = _union_slabs
+    else:  # e.g. joblib's threads over tiles: no parallel launch from them
+        bounds = np.array([0, key.shape[0]], dtype=np.int64)
+        kernel = _union_slabs.serial
+    args = (columns, ny, nz, c, r2, bounds)
+    kernel(xyz, start, key, *args, parent)
+    _union_across(parent, xyz, start, key, *args, col)
     return parent
 
 
@@ -258,11 +350,11 @@ def _shift_and_top_cells(xyz, inv_c):
     return top
 
 
-@njit(cache=True, nogil=True)
+@parallel_kernel
 def _cell_keys(xyz, inv_c, ny, nz):
     """Grid key ``(cx * ny + cy) * nz + cz`` of each point's cell."""
     key = np.empty(xyz.shape[0], dtype=np.int64)
-    for k in range(xyz.shape[0]):
+    for k in prange(xyz.shape[0]):
         cx = np.int64(np.floor(xyz[k, 0] * inv_c)) + 2
         cy = np.int64(np.floor(xyz[k, 1] * inv_c)) + 2
         cz = np.int64(np.floor(xyz[k, 2] * inv_c)) + 2
@@ -270,11 +362,11 @@ def _cell_keys(xyz, inv_c, ny, nz):
     return key
 
 
-@njit(cache=True, nogil=True)
+@parallel_kernel
 def _gather_shifted(xyz, order, shift):
     """``xyz[order] + shift``."""
     out = np.empty((order.shape[0], 3))
-    for i in range(order.shape[0]):
+    for i in prange(order.shape[0]):
         for j in range(3):
             out[i, j] = xyz[order[i], j] + shift
     return out

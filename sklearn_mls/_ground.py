@@ -19,12 +19,13 @@ from numbers import Integral, Real
 
 import numpy as np
 from joblib import Parallel, delayed
+from numba import prange
 from scipy import ndimage
 from scipy.spatial import cKDTree
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from ._jit import njit
+from ._jit import njit, parallel_kernel
 from .utils._dask import local_map
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
@@ -55,17 +56,18 @@ def _min_raster(ix, iy, z, nx, ny):
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cell_of(g, n):
     """Cell of grid coordinate ``g`` (``floor``, clipped to ``0 .. n - 1``)."""
     return min(max(np.int64(np.floor(g)), 0), n - 1)
 
 
-@njit(cache=True, nogil=True)
+@parallel_kernel
 def _cell_index(xy, ox, oy, cell, nx, ny):
+    """Column and row of each point's cell, in parallel over the points."""
     ix = np.empty(xy.shape[0], dtype=np.int64)
     iy = np.empty(xy.shape[0], dtype=np.int64)
-    for k in range(xy.shape[0]):
+    for k in prange(xy.shape[0]):
         ix[k] = _cell_of((xy[k, 0] - ox) / cell, nx)
         iy[k] = _cell_of((xy[k, 1] - oy) / cell, ny)
     return ix, iy
@@ -177,7 +179,7 @@ def _bilinear(surface, gx, gy):
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _bilinear_at(surface, gx, gy):
     """The cell-centred raster ``surface`` at grid coordinates ``gx, gy``."""
     ny, nx = surface.shape
@@ -200,16 +202,17 @@ def _bilinear_at(surface, gx, gy):
     return a * (1 - fv) + b * fv
 
 
-@njit(cache=True, nogil=True)
+@parallel_kernel
 def _raster_labels(xy, z, ox, oy, cell, surface, slopes, tight, params):
     """1 (ground) / 0 of each point against one terrain raster, in one pass:
     :meth:`GroundFilter._predict` with :func:`sample_surface` and
     :func:`cell_index`, the same arithmetic in the same order. ``params``:
-    threshold, slope scaling, unit and the tight limit (NaN: none)."""
+    threshold, slope scaling, unit and the tight limit (NaN: none). In
+    parallel over the points (each writes its own label)."""
     threshold, scaling, unit, limit = params[0], params[1], params[2], params[3]
     ny, nx = surface.shape
     out = np.empty(xy.shape[0], dtype=np.int64)
-    for k in range(xy.shape[0]):
+    for k in prange(xy.shape[0]):
         gx = (xy[k, 0] - ox) / cell
         gy = (xy[k, 1] - oy) / cell
         h = z[k] - _bilinear_at(surface, gx, gy)

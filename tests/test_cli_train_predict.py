@@ -823,3 +823,25 @@ def test_segment_reads_a_kitti_bin_like_its_las_copy(files, tmp_path, capsys):
     (tmp_path / "scan.ply").write_text("ply\n")
     assert main(["segment", str(tmp_path / "scan.ply"), "-o", str(tmp_path / "p")]) == 2
     assert "not a scan format" in capsys.readouterr().err
+
+
+def test_predict_feature_threads_leave_the_final_estimator():
+    # without --n-jobs the feature steps run on every core; the classifier
+    # (a forest sums its trees' probabilities in completion order) does not
+    from sklearn.ensemble import RandomForestClassifier
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from sklearn_mls import SegmentFeatures
+    from sklearn_mls._cli.predict import _feature_threads
+
+    model = make_pipeline(
+        SegmentFeatures(), StandardScaler(), RandomForestClassifier(n_jobs=None)
+    )
+    _feature_threads(model)
+    assert model[0].n_jobs == -1
+    assert model[-1].n_jobs is None
+    given = make_pipeline(SegmentFeatures(n_jobs=1), RandomForestClassifier())
+    _feature_threads(given)
+    assert given[0].n_jobs == 1
+    _feature_threads(RandomForestClassifier())  # not a pipeline: unchanged

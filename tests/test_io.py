@@ -612,3 +612,36 @@ def test_compiled_coordinate_passes_equal_the_array_arithmetic(tmp_path, suffix)
     write_las(tmp_path / f"s{suffix}", small, scale=scale, offset=offset)
     again = read_las(tmp_path / f"s{suffix}", attributes=None).points
     assert again.tobytes() == small.tobytes()
+
+
+@pytest.mark.parametrize("n", [1000, 70_000])
+def test_grow_header_is_laspys_grow(n):
+    # the writer's header statistics: the same as laspy's own grow
+    import laspy
+
+    from sklearn_mls.datasets._las_records import grow_header
+
+    rng = np.random.default_rng(0)
+    for fmt in (1, 6):
+        header = laspy.LasHeader(point_format=fmt, version="1.4")
+        header.scales = [0.01, 0.01, 0.001]
+        header.offsets = [100.0, -5.0, 2.0]
+        rec = laspy.ScaleAwarePointRecord.zeros(n, header=header)
+        rec.X = rng.integers(-(2**30), 2**30, n)
+        rec.Y = rng.integers(-1000, 1000, n)
+        rec.Z = rng.integers(0, 5, n)
+        rec.gps_time = rng.uniform(0, 1e5, n)
+        top = 7 if fmt == 1 else 15
+        rec.return_number = rng.integers(0, top + 1, n)
+        a, b = header.copy(), header.copy()
+        for _ in range(2):  # twice: the statistics accumulate
+            a.grow(rec)
+            grow_header(b, rec)
+        assert a.point_count == b.point_count == 2 * n
+        np.testing.assert_array_equal(a.mins, b.mins)
+        np.testing.assert_array_equal(a.maxs, b.maxs)
+        assert (a.min_gps_time, a.max_gps_time) == (b.min_gps_time, b.max_gps_time)
+        np.testing.assert_array_equal(
+            a.number_of_points_by_return, b.number_of_points_by_return
+        )
+        assert a.number_of_points_by_return.dtype == b.number_of_points_by_return.dtype

@@ -90,6 +90,42 @@ def test_components_on_a_street_match_reference(street):
     )
 
 
+@pytest.mark.parametrize("slabs_per_thread", [1, 3, 10_000])
+def test_components_by_slabs_match_reference(street, monkeypatch, slabs_per_thread):
+    # the union-find cut into slabs (joined each on its own, then across the
+    # cuts; the narrowest slabs one x column of cells) is the same partition
+    from sklearn_mls import _components
+
+    monkeypatch.setattr(_components, "_SLAB_CELLS", 1)
+    monkeypatch.setattr(_components, "_SLABS_PER_THREAD", slabs_per_thread)
+    xyz = street.points[~street.ground]
+    ref = _reference_labels(xyz, 0.2)
+    np.testing.assert_array_equal(radius_components(xyz, 0.2)[0], ref)
+    # from another thread than the main one: one slab, serial
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as pool:
+        other = pool.submit(radius_components, xyz, 0.2).result()[0]
+    np.testing.assert_array_equal(other, ref)
+
+
+def test_slab_bounds_cut_between_x_columns(monkeypatch):
+    from sklearn_mls import _components
+
+    monkeypatch.setattr(_components, "_SLAB_CELLS", 1)
+    monkeypatch.setattr(_components, "_SLABS_PER_THREAD", 100)
+    col = 10
+    key = np.sort(np.random.default_rng(0).integers(0, 50 * col, 400))
+    key = np.unique(key)
+    start = np.arange(key.size + 1, dtype=np.int64)
+    bounds = _components._slab_bounds(start, key, col)
+    assert bounds[0] == 0 and bounds[-1] == key.size
+    assert np.all(np.diff(bounds) > 0) and bounds.size > 2
+    # every cut starts an x column
+    ix = key // col
+    assert np.all(ix[bounds[1:-1]] != ix[bounds[1:-1] - 1])
+
+
 def test_components_edge_cases():
     assert radius_components(np.empty((0, 3)), 0.2)[1] == 0
     assert radius_components(np.zeros((1, 3)), 0.2)[1] == 1

@@ -22,6 +22,10 @@ the highest class probability is below it (rule ``min_probability``).
 
 Neither output may be the scan or the model (refused before any work); both
 are written to temporaries beside them and moved into place together.
+
+Without ``--n-jobs``, the model's feature steps run their compiled kernels
+on every core (the same features on any number of threads); its final
+estimator keeps its own ``n_jobs``.
 """
 
 from __future__ import annotations
@@ -145,6 +149,20 @@ def _set_n_jobs(model, n_jobs):
     new = {k: n_jobs for k in params if k == "n_jobs" or k.endswith("__n_jobs")}
     if new:
         model.set_params(**new)
+
+
+def _feature_threads(model):
+    """Without ``--n-jobs``: the steps before the last (the features) run
+    their compiled kernels on every core. Their kernels give the same
+    values on any number of threads; the final estimator (a forest's
+    probabilities are summed in completion order across joblib jobs) keeps
+    its own setting."""
+    steps = getattr(model, "steps", None)
+    if not steps:
+        return
+    for _, step in steps[:-1]:
+        if hasattr(step, "get_params") and step.get_params().get("n_jobs", 0) is None:
+            step.set_params(n_jobs=-1)
 
 
 def write_objects_csv(path, labels, probs, rules, centroid, size, n_points, unit):
@@ -333,11 +351,16 @@ def _run_memory(args, loading, paths, prog):
 
     out, csv_path, tmp_out, tmp_csv = paths
     prog.step(f"reading and segmenting {args.scan}")
+    # the reading, the ground filter and the components release the GIL
+    # (file reads, large array copies, compiled kernels): the model loads
+    # meanwhile, once the modules both threads import are imported here
+    from .. import _scene  # noqa: F401
+
+    loading.start()
     scan = read_scan(args.scan)
     unit = resolve_unit(args.unit, scan.header)
     # metres; a scan in metres is used as it is (x * 1.0 is x: no copy)
     xyz_m = scan.points if unit == 1.0 else scan.points * unit
-    loading.start()  # the ground filter and the components release the GIL
     segments, index, ground, _, preset = segment_scan(args, xyz_m, prog, args.n_jobs)
     prog.done(
         f": {len(scan.points):,} points (unit {unit:g} m), {int(ground.sum()):,} "
@@ -345,6 +368,8 @@ def _run_memory(args, loading, paths, prog):
     )
 
     model = loading.get()
+    if args.n_jobs is None:
+        _feature_threads(model)
     # after the model: its loading thread has imported this module already
     from .._open_set import classify_segments
 
@@ -440,9 +465,17 @@ def _run_streamed(args, loading, paths, prog):
     with OutputGroup() as work_group:
         work = work_group.scratch(Path(tmp_out).parent)
         loading.start()
+        get_model = loading.get
+        if args.n_jobs is None and not args.scheduler:  # here, on every core
+
+            def get_model():
+                model = loading.get()
+                _feature_threads(model)
+                return model
+
         try:
             res = predict_into(
-                args.scan, tmp_out, loading.get, ground_filter, segmenter, work,
+                args.scan, tmp_out, get_model, ground_filter, segmenter, work,
                 unit=unit, min_probability=args.min_probability,
                 chunk_size=args.chunk_size, bucket_size=args.bucket_size,
                 scheduler=args.scheduler, verbose=prog.verbose,

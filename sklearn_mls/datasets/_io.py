@@ -48,6 +48,7 @@ from __future__ import annotations
 import json
 import os
 from contextlib import contextmanager
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,7 @@ from ._las_layout import LasLayout, carried_dimensions, template_header
 from ._las_records import KERNEL_POINTS as _KERNEL_POINTS
 from ._las_records import dimension_arrays
 from ._las_records import fill_record as _fill_record
+from ._las_records import grow_header as _grow_header
 from ._textio import read_xyz, write_xyz
 
 __all__ = [
@@ -222,7 +224,12 @@ def _points_of(pts, header):
 def _class_names(info, attrs):
     names = {}
     if "classification" in attrs:
-        for c in np.unique(attrs["classification"]).tolist():
+        cls = attrs["classification"]
+        if cls.dtype == np.uint8:  # the codes present, without a sort
+            present = np.flatnonzero(np.bincount(cls, minlength=256))
+        else:
+            present = np.unique(cls)
+        for c in present.tolist():
             if int(c) in ASPRS_CLASSES:
                 names[int(c)] = ASPRS_CLASSES[int(c)]
     names.update(info["class_codes"])
@@ -686,6 +693,9 @@ class LasWriter:
             self._writer = _laspy().open(
                 self.path, mode="w", header=self._header, do_compress=self.compressed
             )
+            # the writer's statistics, grown as laspy grows them, faster
+            header = self._writer.header
+            header.grow = partial(_grow_header, header)
 
     # ------------------------------------------------------------------ API
     def write(self, points, classification=None, segment_id=None, attributes=None):

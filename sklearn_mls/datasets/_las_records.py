@@ -5,13 +5,15 @@ Writing: :class:`~sklearn_mls.datasets.LasWriter` encodes every chunk with
 least :data:`KERNEL_POINTS` points go through the compiled kernels of
 :mod:`._las_kernels` (imported, with numba, on first use). Reading:
 :func:`dimension_arrays` copies the fields out in one pass over the record.
+:func:`grow_header` is laspy's ``LasHeader.grow`` (the header statistics a
+writer keeps) with one compiled pass for the coordinate extremes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["KERNEL_POINTS", "dimension_arrays", "fill_record"]
+__all__ = ["KERNEL_POINTS", "dimension_arrays", "fill_record", "grow_header"]
 
 #: records of at least this many points go through the compiled kernels
 KERNEL_POINTS = 1 << 16
@@ -109,3 +111,58 @@ def dimension_arrays(pts, names):
     for name, key, view in bits:
         out[name] = (copies[key] & view.bit_mask) >> view.lsb
     return {name: copies[name] if name in copies else out[name] for name in names}
+
+
+def grow_header(header, points):
+    """:meth:`laspy.LasHeader.grow` of ``header`` by the record ``points``,
+    the same statistics with the same arithmetic: the extremes of ``X, Y,
+    Z`` in one pass (large records; laspy reduces each field on its own)
+    and the count of each return number from the counts of the bytes that
+    hold it (laspy sorts the unpacked values)."""
+    arr = points.array
+    fields = [arr[d] for d in "XYZ"]
+    if len(points) >= KERNEL_POINTS:
+        from ._las_kernels import field_extremes
+
+        lo, hi = field_extremes(*fields)
+        typ = fields[0].dtype.type
+        lo, hi = [typ(v) for v in lo], [typ(v) for v in hi]
+    else:
+        lo, hi = [f.min() for f in fields], [f.max() for f in fields]
+    header.x_max = max(header.x_max, (hi[0] * header.x_scale) + header.x_offset)
+    header.y_max = max(header.y_max, (hi[1] * header.y_scale) + header.y_offset)
+    header.z_max = max(header.z_max, (hi[2] * header.z_scale) + header.z_offset)
+    header.x_min = min(header.x_min, (lo[0] * header.x_scale) + header.x_offset)
+    header.y_min = min(header.y_min, (lo[1] * header.y_scale) + header.y_offset)
+    header.z_min = min(header.z_min, (lo[2] * header.z_scale) + header.z_offset)
+    try:
+        gps_time = points["gps_time"]
+        header.max_gps_time = max(header.max_gps_time, gps_time.max())
+        header.min_gps_time = min(header.min_gps_time, gps_time.min())
+    except ValueError:
+        pass
+    by_return = header.number_of_points_by_return
+    for return_number, count in _value_counts(points.return_number):
+        if return_number == 0:
+            continue
+        if return_number > len(by_return):
+            break
+        by_return[return_number - 1] += count
+    header.point_count += len(points)
+    vlrs = header.vlrs.get("ExtraBytesVlr")
+    if vlrs:
+        vlrs[0].grow(points)
+
+
+def _value_counts(view):
+    """``zip(*np.unique(view, return_counts=True))`` of a laspy bit field
+    (values ascending, counts ``intp``), from the counts of its bytes."""
+    mask = getattr(view, "bit_mask", None)
+    parent = getattr(view, "array", None)
+    if mask is None or not isinstance(parent, np.ndarray) or parent.dtype != np.uint8:
+        return list(zip(*np.unique(np.asarray(view), return_counts=True)))
+    per_byte = np.bincount(parent.reshape(-1), minlength=256)
+    values = (np.arange(256) & int(mask)) >> int(view.lsb)
+    counts = np.bincount(values, weights=per_byte).astype(np.intp)
+    present = np.flatnonzero(counts)
+    return list(zip(present.astype(view.array.dtype), counts[present]))
