@@ -739,6 +739,38 @@ def _ex_predict(d):
     return rows
 
 
+def _ex_transfer(d):
+    """Per scenario and k: the guard beside the best other method (same draws)."""
+    guard = "DomainAdaptiveClassifier"
+    rows = []
+    for scenario, methods in d.get("rows", {}).items():
+        for k in d.get("ks", []):
+            mine = _get(methods, f"{guard}.{k}")
+            others = {
+                m: r[str(k)][0]
+                for m, r in methods.items()
+                if m != guard and str(k) in r
+            }
+            if not mine or not others:
+                continue
+            best = max(others, key=others.get)
+            gap = mine[0] - others[best]
+            rows.append(
+                _row(
+                    f"transfer ({scenario})",
+                    f"k={k} labelled target objects per class: macro-F1 of "
+                    f"{guard} (what `train --target` fits)",
+                    f"{mine[0]:.3f} +- {mine[1]:.3f}",
+                    f"best other method: {best} {others[best]:.3f}",
+                    "same draws",
+                    "equals it"
+                    if abs(gap) < 5e-4
+                    else f"{'beats' if gap > 0 else 'below'} it by {abs(gap):.3f}",
+                )
+            )
+    return rows
+
+
 EXTRACTORS = {
     "pfh": _ex_pfh,
     "voxel": _ex_voxel,
@@ -754,6 +786,7 @@ EXTRACTORS = {
     "chapter4": _ex_chapter4,
     "chapter5": _ex_chapter5,
     "predict": _ex_predict,
+    "transfer": _ex_transfer,
 }
 
 
