@@ -250,15 +250,16 @@ def scan_header(path):
 
 
 def read_model_file(reader, path):
-    """``reader(path)`` (``load_model``, ``read_model_header``), a missing file
-    or one that is no loadable model file raised as :class:`CLIError`."""
+    """``reader(path)`` (``load_model``, ``read_model_header``), a missing or
+    unreadable file, or one that is no loadable model file, raised as
+    :class:`CLIError`."""
     from .._persist import ModelFileError
 
     try:
         return reader(path)
     except FileNotFoundError:
         raise CLIError(f"no such model file: {path}") from None
-    except ModelFileError as exc:
+    except (ModelFileError, OSError) as exc:
         raise CLIError(str(exc)) from None
 
 

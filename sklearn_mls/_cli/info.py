@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 from .._persist import FORMAT_VERSION, model_file_problem, read_model_header
-from . import CLIError
 from ._common import read_model_file
 
 
@@ -35,10 +34,7 @@ def _text(value):
 
 
 def run(args):
-    try:
-        header = read_model_file(read_model_header, args.model)
-    except OSError as exc:
-        raise CLIError(str(exc)) from None
+    header = read_model_file(read_model_header, args.model)
     problem = model_file_problem(header, path=args.model)
     if args.json:
         print(json.dumps(header, indent=2))
