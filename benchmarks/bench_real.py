@@ -23,7 +23,10 @@ Classifiers: ``rf`` (random forest, 300 trees), ``et`` (extra trees, 300),
 Experiments (macro-F1 and accuracy, pooled over folds):
 
 - ``lidarnet``: LiDARNet 5-fold stratified CV (real mobile lidar, 4 classes);
-- ``dales``: DALES objects 5-fold (real airborne lidar, 5 classes);
+  objects that appear twice in the folder (identical points) stay in one
+  fold (:func:`sklearn_mls.model_selection.duplicate_groups`);
+- ``dales``: DALES objects 5-fold (real airborne lidar, 5 classes), grouped
+  the same way;
 - ``dales->lidarnet``: trained on DALES, tested on LiDARNet (car, pole,
   tree ~ bush);
 - ``sim_lynx``, ``sim_hdl64e``: simulated objects, 5-fold;
@@ -59,7 +62,7 @@ from sklearn.ensemble import (
     RandomForestClassifier,
 )
 from sklearn.metrics import accuracy_score, f1_score, log_loss
-from sklearn.model_selection import StratifiedKFold
+from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
@@ -77,6 +80,7 @@ from sklearn_mls import (
     SegmentFeatures,
 )
 from sklearn_mls.datasets import load_dales_objects, load_lidarnet, make_street_objects
+from sklearn_mls.model_selection import duplicate_groups
 
 DALES_SHARED, SIM_SHARED = _common.DALES_SHARED, _common.SIM_SHARED
 DATA, RESULTS = _common.DATA, _common.RESULTS
@@ -204,9 +208,13 @@ def evaluate(feats, splits, y_train_all, y_test_all, n_objects):
     return rows
 
 
-def cv_splits(y, n_splits=5):
-    cv = StratifiedKFold(n_splits, shuffle=True, random_state=SEED)
-    return list(cv.split(np.zeros(len(y)), y))
+def cv_splits(y, n_splits=5, groups=None):
+    """Stratified folds; identical objects (``groups``) in the same fold."""
+    if groups is None:
+        cv = StratifiedKFold(n_splits, shuffle=True, random_state=SEED)
+    else:
+        cv = StratifiedGroupKFold(n_splits, shuffle=True, random_state=SEED)
+    return list(cv.split(np.zeros(len(y)), y, groups))
 
 
 def transfer(Xs, ys, Xt, yt, names):
@@ -299,13 +307,17 @@ def main(quick: bool = False) -> dict:
 
     print("== features lidarnet", flush=True)
     fl = featurize(Xl, names)
-    sl = cv_splits(yl)
+    gl = duplicate_groups(Xl)
+    results["distinct_objects"] = {"lidarnet": [int(gl.max()) + 1, len(yl)]}
+    sl = cv_splits(yl, groups=gl)
     record("lidarnet", fl, sl, yl, yl, len(yl))
     results["calibration"] += calibration(fl, sl, yl, "lidarnet")
 
     print("== features dales", flush=True)
     fd = featurize(Xd, names)
-    record("dales", fd, cv_splits(yd), yd, yd, len(yd))
+    gd = duplicate_groups(Xd)
+    results["distinct_objects"]["dales"] = [int(gd.max()) + 1, len(yd)]
+    record("dales", fd, cv_splits(yd, groups=gd), yd, yd, len(yd))
 
     Xs, ys = _map(Xd, yd, DALES_SHARED)
     Xt, yt = _map(Xl, yl, DALES_SHARED)
@@ -348,6 +360,12 @@ def markdown(results):
         f"total {results['total_s']:.0f} s. Produced by `benchmarks/bench_real.py`.",
         "",
     ]
+    for name, (distinct, n) in results.get("distinct_objects", {}).items():
+        lines.append(
+            f"- {name}: {distinct} distinct objects among {n} files; identical "
+            "ones stay in one fold."
+        )
+    lines.append("")
     lines += [
         "## The default (`seg` + `rf`, what `sklearn-mls train` fits) vs the best",
         "",

@@ -30,7 +30,10 @@ pedestrian, pole, bush ~ tree) beside the same model trained on real LiDARNet
 The feature/classifier is built in one place, :func:`make_model`; swap it
 there to compare feature transformers.
 
-Run: ``python -m benchmarks.bench_sim2real [--quick]``.
+``--counts 20,60,120`` adds the training-size curve: the CLI-default
+variant's default model trained on each number of objects per class.
+
+Run: ``python -m benchmarks.bench_sim2real [--quick] [--counts N,...]``.
 """
 
 from __future__ import annotations
@@ -81,10 +84,37 @@ def make_no_probability_rule_model(random_state=0):
     return model
 
 
+def cli_n_per_class():
+    """Objects per class ``sklearn-mls simulate objects`` writes by default."""
+    from sklearn_mls._cli import build_parser
+
+    return build_parser().parse_args(["simulate", "objects", "-o", "o"]).n_per_class
+
+
+def make_profiles_model(random_state=0):
+    """The default with the height quantiles and vertical profile
+    (``bench_real``'s ``seg_height``)."""
+    model = make_model(random_state)
+    model.set_params(
+        segmentfeatures__height_quantiles=True, segmentfeatures__height_bins=8
+    )
+    return model
+
+
+def make_all_options_model(random_state=0):
+    """The default with every option of ``SegmentFeatures`` but the local
+    descriptors (``bench_real``'s ``seg_all``: the best within one data set)."""
+    model = make_profiles_model(random_state)
+    model.set_params(segmentfeatures__n_slices=4, segmentfeatures__occupancy=True)
+    return model
+
+
 # extra models scored on the CLI-default training set of every seed
 PEER_MODELS = {
     "former default (shape part only)": make_shape_only_model,
     "default without the probability rule": make_no_probability_rule_model,
+    "default + height profiles (seg_height)": make_profiles_model,
+    "default + every option (seg_all)": make_all_options_model,
 }
 PEER_VARIANT = "cli-default (other x5)"
 
@@ -227,11 +257,14 @@ def lidarnet_scores(model, data):
 
 def lidarnet_cv(data, seed):
     from sklearn.metrics import accuracy_score, f1_score
-    from sklearn.model_selection import StratifiedKFold, cross_val_predict
+    from sklearn.model_selection import StratifiedGroupKFold, cross_val_predict
+
+    from sklearn_mls.model_selection import duplicate_groups
 
     X, y = data
-    cv = StratifiedKFold(5, shuffle=True, random_state=seed)
-    pred = cross_val_predict(make_model(seed), X, y, cv=cv)
+    cv = StratifiedGroupKFold(5, shuffle=True, random_state=seed)
+    groups = duplicate_groups(X)  # objects saved twice stay in one fold
+    pred = cross_val_predict(make_model(seed), X, y, cv=cv, groups=groups)
     return accuracy_score(y, pred), f1_score(y, pred, average="macro")
 
 
@@ -267,7 +300,8 @@ def _report(n, seeds, preset, names, rows, ln_rows, times):
         "# Simulated -> real transfer (per-point vehicle F1 / IoU)",
         "",
         f"Training: simulated HDL-64E objects, {n} per class times the variant's "
-        "mix (`other` 3 x; street mix: car 2 x, van/truck/bus 0.5 x), model = "
+        "mix (`other` 3 x, 5 x in the cli-default rows; street mix: car 2 x, "
+        "van/truck/bus 0.5 x), model = "
         "`make_model()` (the default `make_segment_classifier()`); seeds "
         f"{seeds}. Segmentation of the real frames: the CLI's default "
         f"(`build_scene_segmenter`, it picks preset {preset!r}); points outside "
@@ -308,7 +342,7 @@ def _report(n, seeds, preset, names, rows, ln_rows, times):
             "Simulated classes mapped to LiDARNet's (vehicles -> car, pole-like "
             "-> pole, tree -> bush; anything else, `other` included, counts as "
             "wrong), first seed; beside it the same model trained on real "
-            "LiDARNet (5-fold stratified CV).",
+            "LiDARNet (5-fold stratified CV, objects saved twice in one fold).",
             "",
             "| model | accuracy | macro F1 |",
             "|---|---|---|",
@@ -325,8 +359,14 @@ def main(argv=None):
     ap.add_argument("--n-per-class", type=int, default=None)
     ap.add_argument("--seeds", default=None, help="comma-separated seeds")
     ap.add_argument("--variants", default=None, help="comma-separated variant names")
+    ap.add_argument(
+        "--counts",
+        default=None,
+        help="comma-separated objects per class: the CLI-default variant's "
+        "default model at each count, on the same seeds (the training-size curve)",
+    )
     args = ap.parse_args(argv)
-    n = args.n_per_class or (40 if args.quick else 80)
+    n = args.n_per_class or (40 if args.quick else cli_n_per_class())
     seeds = [int(v) for v in (args.seeds or ("0" if args.quick else "0,1")).split(",")]
     variants = args.variants.split(",") if args.variants else list(VARIANTS)
     info = print_machine()
@@ -354,6 +394,14 @@ def main(argv=None):
             if ln is not None and seed == seeds[0]:
                 ln_rows[var] = lidarnet_scores(model, ln)
         times[var] = time.perf_counter() - t1
+    for count in [int(v) for v in args.counts.split(",")] if args.counts else []:
+        t1 = time.perf_counter()
+        row = f"{PEER_VARIANT}, {count} per class"
+        rows[row] = []
+        for seed in seeds:
+            X, y = simulate(count, VARIANTS[PEER_VARIANT], seed)
+            rows[row].append(_score_model(make_model(seed).fit(X, y), segged))
+        times[f"{count} per class"] = time.perf_counter() - t1
     r = {}
     for name, _xyz, is_veh, keep, segments, index, _p in segged:
         seg_veh = oracle_vehicle(index, is_veh, len(segments))

@@ -771,6 +771,60 @@ def _ex_transfer(d):
     return rows
 
 
+def _ex_sim2real(d):
+    """Per training row: pooled per-point vehicle F1 over the real frames and
+    the SemanticKITTI frame's, beside the segmentation-only ceiling."""
+    sk = "semantickitti-000000"
+    oracle = "oracle (true majority class)"
+
+    def pooled(per_frame):
+        tp, fp, fn = (sum(v[k] for v in per_frame.values()) for k in ("tp", "fp", "fn"))
+        return 2 * tp / max(2 * tp + fp + fn, 1)
+
+    vehicle = d.get("vehicle", {})
+    ceiling = vehicle.get(oracle, [{}])[0]
+    ref_sk = _get(ceiling, f"{sk}.f1")
+    rows = []
+    for name, per_seed in vehicle.items():
+        if name == oracle or not per_seed:
+            continue
+        f1 = [pooled(r) for r in per_seed]
+        sk_f1 = [r[sk]["f1"] for r in per_seed if sk in r]
+        rows.append(
+            _row(
+                "sim -> real (issue 16)",
+                f"{name}: per-point vehicle F1 pooled over the real frames, "
+                f"mean of {len(f1)} seeds",
+                f"{sum(f1) / len(f1):.3f}",
+                f"segmentation-only ceiling {pooled(ceiling):.3f}" if ceiling else "-",
+                "same frames",
+            )
+        )
+        if sk_f1:
+            rows.append(
+                _row(
+                    "sim -> real (issue 16)",
+                    f"{name}: per-point vehicle F1 on the SemanticKITTI frame "
+                    f"(HDL-64E), mean (worst) of {len(sk_f1)} seeds",
+                    f"{sum(sk_f1) / len(sk_f1):.3f} ({min(sk_f1):.3f})",
+                    f"bound >= 0.75 on hidden frames; ceiling {_num(ref_sk)}",
+                    "bound",
+                    _meets(min(sk_f1) >= 0.75),
+                )
+            )
+    for name, m in d.get("lidarnet", {}).items():
+        rows.append(
+            _row(
+                "sim -> real (issue 16)",
+                f"LiDARNet shared classes, {name}: macro-F1",
+                f"{m['macro_f1']:.3f}",
+                f"accuracy {m['accuracy']:.3f}",
+                "same objects",
+            )
+        )
+    return rows
+
+
 EXTRACTORS = {
     "pfh": _ex_pfh,
     "voxel": _ex_voxel,
@@ -787,6 +841,7 @@ EXTRACTORS = {
     "chapter5": _ex_chapter5,
     "predict": _ex_predict,
     "transfer": _ex_transfer,
+    "sim2real": _ex_sim2real,
 }
 
 

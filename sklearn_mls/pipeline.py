@@ -33,8 +33,9 @@ def make_feature_steps(
     features : {"auto", "pfh", "shape", "voxnet"}, default="auto"
         ``"auto"``: :class:`~sklearn_mls.SegmentFeatures` with its defaults
         (its global shape part and its surface part, the normals and surface
-        variation of 20-point neighbourhoods: the measured best on real
-        mobile lidar and in simulated-to-real transfer).
+        variation of 20-point neighbourhoods: within 0.01 of the best set
+        measured on real mobile lidar, and the best from simulated objects to
+        real street frames, where the richer sets lose).
         ``"pfh"``: the thesis' exact path, PFH
         with ``k=6`` neighbours and 5 bins (:class:`~sklearn_mls.PFHExtractor`)
         then a hard bag of features of ``n_words`` words
@@ -210,8 +211,9 @@ def make_segment_classifier(
         Wrap the classifier in an :class:`~sklearn_mls.OpenSetClassifier`
         (novelty rule with its defaults, no probability threshold): segments
         far from every training segment in feature space get ``"unknown"``.
-        Measured in 5-fold cross-validation on real LiDARNet objects, it
-        rejected none of them (macro-F1 unchanged, 0.970).
+        Measured in 5-fold cross-validation on real LiDARNet objects (objects
+        saved twice kept in one fold), it rejected none of them (macro-F1
+        unchanged, 0.965).
     min_probability : float in [0, 1], default=0.25
         Probability rule of the :class:`~sklearn_mls.OpenSetClassifier`
         (``open_set=True`` only): a segment whose most likely class has a
@@ -219,10 +221,13 @@ def make_segment_classifier(
         with many classes (a 4-class model's top probability is never below
         0.25). A model trained on simulated HDL-64E objects (16 classes and
         ``other``) spreads its votes on segments it has not seen the like
-        of, such as pieces of a building; on real street frames this rule
-        took the per-point vehicle F1 from 0.630 to 0.646 (pooled over five
-        frames, mean of 5 simulator seeds), and on the SemanticKITTI frame
-        from 0.76 to 0.80. ``0`` turns it off.
+        of, such as pieces of a building; trained on 20 objects per class,
+        this rule took the per-point vehicle F1 on real street frames from
+        0.630 to 0.646 (pooled over five frames, mean of 5 simulator seeds),
+        and on the SemanticKITTI frame from 0.76 to 0.80; trained on 120 per
+        class (what ``sklearn-mls simulate objects`` writes), the model's
+        votes are sharper and the rule changed no vehicle point of those
+        frames. ``0`` turns it off.
 
     Returns
     -------

@@ -850,3 +850,27 @@ def test_predict_feature_threads_leave_the_final_estimator():
     _feature_threads(given)
     assert given[0].n_jobs == 1
     _feature_threads(RandomForestClassifier())  # not a pipeline: unchanged
+
+
+def test_evaluate_keeps_identical_objects_in_one_fold(files, tmp_path, capsys):
+    # an object saved twice (another name, points in another order) must not
+    # be trained on in one copy and tested on in the other
+    import shutil
+
+    folder = tmp_path / "objects"
+    shutil.copytree(files["folder"], folder)
+    src = sorted((folder / "car").iterdir())[0]
+    pts = np.loadtxt(src)
+    np.savetxt(folder / "car" / "copy_of_first.xyz", pts[::-1], fmt="%.4f")
+
+    def evaluate(data, report):
+        argv = ["evaluate", str(data), "--features", "shape", "--n-splits", "3"]
+        assert main([*argv, "-o", str(report)]) == 0
+        return capsys.readouterr().err, report.read_text()
+
+    err, text = evaluate(folder, tmp_path / "r.md")
+    assert "1 segment repeats another one point for point" in err
+    assert "identical segments grouped: 1 extra copies" in text
+    # the original folder has no copies: plain stratified folds, no message
+    err, text = evaluate(files["folder"], tmp_path / "s.md")
+    assert "repeat" not in err and "grouped" not in text

@@ -390,3 +390,36 @@ def test_skada_interoperates():
         assert da_res["test_score"].shape == (4,)
     assert skada.__version__
     assert not sklearn.get_config()["enable_metadata_routing"]
+
+
+def test_duplicate_groups_finds_identical_segments_in_any_order():
+    from sklearn_mls import SegmentArray
+    from sklearn_mls.model_selection import duplicate_groups
+
+    rng = np.random.RandomState(0)
+    a, b = rng.normal(size=(7, 4)), rng.normal(size=(5, 3))
+    negzero = np.zeros((2, 3))
+    negzero[0, 0] = -0.0
+    segs = [a, b, a[::-1], a[:, :3] + 1e-9, b.copy(), np.zeros((2, 3)), negzero]
+    # a[::-1] is a in another order; b.copy() equal bits; -0.0 equals 0.0
+    expected = [0, 1, 0, 2, 1, 3, 3]
+    assert duplicate_groups(segs).tolist() == expected
+    xyz = SegmentArray.from_list([np.asarray(s_)[:, :3] for s_ in segs])
+    assert duplicate_groups(xyz).tolist() == expected
+    # only the compared columns count: the 4th column of a differs here
+    a2 = a.copy()
+    a2[:, 3] += 1.0
+    assert duplicate_groups([a, a2]).tolist() == [0, 0]
+    assert duplicate_groups([a, a2], n_columns=4).tolist() == [0, 1]
+    assert duplicate_groups([]).tolist() == []
+    # the input is not modified
+    assert np.array_equal(segs[2], a[::-1])
+
+
+def test_duplicate_groups_bad_input_names_the_segment():
+    from sklearn_mls.model_selection import duplicate_groups
+
+    with pytest.raises(ValueError, match="segment 1 of X has shape"):
+        duplicate_groups([np.zeros((3, 3)), np.zeros((3, 2))])
+    with pytest.raises(ValueError, match="n_columns"):
+        duplicate_groups([np.zeros((3, 3))], n_columns=0)

@@ -133,10 +133,11 @@ def run(args):
 def _evaluate(args, tmp_output):
     """Cross-validate, print the report and write it to ``tmp_output``."""
     import sklearn
-    from sklearn.model_selection import StratifiedKFold
+    from sklearn.model_selection import StratifiedGroupKFold, StratifiedKFold
 
     from .._segments import SegmentArray
     from ..metrics import cross_val_report
+    from ..model_selection import duplicate_groups
 
     transfer = args.source is not None
     prog = Progress(4 if transfer else 3, args.quiet)
@@ -190,11 +191,30 @@ def _evaluate(args, tmp_output):
     else:
         X, y = Xt, yt
         model = build_model(args, classes)
-        cv = StratifiedKFold(n_splits, shuffle=True, random_state=args.random_state)
         params = split_params = None
+        groups = duplicate_groups(X)
+        n_copies = len(X) - int(groups.max(initial=-1)) - 1
+        if n_copies:
+            # a copy of a training segment in the test fold inflates the score
+            cv = StratifiedGroupKFold(
+                n_splits, shuffle=True, random_state=args.random_state
+            )
+            split_params = {"groups": groups}
+            verb = "segment repeats" if n_copies == 1 else "segments repeat"
+            prog.say(
+                f"      {n_copies} {verb} another one point for point: identical "
+                "segments stay in one fold"
+            )
+        else:
+            cv = StratifiedKFold(n_splits, shuffle=True, random_state=args.random_state)
         title = (
             f"sklearn-mls evaluate: {args.data}, {args.features} features, "
             f"{args.classifier} classifier, {n_splits}-fold stratified CV"
+            + (
+                f" (identical segments grouped: {n_copies} extra copies)"
+                if n_copies
+                else ""
+            )
         )
     names = " -> ".join(name for name, _ in model.steps)
     prog.step(f"{n_splits}-fold cross-validation of {names}")

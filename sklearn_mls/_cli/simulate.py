@@ -52,7 +52,15 @@ def add_parser(sub):
         "lynx for a scene, hdl64e for objects",
     )
     p.add_argument("--length", type=float, default=100.0, help="scene length in metres")
-    p.add_argument("--n-per-class", type=int, default=20, help="objects per class")
+    p.add_argument(
+        "--n-per-class",
+        type=int,
+        default=120,
+        help="objects per class (default 120: a default model trained on "
+        "simulated HDL-64E objects scored a per-point vehicle F1 of 0.77 on a "
+        "real SemanticKITTI frame with 20 per class and 0.91 with 120, mean "
+        "of 3 seeds; 200 and 300 did no better)",
+    )
     p.add_argument(
         "--classes",
         default=None,

@@ -7,6 +7,8 @@ metadata routing enabled (``sklearn.set_config(enable_metadata_routing=True)``)
 ``GridSearchCV`` and ``cross_validate`` route it to them, as to the estimator.
 They share skada's ``sample_domain`` convention (positive = source, negative =
 target) and interoperate with skada's splitters and scorers.
+:func:`duplicate_groups` gives identical segments one group id, so that
+grouped folds never test on a copy of a training segment.
 
 Examples
 --------
@@ -29,9 +31,10 @@ Examples
 """
 
 from . import _split
+from ._groups import duplicate_groups
 from ._scorer import make_target_scorer
 
 # the splitters
 from ._split import *  # noqa: F403
 
-__all__ = [*_split.__all__, "make_target_scorer"]
+__all__ = [*_split.__all__, "duplicate_groups", "make_target_scorer"]
