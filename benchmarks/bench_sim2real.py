@@ -161,10 +161,13 @@ def cli_segmenter_args():
     return p.parse_args([])
 
 
-def segment_frames(frames):
+def segment_frames(frames, max_distance=None):
+    """The frames segmented as the CLI does (``max_distance``: its
+    ``--max-distance``, the link distance; ``None``: the preset's)."""
     from sklearn_mls._cli._common import build_scene_segmenter
 
     args = cli_segmenter_args()
+    args.max_distance = max_distance
     out = []
     for name, xyz, is_veh, keep in frames:
         scene, preset = build_scene_segmenter(args, xyz)
@@ -295,6 +298,25 @@ def _pooled(scores):
     return 2 * tp / max(2 * tp + fp + fn, 1), tp / max(tp + fp + fn, 1)
 
 
+def _f1_table(first, rows, names):
+    """Markdown rows: pooled F1 (per seed), pooled IoU and each frame's F1
+    per seed, one row per entry of ``rows``."""
+    lines = [
+        f"| {first} | pooled F1 (per seed) | pooled IoU | " + " | ".join(names) + " |",
+        "|---|---|---|" + "---|" * len(names),
+    ]
+    for var, per_seed in rows.items():
+        pooled = [_pooled(list(r.values())) for r in per_seed]
+        f1 = np.mean([p[0] for p in pooled])
+        seeds_txt = ", ".join(f"{p[0]:.2f}" for p in pooled)
+        cells = [" / ".join(f"{r[nm][0]:.2f}" for r in per_seed) for nm in names]
+        lines.append(
+            f"| {var} | {f1:.3f} ({seeds_txt}) | "
+            f"{np.mean([p[1] for p in pooled]):.3f} | " + " | ".join(cells) + " |"
+        )
+    return lines
+
+
 def _report(n, seeds, preset, names, rows, ln_rows, times):
     lines = [
         "# Simulated -> real transfer (per-point vehicle F1 / IoU)",
@@ -310,18 +332,8 @@ def _report(n, seeds, preset, names, rows, ln_rows, times):
         "only; 000000 has no vehicle (its F1 is undefined, `nan`, or 0 when "
         "anything is called vehicle).",
         "",
-        "| training | pooled F1 (per seed) | pooled IoU | " + " | ".join(names) + " |",
-        "|---|---|---|" + "---|" * len(names),
     ]
-    for var, per_seed in rows.items():
-        pooled = [_pooled(list(r.values())) for r in per_seed]
-        f1 = np.mean([p[0] for p in pooled])
-        seeds_txt = ", ".join(f"{p[0]:.2f}" for p in pooled)
-        cells = [" / ".join(f"{r[nm][0]:.2f}" for r in per_seed) for nm in names]
-        lines.append(
-            f"| {var} | {f1:.3f} ({seeds_txt}) | "
-            f"{np.mean([p[1] for p in pooled]):.3f} | " + " | ".join(cells) + " |"
-        )
+    lines += _f1_table("training", rows, names)
     lines += [
         "",
         "Vehicle points TP / FP / FN per frame (first seed):",
@@ -353,6 +365,41 @@ def _report(n, seeds, preset, names, rows, ln_rows, times):
     return "\n".join(lines)
 
 
+def link_distance_sweep(frames, distances, seeds):
+    """Vehicle F1 of the CLI-default model of each seed, and of the oracle, on
+    the frames segmented at each link distance (``--max-distance``)."""
+    models = []
+    for seed in seeds:
+        X, y = simulate(cli_n_per_class(), VARIANTS[PEER_VARIANT], seed)
+        models.append(make_model(seed).fit(X, y))
+    rows = {}
+    for d in distances:
+        segged = segment_frames(frames, max_distance=d)
+        r = {}
+        for name, _xyz, is_veh, keep, segments, index, _p in segged:
+            seg_veh = oracle_vehicle(index, is_veh, len(segments))
+            r[name] = score_frame(seg_veh, index, is_veh, keep)
+        rows[f"{d:g} m, oracle"] = [r]
+        rows[f"{d:g} m, cli-default"] = [_score_model(m, segged) for m in models]
+    return rows, segged[0][6]
+
+
+def _link_report(seeds, preset, names, rows, seconds):
+    lines = [
+        "# Simulated -> real: the link distance of the real frames' segmentation",
+        "",
+        "Per-point vehicle F1 per frame: the CLI-default model (simulated "
+        f"HDL-64E objects, {cli_n_per_class()} per class, `other` 5 x; seeds "
+        f"{seeds}) on the real frames segmented as the CLI does (preset "
+        f"{preset!r}) with each `--max-distance`; beside it the oracle (each "
+        "segment labelled by its true majority class).",
+        "",
+    ]
+    lines += _f1_table("link distance", rows, names)
+    lines += ["", f"Time: {seconds:.0f} s", ""]
+    return "\n".join(lines)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer objects, one seed")
@@ -365,6 +412,12 @@ def main(argv=None):
         help="comma-separated objects per class: the CLI-default variant's "
         "default model at each count, on the same seeds (the training-size curve)",
     )
+    ap.add_argument(
+        "--link-distances",
+        default=None,
+        help="comma-separated link distances (m): only the sweep of the real "
+        "frames' segmentation, to results/sim2real_link",
+    )
     args = ap.parse_args(argv)
     n = args.n_per_class or (40 if args.quick else cli_n_per_class())
     seeds = [int(v) for v in (args.seeds or ("0" if args.quick else "0,1")).split(",")]
@@ -374,6 +427,15 @@ def main(argv=None):
     frames = real_frames()
     if not frames:
         print(f"no real street data under {DATA / 'street'}; nothing to score")
+        return
+    if args.link_distances:
+        dists = [float(v) for v in args.link_distances.split(",")]
+        rows, preset = link_distance_sweep(frames, dists, seeds)
+        names = [f[0] for f in frames]
+        md = _link_report(seeds, preset, names, rows, time.perf_counter() - t0)
+        results = {"machine": info, "seeds": seeds, "distances": dists}
+        results["vehicle"] = vehicle_json(rows)
+        save_results("sim2real_link", results, md)
         return
     segged = segment_frames(frames)
     times = {"segmentation": time.perf_counter() - t0}

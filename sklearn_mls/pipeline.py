@@ -116,9 +116,16 @@ def make_classifier(classifier="auto", *, random_state=0, n_jobs=None, groups=No
         than sigmoid or isotonic calibration
         (:class:`~sklearn.calibration.CalibratedClassifierCV`; sigmoid was
         slightly better in simulated-to-real transfer, isotonic much worse),
-        so they are used as they are. ``"rf"``: a random forest of 200 trees (the former
-        default). ``"et"``: 300 extremely randomised trees. ``"svm"``: an RBF
-        SVM (``C=10``) with sigmoid-calibrated probabilities. ``"two-step"``:
+        so they are used as they are. Its classes are not reweighted:
+        ``class_weight="balanced"`` lifted the macro-F1 of grouped 5-fold
+        cross-validation on real LiDARNet objects from 0.967 to 0.971 (5
+        splits), but on simulated HDL-64E objects it weighs the ``other``
+        objects (five times as many as those of each class) down to one
+        class's share, and the per-point vehicle F1 on the real
+        SemanticKITTI frame fell from 0.92 to 0.71 (5 simulator seeds).
+        ``"rf"``: a random forest of 200 trees (the former default).
+        ``"et"``: 300 extremely randomised trees. ``"svm"``: an RBF SVM
+        (``C=10``) with sigmoid-calibrated probabilities. ``"two-step"``:
         :class:`~sklearn_mls.TwoStepHierarchicalClassifier`.
     random_state : int, RandomState instance or None, default=0
         Seed.
