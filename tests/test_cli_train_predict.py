@@ -735,6 +735,68 @@ def test_predict_stream_equals_in_memory_on_autzen(files, tmp_path):
     assert res["on"][1] == res["off"][1]
 
 
+def _segment_summary(argv):
+    import json
+
+    assert main(["segment", *argv, "-q"]) == 0
+    out = Path(argv[argv.index("-o") + 1])
+    return json.loads((out / "summary.json").read_text()), np.load(out / "segments.npz")
+
+
+def test_segment_preset_follows_the_density_like_predict(files, tmp_path):
+    """``segment --preset auto`` (the default) takes the dense street scene as
+    mobile, with the segmenter's former defaults, and a sparse copy of it as
+    airborne; ``--preset`` and ``--max-distance`` override the choice."""
+    from sklearn_mls._scene import scan_density
+
+    dense, segs = _segment_summary([str(files["scan"]), "-o", str(tmp_path / "d")])
+    assert dense["segmentation_preset"] == "mobile"
+    seg = dense["segmenter"]
+    assert (seg["max_distance"], seg["min_points"], seg["refine"]) == (0.2, 500, True)
+    assert seg["max_extent"] == 30.0 and seg["unit"] == 1.0
+    argv = [str(files["scan"]), "-o", str(tmp_path / "m"), "--preset", "mobile"]
+    same = _segment_summary(argv)[1]
+    for key in ("offsets", "point_index"):
+        assert np.array_equal(same[key], segs[key])
+
+    xyz = files["scene"].points[::40]
+    assert scan_density(xyz) < 50
+    sparse = tmp_path / "sparse.las"
+    write_las(sparse, xyz)
+    info = _segment_summary([str(sparse), "-o", str(tmp_path / "s")])[0]
+    assert info["segmentation_preset"] == "airborne"
+    assert info["segmenter"]["max_distance"] == 1.5
+    assert info["segmenter"]["refine"] is False
+    argv = [str(sparse), "-o", str(tmp_path / "s2"), "--max-distance", "0.7"]
+    info = _segment_summary(argv)[0]
+    assert info["segmentation_preset"] == "airborne"
+    assert info["segmenter"]["max_distance"] == 0.7
+    assert info["segmenter"]["min_points"] == 30
+    argv = [str(sparse), "-o", str(tmp_path / "s3"), "--preset", "mobile"]
+    assert _segment_summary(argv)[0]["segmenter"]["min_points"] == 500
+
+
+@pytest.mark.data
+@pytest.mark.skipif(not AUTZEN.exists(), reason=f"{AUTZEN} not present")
+def test_segment_reads_the_unit_of_the_crs_in_memory_and_streamed(tmp_path):
+    """``segment --unit auto`` (the default) reads feet from the CRS and
+    segments autzen with the airborne preset, in memory and out of core
+    alike (the streamed run takes the density from the header)."""
+    res = {}
+    for mode in ("off", "on"):
+        argv = [str(AUTZEN), "-o", str(tmp_path / mode), "--stream", mode]
+        res[mode] = _segment_summary(argv + ["--chunk-size", "30000"])
+    info = res["off"][0]
+    assert info["segmentation_preset"] == res["on"][0]["segmentation_preset"]
+    assert info["segmentation_preset"] == "airborne"
+    assert info["segmenter"]["unit"] == pytest.approx(0.3048)
+    assert info["ground_filter"]["unit"] == pytest.approx(0.3048)
+    assert info["segments"] >= 5 and info["segments"] == res["on"][0]["segments"]
+    np.testing.assert_array_equal(res["off"][1]["offsets"], res["on"][1]["offsets"])
+    forced = _segment_summary([str(AUTZEN), "-o", str(tmp_path / "m"), "--unit", "1"])
+    assert forced[0]["segmenter"]["unit"] == 1.0
+
+
 def test_benchmark_summary_from_result_files(tmp_path, monkeypatch):
     # the single benchmark entry point rebuilds its summary from result JSONs
     import importlib.util

@@ -495,6 +495,13 @@ def read_scan(path):
     return scan
 
 
+def header_density(header, unit):
+    """Points per square metre of a LAS/LAZ scan over the bounding box of
+    its header (coordinates in ``unit`` metres)."""
+    span = (header["maxs"][:2] - header["mins"][:2]) * unit
+    return header["point_count"] / max(float(span[0]) * float(span[1]), 1.0)
+
+
 def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0, density=None):
     """:func:`~sklearn_mls.make_scene_segmenter` from the segmentation
     arguments; ``density`` (points per square metre) replaces the one
@@ -519,9 +526,14 @@ def build_scene_segmenter(args, xyz_m, n_jobs=None, verbose=0, density=None):
 
 def segment_scan(args, xyz_m, progress, n_jobs=None):
     """Segment a scan (metres); returns segments, per-point index, ground mask."""
+    from .._scene import scan_density
+
     scene, preset = build_scene_segmenter(args, xyz_m, n_jobs=n_jobs)
+    why = ""
+    if getattr(args, "preset", "auto") == "auto":
+        why = f" (picked for {scan_density(xyz_m):.3g} points per square metre)"
     progress.say(
-        f"      preset {preset!r}: link distance "
+        f"      preset {preset!r}{why}: link distance "
         f"{scene.segmenter.max_distance:g} m, min {scene.segmenter.min_points} points"
     )
     try:

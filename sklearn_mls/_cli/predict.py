@@ -50,6 +50,7 @@ from ._common import (
     add_stream_args,
     add_unit_arg,
     build_scene_segmenter,
+    header_density,
     out_of_core_error,
     output_files,
     read_model_file,
@@ -439,8 +440,7 @@ def _run_streamed(args, loading, paths, prog):
     out, csv_path, tmp_out, tmp_csv = paths
     header = scan_header(args.scan)
     unit = resolve_unit(args.unit, header)
-    span = (header["maxs"][:2] - header["mins"][:2]) * unit
-    density = header["point_count"] / max(float(span[0]) * float(span[1]), 1.0)
+    density = header_density(header, unit)
     scene, preset = build_scene_segmenter(
         args, None, n_jobs=args.n_jobs, verbose=prog.verbose, density=density
     )

@@ -43,10 +43,14 @@ from ._common import (
     add_file_command,
     add_scheduler_arg,
     add_stream_args,
+    add_unit_arg,
+    header_density,
     out_of_core_error,
     output_files,
     read_scan,
     replaceable_folder,
+    resolve_unit,
+    scan_header,
     use_stream,
 )
 
@@ -77,12 +81,7 @@ def add_parser(sub):
         required=True,
         help="output folder: created, or replaced whole once complete",
     )
-    p.add_argument(
-        "--unit",
-        type=float,
-        default=1.0,
-        help="metres per coordinate unit (0.3048 for feet); default 1",
-    )
+    add_unit_arg(p)
     g = p.add_argument_group("ground filter (metres)")
     g.add_argument("--cell-size", type=float, default=0.5)
     g.add_argument("--max-window", type=float, default=16.0)
@@ -95,14 +94,25 @@ def add_parser(sub):
         help="ground filter tiles (metres); default: tiles beyond 4 M raster cells",
     )
     g.add_argument("--no-ground", action="store_true", help="the scan has no ground")
-    s = p.add_argument_group("segmenter (metres)")
-    s.add_argument("--max-distance", type=float, default=0.2)
-    s.add_argument("--min-points", type=int, default=500)
+    from .._scene_presets import AIRBORNE_DENSITY, SEGMENTATION_PRESETS
+
+    s = p.add_argument_group(
+        "segmenter (metres)",
+        "'auto' picks the 'mobile' preset (the thesis' 0.2 m, 500 points, "
+        "refined at 0.15 m / 100) for dense scans and 'airborne' (1.5 m, 30 "
+        f"points) below {AIRBORNE_DENSITY:g} points per square metre; the "
+        "options below override it",
+    )
+    s.add_argument("--preset", choices=("auto", *SEGMENTATION_PRESETS), default="auto")
+    s.add_argument("--max-distance", type=float, default=None, help="link distance")
+    s.add_argument("--min-points", type=int, default=None, help="smallest segment")
     s.add_argument("--no-refine", action="store_true")
     s.add_argument("--refine-distance", type=float, default=0.15)
     s.add_argument("--refine-min-points", type=int, default=100)
     s.add_argument("--refine-extent", type=float, default=8.0)
-    s.add_argument("--max-extent", type=float, default=30.0, help="0 keeps all")
+    s.add_argument(
+        "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
+    )
     s.add_argument("--tile-size", type=float, default=None)
     s.add_argument("--n-jobs", type=int, default=None)
     p.add_argument(
@@ -132,44 +142,50 @@ def _write(path, points, ground, labels, attrs, header):
     )
 
 
-def _estimators(args, quiet):
-    from .. import ConnectedComponentSegmenter, GroundFilter
+def _estimators(args, quiet, unit, density):
+    """The ground filter and the segmenter of the scan, whose coordinates are
+    in ``unit`` metres and whose density is ``density`` points per square
+    metre: the preset's parameters (:func:`~sklearn_mls.make_scene_segmenter`),
+    then this command's own options."""
+    from .._scene import make_scene_segmenter
 
-    ground_filter = (
-        "passthrough"
-        if args.no_ground
-        else GroundFilter(
-            cell_size=args.cell_size,
-            max_window=args.max_window,
-            slope=args.slope,
-            threshold=args.ground_threshold,
-            unit=args.unit,
-            tile_size=args.ground_tile_size or "auto",
-            n_jobs=args.n_jobs,
-            verbose=0 if quiet else 1,
-        )
-    )
-    segmenter = ConnectedComponentSegmenter(
+    verbose = 0 if quiet else 1
+    scene, preset = make_scene_segmenter(
+        args.preset,
+        density=density,
         max_distance=args.max_distance,
         min_points=args.min_points,
-        refine=not args.no_refine,
+        max_extent=args.max_extent,
+        cell_size=args.cell_size,
+        max_window=args.max_window,
+        ground_threshold=args.ground_threshold,
+        ground=not args.no_ground,
+        n_jobs=args.n_jobs,
+        verbose=verbose,
+    )
+    ground_filter, segmenter = scene.ground_filter, scene.segmenter
+    if not isinstance(ground_filter, str):
+        ground_filter.set_params(
+            slope=args.slope, unit=unit, tile_size=args.ground_tile_size or "auto"
+        )
+    segmenter.set_params(
+        refine=segmenter.refine and not args.no_refine,
         refine_distance=args.refine_distance,
         refine_min_points=args.refine_min_points,
         refine_extent=args.refine_extent,
-        max_extent=args.max_extent or None,
-        unit=args.unit,
+        unit=unit,
         tile_size=args.tile_size,
-        n_jobs=args.n_jobs,
-        verbose=0 if quiet else 1,
     )
-    return ground_filter, segmenter
+    return ground_filter, segmenter, preset
 
 
-def _summary(scan, out, copy, counts, seconds, ground_filter, segmenter, mode):
+def _summary(scan, out, copy, counts, seconds, estimators, mode):
+    ground_filter, segmenter, preset = estimators
     return {
         "scan": str(scan),
         **counts,
         "mode": mode,
+        "segmentation_preset": preset,
         **seconds,
         "outputs": [str(out / "segments.npz"), str(out / copy)],
         "ground_filter": None
@@ -194,9 +210,10 @@ def _owned(copy):
     return owned
 
 
-def _run_streamed(args, scan, work, copy, ground_filter, segmenter):
+def _run_streamed(args, scan, work, copy, estimators):
     from .._scene_stream import segment_las
 
+    ground_filter, segmenter = estimators()[:2]
     t0 = time.perf_counter()
     try:
         counts = segment_las(
@@ -215,7 +232,7 @@ def _run_streamed(args, scan, work, copy, ground_filter, segmenter):
         raise out_of_core_error(exc, args.scheduler) from None
     counts.pop("columns")
     seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
-    return counts, seconds, "stream"
+    return counts, seconds, "stream", estimators()
 
 
 def run(args):
@@ -236,27 +253,41 @@ def run(args):
     stream = use_stream(args)
     if stream and args.per_segment != "none":
         raise CLIError("--per-segment is not available with --stream")
-    ground_filter, segmenter = _estimators(args, args.quiet)
+    # LAS/LAZ: unit and density from the header (before reading, as the
+    # streamed run needs); other formats: the density of the points read
+    header = scan_header(scan) if suffix in (".las", ".laz") else None
+    unit = resolve_unit(args.unit, header)
+    known = None if header is None else header_density(header, unit)
+    built = {}
+
+    def estimators(points=None):
+        """(ground filter, segmenter, preset), built once; ``points``: the
+        scan (its units), read for its density when the header gave none."""
+        if not built:
+            from .._scene import scan_density
+
+            d = known if known is not None else scan_density(points) / unit**2
+            built["e"] = _estimators(args, args.quiet, unit, d)
+        return built["e"]
+
     with output_files({"-o": out}, {"SCAN": scan}, folders=("-o",)) as tmp:
         replaceable_folder(out, "-o", _owned(copy))
         work = _run_streamed if stream else _run_memory
-        counts, seconds, mode = work(
-            args, scan, tmp["-o"], copy, ground_filter, segmenter
-        )
-        summary = _summary(
-            scan, out, copy, counts, seconds, ground_filter, segmenter, mode
-        )
+        counts, seconds, mode, used = work(args, scan, tmp["-o"], copy, estimators)
+        summary = _summary(scan, out, copy, counts, seconds, used, mode)
         (tmp["-o"] / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(
         f"{scan.name}: {summary['points']} points, {summary['ground_points']} ground, "
-        f"{summary['segments']} segments ({summary['segment_points']} points) in "
+        f"{summary['segments']} segments ({summary['segment_points']} points; "
+        f"preset {summary['segmentation_preset']!r}, unit {unit:g} m) in "
         f"{summary['seconds_total']:.1f} s -> {out}"
     )
     return 0
 
 
-def _run_memory(args, scan, work, copy, ground_filter, segmenter):
-    """Segment in memory; write everything into the folder ``work``."""
+def _run_memory(args, scan, work, copy, estimators):
+    """Segment in memory; write everything into the folder ``work``;
+    ``estimators(points)`` builds the ground filter and segmenter."""
     from tqdm.auto import tqdm
 
     from .._scene import SceneSegmenter
@@ -273,7 +304,8 @@ def _run_memory(args, scan, work, copy, ground_filter, segmenter):
     bar.set_description("ground + segments")
     extra = [k for k in _ATTRS if k in attrs]
     X = np.column_stack([points] + [np.asarray(attrs[k], np.float64) for k in extra])
-    scene = SceneSegmenter(ground_filter, segmenter)
+    used = estimators(points)
+    scene = SceneSegmenter(*used[:2])
     try:
         segments, labels = scene.segment(X)
     except ValueError as exc:
@@ -330,4 +362,4 @@ def _run_memory(args, scan, work, copy, ground_filter, segmenter):
         "seconds_segmentation": round(t_seg - t0, 3),
         "seconds_total": round(time.perf_counter() - t0, 3),
     }
-    return counts, seconds, "memory"
+    return counts, seconds, "memory", used
