@@ -213,7 +213,8 @@ def _owned(copy):
 def _run_streamed(args, scan, work, copy, estimators):
     from .._scene_stream import segment_las
 
-    ground_filter, segmenter = estimators()[:2]
+    used = estimators()
+    ground_filter, segmenter = used[:2]
     t0 = time.perf_counter()
     try:
         counts = segment_las(
@@ -232,7 +233,7 @@ def _run_streamed(args, scan, work, copy, estimators):
         raise out_of_core_error(exc, args.scheduler) from None
     counts.pop("columns")
     seconds = {"seconds_total": round(time.perf_counter() - t0, 3)}
-    return counts, seconds, "stream", estimators()
+    return counts, seconds, "stream", used
 
 
 def run(args):
@@ -258,17 +259,14 @@ def run(args):
     header = scan_header(scan) if suffix in (".las", ".laz") else None
     unit = resolve_unit(args.unit, header)
     known = None if header is None else header_density(header, unit)
-    built = {}
 
     def estimators(points=None):
-        """(ground filter, segmenter, preset), built once; ``points``: the
-        scan (its units), read for its density when the header gave none."""
-        if not built:
-            from .._scene import scan_density
+        """(ground filter, segmenter, preset); ``points``: the scan (its
+        units), read for its density when the header gave none."""
+        from .._scene import scan_density
 
-            d = known if known is not None else scan_density(points) / unit**2
-            built["e"] = _estimators(args, args.quiet, unit, d)
-        return built["e"]
+        d = known if known is not None else scan_density(points) / unit**2
+        return _estimators(args, args.quiet, unit, d)
 
     with output_files({"-o": out}, {"SCAN": scan}, folders=("-o",)) as tmp:
         replaceable_folder(out, "-o", _owned(copy))
