@@ -528,10 +528,11 @@ def segment_scan(args, xyz_m, progress, n_jobs=None):
     """Segment a scan (metres); returns segments, per-point index, ground mask."""
     from .._scene import scan_density
 
-    scene, preset = build_scene_segmenter(args, xyz_m, n_jobs=n_jobs)
+    density = scan_density(xyz_m)  # measured once: for the preset and the message
+    scene, preset = build_scene_segmenter(args, xyz_m, n_jobs=n_jobs, density=density)
     why = ""
     if getattr(args, "preset", "auto") == "auto":
-        why = f" (picked for {scan_density(xyz_m):.3g} points per square metre)"
+        why = f" (picked for {density:.3g} points per square metre)"
     progress.say(
         f"      preset {preset!r}{why}: link distance "
         f"{scene.segmenter.max_distance:g} m, min {scene.segmenter.min_points} points"
