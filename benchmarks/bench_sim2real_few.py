@@ -1,8 +1,8 @@
 """Simulated + a few labelled real segments -> real scans (per-point vehicle F1).
 
 The source is what ``sklearn-mls simulate objects`` writes with its defaults
-(HDL-64E, 20 objects per class, 5 x as many ``other`` clutter objects; a new
-simulation per seed). The target labels are ``k`` (default 5) real segments
+(HDL-64E, as many objects per class as its ``--n-per-class`` default, 5 x as
+many ``other`` clutter objects; a new simulation per seed). The target labels are ``k`` (default 5) real segments
 per class, ``car`` (the segment's points are mostly vehicle) and ``other``,
 cut from the real street frames under ``../shared/data/street`` by the CLI's
 own segmentation (:func:`benchmarks.bench_sim2real.segment_frames`).
@@ -34,7 +34,9 @@ simulated classes are first mapped to ``car`` (the vehicles) and ``other``
 (everything else), the target's two classes.
 
 Run: ``python -m benchmarks.bench_sim2real_few [--quick] [--seeds 0,1,2]``;
-results go to ``benchmarks/results/sim2real_few[_relabel][_quick].{md,json}``.
+``--novelty knn`` gives the guard's candidates the novelty rule of the model
+``train`` builds without a target; results go to
+``benchmarks/results/sim2real_few[_relabel][_novelty][_quick].{md,json}``.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from benchmarks.bench_sim2real import (
     VARIANTS,
     VEHICLE_CLASSES,
     _pooled,
+    cli_n_per_class,
     oracle_vehicle,
     real_frames,
     score_frame,
@@ -88,7 +91,7 @@ def label_segments(segged):
     return out
 
 
-def _fit_guard(method, Fs, ys, Fl, yl, Fu, seed, n_jobs, methods=None):
+def _fit_guard(method, Fs, ys, Fl, yl, Fu, seed, n_jobs, methods=None, novelty=None):
     from sklearn_mls.pipeline import make_transfer_classifier
 
     X = np.r_[Fs, Fl, Fu]
@@ -97,32 +100,33 @@ def _fit_guard(method, Fs, ys, Fl, yl, Fu, seed, n_jobs, methods=None):
     model = make_transfer_classifier(method, random_state=seed, n_jobs=n_jobs)[-1]
     if methods is not None:
         model.set_params(methods=methods)
+    if novelty is not None:
+        model.set_params(estimator__novelty=novelty)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TransferLearningWarning)
         return model.fit(X, y, sample_domain=sd)
 
 
-def run_frame(Fs, ys, Fl, yl, Fu, seed, n_jobs):
+def run_frame(Fs, ys, Fl, yl, Fu, seed, n_jobs, novelty=None):
     """Fit the models that use the labelled real segments; {method: model}."""
     from sklearn_mls.pipeline import make_classifier
 
     def rf():
         return make_classifier(random_state=seed, n_jobs=n_jobs)
 
+    def guard(method, methods=None):
+        return _fit_guard(method, Fs, ys, Fl, yl, Fu, seed, n_jobs, methods, novelty)
+
     return {
         "target-only RF": rf().fit(Fl, yl),
         "pooled RF": rf().fit(np.r_[Fs, Fl], np.r_[ys, yl]),
-        "DomainAdaptiveClassifier": _fit_guard(
-            "auto", Fs, ys, Fl, yl, Fu, seed, n_jobs
-        ),
-        "guard + source_only": _fit_guard(
-            "auto", Fs, ys, Fl, yl, Fu, seed, n_jobs, WITH_SOURCE_ONLY
-        ),
-        "self-training": _fit_guard("self-training", Fs, ys, Fl, yl, Fu, seed, n_jobs),
+        "DomainAdaptiveClassifier": guard("auto"),
+        "guard + source_only": guard("auto", WITH_SOURCE_ONLY),
+        "self-training": guard("self-training"),
     }
 
 
-def run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log):
+def run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log, novelty=None):
     """Every model on every held-out frame for one seed:
     ({method: {frame: (f1, iou, tp, fp, fn)}}, {frame: guard's choice})."""
     from sklearn_mls import SegmentArray
@@ -146,7 +150,7 @@ def run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log):
         pool_F = np.concatenate([F[i][labelled[i][1]] for i in others])
         pool_y = np.concatenate([labelled[i][0][labelled[i][1]] for i in others])
         tl, _ = draw_labelled(pool_y, k, seed)
-        models = run_frame(Fs, ys, pool_F[tl], pool_y[tl], F[h], seed, n_jobs)
+        models = run_frame(Fs, ys, pool_F[tl], pool_y[tl], F[h], seed, n_jobs, novelty)
         models["sim-only"] = sim_only
         for m, model in models.items():
             seg_veh = np.isin(model.predict(F[h]), VEHICLE_CLASSES)
@@ -161,7 +165,7 @@ def run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log):
     return scores, picks
 
 
-def _report(n, k, seeds, relabel, names, rows, picks, times, logs):
+def _report(n, k, seeds, relabel, names, rows, picks, times, logs, novelty=None):
     lines = [
         "# Simulated + a few real segments -> real frames (per-point vehicle F1)",
         "",
@@ -173,7 +177,13 @@ def _report(n, k, seeds, relabel, names, rows, picks, times, logs):
         + ("mapped to car/other." if relabel else "the simulator's classes.")
         + " The held-out frame's segments are the unlabelled target of "
         "DomainAdaptiveClassifier and self-training. Per-frame cells: one F1 "
-        "per seed; `nan`: no vehicle point and none predicted.",
+        "per seed; `nan`: no vehicle point and none predicted."
+        + (
+            f" The guard's and self-training's candidates carry the novelty rule "
+            f"`novelty={novelty!r}` (`make_transfer_classifier()` leaves it off)."
+            if novelty
+            else ""
+        ),
         "",
         "| method | pooled F1 (mean) | per seed | " + " | ".join(names) + " |",
         "|---|---|---|" + "---|" * len(names),
@@ -196,9 +206,11 @@ def _report(n, k, seeds, relabel, names, rows, picks, times, logs):
     return "\n".join(lines)
 
 
-def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2):
+def main(
+    quick=False, seeds=None, k=5, per_class=None, relabel=False, n_jobs=2, novelty=None
+):
     """Run the benchmark; return the results (also written to ``results/``)."""
-    n = n_per_class or (8 if quick else 20)
+    n = per_class or (8 if quick else cli_n_per_class())
     seeds = list(seeds or ([0] if quick else [0, 1, 2]))
     info = print_machine()
     logs = []
@@ -225,7 +237,7 @@ def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2
     picks = []
     for seed in seeds:
         t1 = time.perf_counter()
-        sc, p = run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log)
+        sc, p = run_seed(segged, labelled, n, k, seed, relabel, n_jobs, log, novelty)
         for m in METHODS:
             rows[m].append(sc[m])
         picks.append(p)
@@ -236,13 +248,14 @@ def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2
         oracle[name] = score_frame(seg_veh, index, is_veh, keep)
     rows["oracle (true majority class)"] = [oracle]
     times["total"] = time.perf_counter() - t0
-    md = _report(n, k, seeds, relabel, names, rows, picks, times, logs)
+    md = _report(n, k, seeds, relabel, names, rows, picks, times, logs, novelty)
     results = {
         "machine": info,
         "n_per_class": n,
         "k": k,
         "seeds": seeds,
         "relabel": relabel,
+        "novelty": novelty,
         "frames": names,
         "vehicle": vehicle_json(rows),
         "guard_choice": picks,
@@ -250,6 +263,7 @@ def main(quick=False, seeds=None, k=5, n_per_class=None, relabel=False, n_jobs=2
         "log": logs,
     }
     topic = "sim2real_few" + ("_relabel" if relabel else "")
+    topic += "_novelty" if novelty else ""
     save_results(topic + ("_quick" if quick else ""), results, md)
     return results
 
@@ -264,9 +278,14 @@ def _cli(argv=None):
         "--relabel", action="store_true", help="map simulated classes to car/other"
     )
     ap.add_argument("--n-jobs", type=int, default=2)
+    ap.add_argument(
+        "--novelty",
+        default=None,
+        help="the transfer candidates' novelty rule (e.g. knn; default: none)",
+    )
     a = ap.parse_args(argv)
     seeds = None if a.seeds is None else [int(v) for v in a.seeds.split(",")]
-    main(a.quick, seeds, a.k, a.n_per_class, a.relabel, a.n_jobs)
+    main(a.quick, seeds, a.k, a.n_per_class, a.relabel, a.n_jobs, a.novelty)
 
 
 if __name__ == "__main__":

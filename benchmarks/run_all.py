@@ -771,32 +771,40 @@ def _ex_transfer(d):
     return rows
 
 
+SK_FRAME = "semantickitti-000000"
+ORACLE = "oracle (true majority class)"
+
+
+def _vehicle_f1(per_frame, frame=None):
+    """Per-point vehicle F1 of one seed's ``{frame: {tp, fp, fn, ...}}``: over
+    every frame's points together, or of one ``frame``."""
+    if frame is not None:
+        per_frame = {frame: per_frame[frame]}
+    tp, fp, fn = (sum(v[k] for v in per_frame.values()) for k in ("tp", "fp", "fn"))
+    return 2 * tp / max(2 * tp + fp + fn, 1)
+
+
 def _ex_sim2real(d):
     """Per training row: pooled per-point vehicle F1 over the real frames and
     the SemanticKITTI frame's, beside the segmentation-only ceiling."""
-    sk = "semantickitti-000000"
-    oracle = "oracle (true majority class)"
-
-    def pooled(per_frame):
-        tp, fp, fn = (sum(v[k] for v in per_frame.values()) for k in ("tp", "fp", "fn"))
-        return 2 * tp / max(2 * tp + fp + fn, 1)
-
     vehicle = d.get("vehicle", {})
-    ceiling = vehicle.get(oracle, [{}])[0]
-    ref_sk = _get(ceiling, f"{sk}.f1")
+    ceiling = vehicle.get(ORACLE, [{}])[0]
+    ref_sk = _get(ceiling, f"{SK_FRAME}.f1")
     rows = []
     for name, per_seed in vehicle.items():
-        if name == oracle or not per_seed:
+        if name == ORACLE or not per_seed:
             continue
-        f1 = [pooled(r) for r in per_seed]
-        sk_f1 = [r[sk]["f1"] for r in per_seed if sk in r]
+        f1 = [_vehicle_f1(r) for r in per_seed]
+        sk_f1 = [r[SK_FRAME]["f1"] for r in per_seed if SK_FRAME in r]
         rows.append(
             _row(
                 "sim -> real (issue 16)",
                 f"{name}: per-point vehicle F1 pooled over the real frames, "
                 f"mean of {len(f1)} seeds",
                 f"{sum(f1) / len(f1):.3f}",
-                f"segmentation-only ceiling {pooled(ceiling):.3f}" if ceiling else "-",
+                f"segmentation-only ceiling {_vehicle_f1(ceiling):.3f}"
+                if ceiling
+                else "-",
                 "same frames",
             )
         )
@@ -825,6 +833,51 @@ def _ex_sim2real(d):
     return rows
 
 
+def _ex_sim2real_few(d):
+    """The guard (what ``train SIM --target REAL`` fits) beside the simulated-only
+    model and pooled training, pooled over the held-out frames (the issue's
+    bound) and on the SemanticKITTI frame."""
+    vehicle = d.get("vehicle", {})
+    guard = "DomainAdaptiveClassifier"
+    if guard not in vehicle:
+        return []
+    ceiling = vehicle.get(ORACLE, [{}])[0]
+    peers = [m for m in ("sim-only", "pooled RF", "target-only RF") if m in vehicle]
+    seeds = len(vehicle[guard])
+    rows = []
+    for frame, where in (
+        (None, "pooled over the held-out frames"),
+        (SK_FRAME, "on the SemanticKITTI frame"),
+    ):
+        if frame is not None and frame not in vehicle[guard][0]:
+            continue
+
+        def mean(m, frame=frame):
+            return sum(_vehicle_f1(r, frame) for r in vehicle[m]) / len(vehicle[m])
+
+        mine = mean(guard)
+        ref = ", ".join(f"{m} {mean(m):.3f}" for m in peers)
+        if ceiling:
+            ref += f"; ceiling {_vehicle_f1(ceiling, frame):.3f}"
+        verdict = ""
+        if frame is None:
+            ref += "; bound >= 0.86 and above sim-only"
+            verdict = _meets(mine >= 0.86 and mine > mean("sim-only"))
+        rows.append(
+            _row(
+                "sim + few real -> real (issue 13)",
+                f"{d.get('n_per_class')} simulated objects per class + {d.get('k')} "
+                f"real segments per class: per-point vehicle F1 of {guard} {where}, "
+                f"mean of {seeds} seeds",
+                f"{mine:.3f}",
+                ref,
+                "same frames",
+                verdict,
+            )
+        )
+    return rows
+
+
 EXTRACTORS = {
     "pfh": _ex_pfh,
     "voxel": _ex_voxel,
@@ -842,6 +895,7 @@ EXTRACTORS = {
     "predict": _ex_predict,
     "transfer": _ex_transfer,
     "sim2real": _ex_sim2real,
+    "sim2real_few": _ex_sim2real_few,
 }
 
 
