@@ -94,3 +94,19 @@ def test_predict_empty_folder_is_an_error(objects, tmp_path, capsys):
     assert main(["predict", str(empty), "--model", str(model), "-o", str(out)]) == 2
     assert "no object files" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_predict_folder_of_links_names_the_links(objects, tmp_path):
+    # a test split made of links to files kept elsewhere: each row names
+    # the link as it lies in the folder, not the file it points to
+    folder, model = objects
+    split = tmp_path / "split"
+    files = sorted(folder.rglob("*.xyz"))[::2]
+    for f in files:
+        (split / f.parent.name).mkdir(parents=True, exist_ok=True)
+        (split / f.parent.name / f.name).symlink_to(f)
+    out = tmp_path / "p.csv"
+    assert main(["predict", str(split), "--model", str(model), "-o", str(out)]) == 0
+    names = sorted(r["file"] for r in _rows(out))
+    assert names == sorted(f"{f.parent.name}/{f.name}" for f in files)
+    assert all(p.is_symlink() for p in split.rglob("*.xyz"))

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import threading
 import time
 from pathlib import Path
@@ -319,7 +320,9 @@ def _run_folder(args):
         labels, probs, rules = classify_segments(
             model, X, min_probability=args.min_probability
         )
-        files = [Path(f).resolve().relative_to(root.resolve()) for f in filenames]
+        # lexical, not resolved: a file in the folder may be a link to
+        # a file elsewhere, and its row names it where the user put it
+        files = [Path(os.path.relpath(f, root)) for f in filenames]
         with open(tmp["-o"], "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(("file", "class", "probability", "rule"))
