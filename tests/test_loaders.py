@@ -93,6 +93,26 @@ def test_load_object_folder_parent(folder):
     assert len(X) == 3 and set(y) == {"car"}
 
 
+def test_load_object_folder_follows_linked_class_folders(folder, tmp_path):
+    # class folders kept elsewhere and linked in are read like real ones;
+    # a link back up the tree (a cycle) is not followed
+    root, _ = folder
+    split = tmp_path / "split"
+    split.mkdir()
+    (split / "car").symlink_to(root / "car", target_is_directory=True)
+    (split / "tree").mkdir()
+    (split / "tree" / "t.txt").symlink_to(root / "tree" / "tree1.txt")
+    (split / "tree" / "up").symlink_to(split, target_is_directory=True)
+    (split / ".hidden").symlink_to(root / "tree", target_is_directory=True)
+    ds = load_object_folder(split)
+    names = [Path(f).relative_to(split).as_posix() for f in ds.filenames]
+    assert names == ["car/car1.csv", "car/car2.xyz", "car/car10.npy", "tree/t.txt"]
+    assert ds.target.tolist() == ["car", "car", "car", "tree"]
+    np.testing.assert_array_equal(
+        ds.data[3], load_object_folder(root, "tree1.txt").data[0]
+    )
+
+
 def test_load_object_folder_filename_and_mapping(folder, tmp_path):
     root, _ = folder
     ds = load_object_folder(root, label_from="filename")

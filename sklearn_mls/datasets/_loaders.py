@@ -80,6 +80,33 @@ def _natural_key(s):
     return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", s)]
 
 
+def _files_under(root, pattern="*"):
+    """The files under ``root`` whose path matches ``pattern``, hidden files
+    and folders left out, as ``root / relative`` paths.
+
+    Linked folders are followed (``Path.rglob`` skips them before Python
+    3.13, which would drop a class kept elsewhere without a word); a link
+    back to a folder being walked (a cycle) is not.
+    """
+    root = Path(root)
+
+    def walk(folder, ancestors):
+        with os.scandir(folder) as entries:
+            entries = sorted(entries, key=lambda e: e.name)
+        for entry in entries:
+            if entry.name.startswith("."):
+                continue
+            path = folder / entry.name
+            if entry.is_dir():
+                real = os.path.realpath(path)
+                if real not in ancestors:
+                    yield from walk(path, ancestors | {real})
+            elif entry.is_file() and path.relative_to(root).match(pattern):
+                yield path
+
+    yield from walk(root, frozenset({os.path.realpath(root)}))
+
+
 def _npy(path):
     try:
         arr = np.load(path, allow_pickle=False)
@@ -312,7 +339,8 @@ def load_object_folder(
     root : str or path-like
         Folder searched recursively for files matching ``pattern`` with a
         known suffix (``.csv .txt .xyz .pts .asc .npy .las .laz .bin``; any
-        suffix when ``reader`` is given). Hidden files are skipped.
+        suffix when ``reader`` is given). Hidden files are skipped; linked
+        folders are followed (a link back up the tree is not).
     pattern : str, default="*"
         Glob pattern of file names (e.g. ``"*.xyz"``).
     label_from : "parent", "filename", dict, path or callable, default="parent"
@@ -374,10 +402,8 @@ def load_object_folder(
     suffixes = None if reader is not None else _SUFFIXES
     candidates = [
         p
-        for p in root_p.rglob(pattern)
-        if p.is_file()
-        and not any(part.startswith(".") for part in p.relative_to(root_p).parts)
-        and (suffixes is None or p.suffix.lower() in suffixes)
+        for p in _files_under(root_p, pattern)
+        if (suffixes is None or p.suffix.lower() in suffixes)
         and (mapping_file is None or p.resolve() != Path(mapping_file).resolve())
     ]
     rel = {p: p.relative_to(root_p).as_posix() for p in candidates}
@@ -550,13 +576,7 @@ def detect_object_frame(path, *, max_files=5):
     p = Path(os.fspath(path))
     if p.is_dir():
         files = sorted(
-            (
-                q
-                for q in p.rglob("*")
-                if q.is_file()
-                and q.suffix.lower() in _TEXT_SUFFIXES
-                and not any(s.startswith(".") for s in q.relative_to(p).parts)
-            ),
+            (q for q in _files_under(p) if q.suffix.lower() in _TEXT_SUFFIXES),
             key=lambda q: _natural_key(q.relative_to(p).as_posix()),
         )[: max(1, int(max_files))]
     elif p.is_file():
