@@ -474,6 +474,32 @@ def test_ground_contact_leaves_ground_returns_and_cuts_the_base():
     )
 
 
+def test_ground_contact_fringe_matches_a_full_search():
+    # the fringe is found from the ground returns near the footprint only;
+    # the masks equal those of a nearest-neighbour search over every return
+    from scipy.spatial import cKDTree
+
+    from sklearn_mls.datasets._sim_effects import ground_contact
+
+    data = np.random.default_rng(0)
+    for seed in range(20):
+        obj = data.uniform([-1, -1, 0], [1, 2, 2], (int(data.integers(1, 400)), 3))
+        gnd = np.c_[data.uniform(-8, 8, (3000, 2)), np.zeros(3000)]
+        gnd[:5, :2] = obj[0, :2] + [0.1, 0.0]  # some on the fringe's edge
+        keep, near = ground_contact(obj, gnd, np.random.default_rng(seed))
+        rng = np.random.default_rng(seed)
+        cut = rng.uniform(0.0, 0.15)
+        reach = rng.uniform(0.1, 0.6)
+        want_keep = obj[:, 2] >= cut
+        np.testing.assert_array_equal(keep, want_keep)
+        if not want_keep.any():
+            assert not near.any()
+            continue
+        d, _ = cKDTree(obj[want_keep, :2]).query(gnd[:, :2], k=1)
+        want = (d <= reach) & (rng.random(len(gnd)) < rng.uniform(0.2, 0.8))
+        np.testing.assert_array_equal(near, want)
+
+
 def test_mixed_pixels_trail_behind_edges():
     from sklearn_mls.datasets._sim_effects import MIXED_MAX_GAP, mixed_pixels
 

@@ -103,8 +103,21 @@ def ground_contact(obj_xyz, ground_xyz, rng, cut=(0.0, 0.15), fringe=(0.1, 0.6))
     random fringe of the object's footprint, each with a random probability).
     """
     keep_obj = obj_xyz[:, 2] >= rng.uniform(*cut)
-    if ground_xyz.shape[0] == 0 or not keep_obj.any():
-        return keep_obj, np.zeros(ground_xyz.shape[0], dtype=bool)
-    d, _ = cKDTree(obj_xyz[keep_obj, :2]).query(ground_xyz[:, :2], k=1)
-    near = d <= rng.uniform(*fringe)
-    return keep_obj, near & (rng.random(ground_xyz.shape[0]) < rng.uniform(0.2, 0.8))
+    n = ground_xyz.shape[0]
+    if n == 0 or not keep_obj.any():
+        return keep_obj, np.zeros(n, dtype=bool)
+    foot = obj_xyz[keep_obj, :2]
+    reach = rng.uniform(*fringe)
+    # only ground returns inside the footprint's box grown by the fringe can
+    # lie within it, and the search may stop a little beyond the fringe (a
+    # dense scanner puts most ground returns far from the object, where an
+    # unbounded nearest-neighbour search is slow); the distances found are
+    # the same, so is the mask
+    g = ground_xyz[:, :2]
+    box = np.all((g >= foot.min(0) - reach) & (g <= foot.max(0) + reach), axis=1)
+    near = np.zeros(n, dtype=bool)
+    if box.any():
+        bound = reach * (1.0 + 1e-6) + 1e-9
+        d, _ = cKDTree(foot).query(g[box], k=1, distance_upper_bound=bound)
+        near[box] = d <= reach
+    return keep_obj, near & (rng.random(n) < rng.uniform(0.2, 0.8))
