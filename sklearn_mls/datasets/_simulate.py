@@ -381,11 +381,16 @@ def _apply_effects(
     p_gnd = origin(gsel) + gr[:, None] * d[gsel]
     keep_o = np.ones(sel.size, dtype=bool)
     keep_g = np.zeros(gsel.size, dtype=bool)
+    # the rays are object-major and both selections ascend, so each object's
+    # returns are one run of them: found by bisection, not a scan per object
+    ks = np.arange(len(batch) + 1)
+    at_o = np.searchsorted(obj[sel], ks)
+    at_g = np.searchsorted(obj[gsel], ks)
     for k in range(len(batch)):
         if erng.random() >= effects["ground_contact"]:
             continue
-        mo = np.flatnonzero(obj[sel] == k)
-        mg = np.flatnonzero(obj[gsel] == k)
+        mo = slice(at_o[k], at_o[k + 1])
+        mg = slice(at_g[k], at_g[k + 1])
         ko, kg = ground_contact(p_obj[mo], p_gnd[mg], erng)
         keep_o[mo] = ko
         keep_g[mg] = kg
