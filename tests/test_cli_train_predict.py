@@ -383,7 +383,7 @@ def _write_lidarnet_like(root, X, y):
                 fh.write(",".join(f"{v:.4f}" for v in r) + f",{label},1\n")
 
 
-def test_train_object_folder_frame_auto_and_forced(tmp_path):
+def test_train_object_folder_frame_auto_and_forced(tmp_path, capsys):
     X, y = make_street_objects(
         4, classes=["car", "pole", "tree"], sensor="hdl64e", random_state=2
     )
@@ -403,6 +403,17 @@ def test_train_object_folder_frame_auto_and_forced(tmp_path):
     assert rc == 0
     meta = _persist.read_model_header(forced)["metadata"]
     assert meta["up_axis"] == "z" and meta["unit"] == 1.0
+    # a z-up metre file among the LiDARNet CSVs: no one frame fits, so the
+    # automatic frame is refused (naming both files); a given frame is used
+    np.savetxt(root / "tree" / "extra.xyz", X[0][:, :3])
+    assert main([*args, "-o", str(tmp_path / "mixed.skmls")]) == 2
+    err = capsys.readouterr().err
+    assert "mixes object-file layouts" in err and "extra.xyz" in err
+    assert not (tmp_path / "mixed.skmls").exists()
+    given = [*args, "-o", str(tmp_path / "given.skmls"), "--up-axis", "z"]
+    assert main([*given, "--unit", "1"]) == 0
+    assert main([*args, "-o", str(tmp_path / "x.skmls"), "--unit", "inf"]) == 2
+    assert "--unit must be a finite number" in capsys.readouterr().err
 
 
 @pytest.mark.slow
@@ -551,6 +562,23 @@ def test_evaluate_transfer_scores_target_only(files, tmp_path, capsys):
     rows = {r["class"]: r for r in _rows(csv_path)}
     # only the 25 target samples are scored (5 per class), never the source
     assert [int(rows[c]["support"]) for c in CLASSES] == [5] * 5
+
+
+def test_evaluate_labels_map_data_not_the_source(files, tmp_path, capsys):
+    # --labels maps DATA's files; the source keeps its folder labels
+    flat, labels = _flat_with_map(files, tmp_path)
+    src = tmp_path / "source"
+    X, y = make_street_objects(
+        4, classes=["car", "tree", "pole"], sensor="lynx", random_state=5
+    )
+    for i, (seg, label) in enumerate(zip(X, y)):
+        (src / label).mkdir(parents=True, exist_ok=True)
+        np.save(src / label / f"s{i}.npy", seg[:, :3])
+    args = ["evaluate", str(flat), "--labels", str(labels), "--source", str(src)]
+    opts = ["--features", "shape", "--method", "pooled", "--n-splits", "2"]
+    assert main([*args, *opts, "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "pooled" in out.lower()
 
 
 def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):

@@ -586,9 +586,19 @@ def test_detect_object_frame_lidarnet_and_generic(tmp_path):
     np.savetxt(other / "car" / "car1.xyz", np.zeros((3, 3)))
     frame = detect_object_frame(other)
     assert (frame.layout, frame.up_axis, frame.scale) == ("generic", "z", 1.0)
-    # one file of another layout among LiDARNet files: generic
-    np.savetxt(root / "pole" / "pole0.xyz", np.zeros((3, 3)))
-    assert detect_object_frame(root).layout == "generic"
+    # one file of another layout among LiDARNet files, wherever it sorts:
+    # no one frame fits, and the message names a file of each layout
+    np.savetxt(root / "pole" / "pole9.xyz", np.zeros((3, 3)))
+    with pytest.raises(
+        ValueError, match=r"mixes object-file layouts.*pole1\.csv.*pole9\.xyz"
+    ):
+        detect_object_frame(root)
+    (root / "pole" / "pole9.xyz").unlink()
+    np.save(root / "pole" / "pole7.npy", np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="pole7.npy"):
+        detect_object_frame(root)
+    assert detect_object_frame(root, max_files=2).layout == "lidarnet"
+    assert detect_object_frame(root / "pole" / "pole7.npy").layout == "generic"
     with pytest.raises(FileNotFoundError):
         detect_object_frame(tmp_path / "missing")
 

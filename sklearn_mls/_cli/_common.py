@@ -470,8 +470,8 @@ def resolve_unit(unit, header=None):
         value = float(unit)
     except ValueError:
         raise CLIError(f"--unit must be a number or 'auto', got {unit!r}.") from None
-    if not value > 0:
-        raise CLIError(f"--unit must be > 0, got {unit!r}.")
+    if not (value > 0 and np.isfinite(value)):
+        raise CLIError(f"--unit must be a finite number > 0, got {unit!r}.")
     return value
 
 
@@ -563,11 +563,18 @@ def read_object_folder(path, args, progress, label_from="parent"):
     from ..datasets import detect_object_frame, load_object_folder
 
     path = Path(path)
-    frame = detect_object_frame(path)
     up_axis = getattr(args, "up_axis", "auto")
-    up_axis = frame.up_axis if up_axis in (None, "auto") else up_axis
     unit = getattr(args, "unit", "auto")
-    unit = frame.scale if unit in (None, "auto") else resolve_unit(unit)
+    unit = None if unit in (None, "auto") else resolve_unit(unit)
+    layout = "generic"
+    if up_axis in (None, "auto") or unit is None:
+        try:
+            frame = detect_object_frame(path)
+        except ValueError as exc:
+            raise CLIError(str(exc)) from None
+        layout = frame.layout
+        up_axis = frame.up_axis if up_axis in (None, "auto") else up_axis
+        unit = frame.scale if unit is None else unit
     try:
         data = load_object_folder(
             path,
@@ -578,12 +585,12 @@ def read_object_folder(path, args, progress, label_from="parent"):
         )
     except (ValueError, OSError) as exc:
         raise CLIError(f"{path}: {exc}") from None
-    if frame.layout != "generic":
-        progress.say(f"      {frame.layout} layout: {up_axis} up, {unit:g} m per unit")
+    if layout != "generic":
+        progress.say(f"      {layout} layout: {up_axis} up, {unit:g} m per unit")
     info = {
         "data": str(path),
         "data_kind": "object folder",
-        "layout": frame.layout,
+        "layout": layout,
         "unit": unit,
         "up_axis": up_axis,
     }

@@ -153,7 +153,9 @@ def _evaluate(args, tmp_output):
         from ..model_selection import StratifiedTargetKFold
 
         prog.step(f"reading labelled source data {args.source}")
-        Xs, ys, _ = load_labelled(args.source, args, prog, n_jobs=args.n_jobs)
+        # --labels maps the files of DATA only; the source keeps its own
+        source_args = argparse.Namespace(**{**vars(args), "labels": None})
+        Xs, ys, _ = load_labelled(args.source, source_args, prog, n_jobs=args.n_jobs)
         check_classes(ys, 1, "source data")
         shared = sorted(set(ys) & set(classes))
         if not shared:

@@ -533,7 +533,7 @@ def _is_lidarnet_file(path):
     return tuple(cols) == LIDARNET_COLUMNS
 
 
-def detect_object_frame(path, *, max_files=5):
+def detect_object_frame(path, *, max_files=None):
     """Guess the vertical axis and unit of object files from their layout.
 
     Known layouts: the LiDARNet v1 CSV (header :data:`LIDARNET_COLUMNS`,
@@ -547,9 +547,10 @@ def detect_object_frame(path, *, max_files=5):
     path : str or path-like
         An object file, or a folder searched recursively for object files
         (as :func:`load_object_folder`; hidden files skipped).
-    max_files : int, default=5
-        Text files of a folder whose first line is read (in natural order);
-        the folder is LiDARNet when all the files read are.
+    max_files : int, default=None
+        Object files of a folder that are looked at (in natural order; the
+        first line of each text file is read); ``None`` looks at all. The
+        folder is LiDARNet when all those files are LiDARNet CSVs.
 
     Returns
     -------
@@ -557,6 +558,12 @@ def detect_object_frame(path, *, max_files=5):
         ``layout`` (``"lidarnet"`` or ``"generic"``), ``up_axis`` (``"y"`` or
         ``"z"``) and ``scale`` (metres per unit: 0.2 or 1.0), ready for
         ``load_object_folder(..., up_axis=frame.up_axis, scale=frame.scale)``.
+
+    Raises
+    ------
+    ValueError
+        When the folder mixes LiDARNet CSVs with files of another layout:
+        no one frame fits them all (the message names one file of each).
 
     Examples
     --------
@@ -576,16 +583,31 @@ def detect_object_frame(path, *, max_files=5):
     p = Path(os.fspath(path))
     if p.is_dir():
         files = sorted(
-            (q for q in _files_under(p) if q.suffix.lower() in _TEXT_SUFFIXES),
+            (q for q in _files_under(p) if q.suffix.lower() in _SUFFIXES),
             key=lambda q: _natural_key(q.relative_to(p).as_posix()),
-        )[: max(1, int(max_files))]
+        )
+        if max_files is not None:
+            files = files[: max(1, int(max_files))]
     elif p.is_file():
-        files = [p] if p.suffix.lower() in _TEXT_SUFFIXES else []
+        files = [p]
     else:
         raise FileNotFoundError(f"No such file or folder: {os.fspath(path)!r}")
-    if files and all(_is_lidarnet_file(q) for q in files):
-        return Bunch(layout="lidarnet", up_axis=LIDARNET_UP_AXIS, scale=LIDARNET_SCALE)
-    return Bunch(layout="generic", up_axis="z", scale=1.0)
+    lidarnet = [
+        q.suffix.lower() in _TEXT_SUFFIXES and _is_lidarnet_file(q) for q in files
+    ]
+    if not any(lidarnet):
+        return Bunch(layout="generic", up_axis="z", scale=1.0)
+    if not all(lidarnet):
+        one = files[lidarnet.index(True)]
+        other = files[lidarnet.index(False)]
+        raise ValueError(
+            f"{os.fspath(p)!r} mixes object-file layouts: {os.fspath(one)!r} is "
+            f"a LiDARNet CSV ({LIDARNET_UP_AXIS} up, {LIDARNET_SCALE:g} m per "
+            f"unit) and {os.fspath(other)!r} is not (taken as z up, metres); "
+            "no one frame fits both. Keep one layout per folder, or give the "
+            "frame (up_axis= and scale=; on the command line --up-axis and --unit)."
+        )
+    return Bunch(layout="lidarnet", up_axis=LIDARNET_UP_AXIS, scale=LIDARNET_SCALE)
 
 
 def _resolve_root(root, name):
