@@ -74,7 +74,19 @@ def test_min_probability_sends_unsure_objects_to_unknown(objects, tmp_path):
         (["-o", "{tmp}/p.las"], "gives a .csv"),
         (["-o", "{folder}/car/p.csv"], "inside the input"),
         (["-o", "{tmp}/p.csv", "--min-probability", "1.5"], "--min-probability"),
-        (["-o", "{tmp}/p.csv", "--csv", "{tmp}/x.csv"], "--csv is for scan input"),
+        (["-o", "{tmp}/p.csv", "--csv", "{tmp}/x.csv"], "--csv: for a scan INPUT"),
+        (["-o", "{tmp}/p.csv", "--stream", "on"], "--stream: for a scan INPUT"),
+        (
+            [
+                "-o",
+                "{tmp}/p.csv",
+                "--scheduler",
+                "tcp://1.2.3.4:1",
+                "--preset",
+                "mobile",
+            ],
+            "--preset --scheduler: for a scan INPUT",
+        ),
     ],
 )
 def test_predict_folder_refusals(objects, tmp_path, capsys, extra, match):
@@ -110,3 +122,20 @@ def test_predict_folder_of_links_names_the_links(objects, tmp_path):
     names = sorted(r["file"] for r in _rows(out))
     assert names == sorted(f"{f.parent.name}/{f.name}" for f in files)
     assert all(p.is_symlink() for p in split.rglob("*.xyz"))
+
+
+def test_predict_folder_keeps_file_names_that_are_not_utf8(objects, tmp_path):
+    # a name made of bytes that are not UTF-8 (a Latin-1 "é") is written
+    # back byte for byte, not a crash
+    import os
+
+    folder, model = objects
+    split = tmp_path / "latin1"
+    (split / "car").mkdir(parents=True)
+    src = next((folder / "car").glob("*.xyz"))
+    name = os.fsencode(split / "car") + b"/caf\xe9.xyz"
+    with open(name, "wb") as fh:
+        fh.write(src.read_bytes())
+    out = tmp_path / "p.csv"
+    assert main(["predict", str(split), "--model", str(model), "-o", str(out)]) == 0
+    assert b"car/caf\xe9.xyz," in out.read_bytes()

@@ -23,7 +23,6 @@ from sklearn_mls.datasets import (
     read_las,
     write_las,
 )
-from sklearn_mls.exceptions import LasFormatWarning
 
 DATA = Path(__file__).parents[1].parent / "shared" / "data"
 AUTZEN = DATA / "las" / "autzen_trim.laz"
@@ -188,7 +187,7 @@ def test_predict_stream_equals_in_memory(files, tmp_path):
 
 @pytest.mark.parametrize("stream", ["off", "on"])
 def test_predict_and_segment_keep_the_input_las_layout(
-    files, tmp_path, las12_format3, las_records, stream
+    files, tmp_path, las12_format3, las_records, stream, capsys
 ):
     """LAS 1.2 format 3 in (RGB, GPS time, CRS record): every dimension and
     record survives; format and version too, unless class codes need more."""
@@ -217,9 +216,12 @@ def test_predict_and_segment_keep_the_input_las_layout(
     # predict: object codes (car 64, ...) need format >= 6: 7 holds the same
     # fields (scan_angle_rank as scan_angle), and a warning says so
     out = tmp_path / "pred.las"
-    with pytest.warns(LasFormatWarning, match="point format 7"):
-        argv_p = ["predict", str(src_path), "--model", str(files["model"])]
-        assert main(argv_p + ["-o", str(out)] + argv) == 0
+    argv_p = ["predict", str(src_path), "--model", str(files["model"])]
+    capsys.readouterr()
+    assert main(argv_p + ["-o", str(out)] + argv) == 0
+    err = capsys.readouterr().err
+    assert "sklearn-mls predict: warning: " in err and "point format 7" in err
+    assert "warnings.warn" not in err  # one line, no source excerpt
     res = check(out, [k for k in carried if k != "scan_angle_rank"], ("1.4", 7))
     np.testing.assert_allclose(
         res.attributes["scan_angle"] * 0.006,
@@ -290,7 +292,7 @@ def _flat_with_map(files, tmp_path, classes=("car", "tree", "pole")):
     return flat, tmp_path / "map.csv"
 
 
-def test_train_with_label_map_and_two_step(files, tmp_path):
+def test_train_with_label_map_and_two_step(files, tmp_path, capsys):
     flat, labels = _flat_with_map(files, tmp_path)
     model_path = tmp_path / "two.skmls"
     rc = main(
@@ -329,6 +331,13 @@ def test_train_with_label_map_and_two_step(files, tmp_path):
         "g=pole,bus",
     ]
     assert main(bad) == 2
+    # a group named twice, or with no name: refused, not merged or dropped
+    for groups, match in [
+        ("a=car,pole;a=tree", "given twice"),
+        ("=car,pole;b=tree", "needs a name"),
+    ]:
+        assert main([*bad[:-1], groups]) == 2
+        assert match in capsys.readouterr().err
 
 
 def test_train_default_trains_and_predicts(files, tmp_path):
@@ -766,9 +775,11 @@ def test_predict_stream_equals_in_memory_on_autzen(files, tmp_path):
 def _segment_summary(argv):
     import json
 
-    assert main(["segment", *argv, "-q"]) == 0
+    rc = main(["segment", *argv, "-q"])
     out = Path(argv[argv.index("-o") + 1])
-    return json.loads((out / "summary.json").read_text()), np.load(out / "segments.npz")
+    summary = json.loads((out / "summary.json").read_text())
+    assert rc == (0 if summary["segments"] else 1)  # 1: no segment found
+    return summary, np.load(out / "segments.npz")
 
 
 def test_segment_preset_follows_the_density_like_predict(files, tmp_path):

@@ -59,6 +59,12 @@ def test_cli_errors(tmp_path, capsys):
     bad = tmp_path / "missing" / "r.csv"
     assert main(["demo", "--n-per-class", "3", "-o", str(bad)]) == 2
     assert "does not exist" in capsys.readouterr().err
+    # an existing folder as -o: refused before any work, the folder kept
+    (tmp_path / "keep").mkdir()
+    (tmp_path / "keep" / "mine.txt").write_text("mine")
+    assert main(["demo", "--n-per-class", "3", "-o", str(tmp_path / "keep")]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert (tmp_path / "keep" / "mine.txt").read_text() == "mine"
 
 
 @pytest.mark.slow

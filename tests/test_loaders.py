@@ -69,7 +69,11 @@ def folder(tmp_path):
 
 def test_load_object_folder_parent(folder):
     root, made = folder
-    ds = load_object_folder(root)
+    # what is not read is said: a file with no class folder, a README
+    with pytest.warns(UserWarning, match="2 files under .* not read") as rec:
+        ds = load_object_folder(root)
+    msg = str(rec[0].message)
+    assert "'loose.xyz'" in msg and "'README.md'" in msg
     assert isinstance(ds.data, SegmentArray) and ds.data.columns == ("x", "y", "z")
     names = [Path(f).relative_to(root).as_posix() for f in ds.filenames]
     # natural order: car1, car2, car10
@@ -113,6 +117,25 @@ def test_load_object_folder_follows_linked_class_folders(folder, tmp_path):
     )
 
 
+def test_load_object_folder_names_what_it_cannot_read(tmp_path):
+    flat = tmp_path / "flat"
+    flat.mkdir()
+    for i in range(3):
+        np.savetxt(flat / f"{i:03d}.xyz", np.zeros((3, 3)))
+    # object files with no class folder: the message says how to label them
+    with pytest.raises(ValueError, match="3 object files .* lie directly in it"):
+        load_object_folder(flat)
+    (flat / "car").mkdir()
+    (flat / "car" / "gone.xyz").symlink_to(tmp_path / "missing.xyz")
+    with pytest.raises(FileNotFoundError, match="gone.xyz' is a broken link"):
+        load_object_folder(flat)
+    other = tmp_path / "other"
+    (other / "car").mkdir(parents=True)
+    (other / "car" / "a.ply").write_text("ply\n")
+    with pytest.raises(ValueError, match=r"no object files .*\(1 other file there\)"):
+        load_object_folder(other)
+
+
 def test_load_object_folder_filename_and_mapping(folder, tmp_path):
     root, _ = folder
     ds = load_object_folder(root, label_from="filename")
@@ -139,6 +162,27 @@ def test_load_object_folder_filename_and_mapping(folder, tmp_path):
         load_object_folder(root, label_from=mapping)
     with pytest.raises(ValueError, match="label_from"):
         load_object_folder(root, label_from="nonsense")
+
+
+def test_load_object_folder_mapping_mistakes(folder, tmp_path):
+    # a map's mistakes are named, never resolved silently: a file given two
+    # labels, a file listed by path and by name, an empty label
+    root, _ = folder
+    mapping = tmp_path / "labels.csv"
+    mapping.write_text("file,label\n./car/car2.xyz,vehicle\n.\\tree1.txt,plant\n")
+    ds = load_object_folder(root, label_from=mapping)  # ./ prefixes are fine
+    assert ds.target.tolist() == ["vehicle", "plant"]
+    mapping.write_text("file,label\ncar2.xyz,vehicle\ncar2.xyz,vehicle\n")
+    assert load_object_folder(root, label_from=mapping).target.tolist() == ["vehicle"]
+    for text, match in [
+        ("file,label\ncar2.xyz,vehicle\ncar2.xyz,tree\n", "row 3 labels 'car2.xyz'"),
+        ("file,label\ncar/car2.xyz,vehicle\ncar2.xyz,vehicle\n", "same file"),
+        ("file,label\ncar2.xyz,\n", "row 2 has an empty label"),
+        ("file,label\n,car\n", "row 2 has an empty file"),
+    ]:
+        mapping.write_text(text)
+        with pytest.raises(ValueError, match=match):
+            load_object_folder(root, label_from=mapping)
 
 
 def test_load_object_folder_attributes_and_reader(folder):
@@ -181,11 +225,17 @@ def test_load_object_folder_unreadable(folder):
     assert str(bad) in str(ei.value)
     with pytest.warns(UserWarning, match="skipped 2 unreadable") as rec:
         ds = load_object_folder(root, on_error="warn")
-    msg = str(rec[0].message)
+    msg = next(str(w.message) for w in rec if "unreadable" in str(w.message))
     assert str(bad) in msg and str(empty) in msg
     assert len(ds.data) == 5
     with pytest.raises(ValueError, match="on_error"):
         load_object_folder(root, on_error="ignore")
+    # text saved as .npy: named as not an array, without pickle advice
+    bad.unlink()
+    (root / "car" / "text.npy").write_text("1 2 3\n")
+    with pytest.raises(PointCloudFileError, match="no NumPy header") as ei:
+        load_object_folder(root, "text.npy")
+    assert "pickle" not in str(ei.value)
 
 
 # ------------------------------------------------------------------ LiDARNet

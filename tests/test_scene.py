@@ -1,5 +1,6 @@
 """Scene-level estimators: ground filter, connected-component segmenter, CLI."""
 
+import json
 import warnings
 from pathlib import Path
 
@@ -573,6 +574,21 @@ def test_cli_segment_errors(tmp_path, capsys):
     assert "error" in capsys.readouterr().err
 
 
+def test_cli_segment_flat_ground_finds_nothing_exit_1(tmp_path, capsys):
+    # flat ground only: the outputs are written, and the exit code says
+    # that nothing was found
+    from sklearn_mls._cli import main
+    from sklearn_mls.datasets import write_las
+
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0, 30, (20000, 2)), rng.normal(0, 0.01, 20000)]
+    write_las(tmp_path / "flat.las", pts)
+    out = tmp_path / "seg"
+    assert main(["segment", str(tmp_path / "flat.las"), "-o", str(out), "-q"]) == 1
+    assert "no segment found" in capsys.readouterr().out
+    assert (out / "summary.json").exists()
+
+
 @pytest.mark.data
 def test_cli_segment_real_file(tmp_path):
     path = DATA / "las" / "simple.las"
@@ -597,8 +613,11 @@ def test_cli_segment_real_file(tmp_path):
         "--min-points",
         "5",
     ]
-    assert main(args) == 0
+    rc = main(args)
     assert (tmp_path / "simple_segmented.las").exists()
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["points"] > 0
+    assert rc == (0 if summary["segments"] else 1)  # 1: nothing found
 
 
 def test_make_scene_segmenter_presets_and_overrides():

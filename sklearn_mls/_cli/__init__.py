@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import pkgutil
 import sys
+import warnings
 from importlib import import_module
 
 from .._version import __version__
@@ -51,8 +52,15 @@ def main(argv=None):
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+
+    def one_line(message, category, filename, lineno, file=None, line=None):
+        # a warning reads like the errors: one line, no source excerpt
+        print(f"sklearn-mls {args.command}: warning: {message}", file=sys.stderr)
+
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = one_line
+            return int(args.func(args) or 0)
     except CLIError as exc:
         print(f"sklearn-mls {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -437,6 +437,8 @@ def output_files(outputs, inputs=None, *, folders=()):
                 kind: group.path(path, kind=kind, folder=kind in folders)
                 for kind, path in outputs.items()
             }
+    except BrokenPipeError:
+        raise  # standard output closed (``| head``): not an output file's fault
     except OSError as exc:
         raise CLIError(f"cannot write the outputs: {exc}") from None
 
@@ -697,7 +699,12 @@ def _parse_groups(text, classes):
             raise CLIError(
                 f"--groups: {unknown} are not classes of the data ({sorted(classes)})"
             )
-        groups[name.strip()] = members
+        name = name.strip()
+        if not name or not members:
+            raise CLIError(f"--groups: {part.strip()!r} needs a name and members")
+        if name in groups:
+            raise CLIError(f"--groups: the group {name!r} is given twice")
+        groups[name] = members
     return groups
 
 

@@ -110,6 +110,8 @@ def run_demo(
         out_dir = os.path.dirname(os.path.abspath(os.fspath(output)))
         if not os.path.isdir(out_dir):
             raise CLIError(f"cannot write {output}: folder {out_dir} does not exist.")
+        if os.path.isdir(os.fspath(output)):
+            raise CLIError(f"-o {output} is a folder; name the output file")
     n_splits = min(5, n)
     t_all = time.perf_counter()
 

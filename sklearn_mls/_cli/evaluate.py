@@ -245,7 +245,7 @@ def _evaluate(args, tmp_output):
             text = _report_text(rep, y, classes, "markdown", title)
         else:
             text = _report_text(rep, y, classes, "text", title)
-        Path(tmp_output).write_text(text, encoding="utf-8")
+        Path(tmp_output).write_text(text, encoding="utf-8", errors="surrogateescape")
         prog.say(f"      report written to {path}")
     prog.done(f" (total {prog.elapsed:.1f} s)")
     return 0

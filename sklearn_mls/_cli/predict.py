@@ -130,7 +130,27 @@ def add_parser(sub):
     add_scheduler_arg(p)
     add_common_args(p, random_state=False)
     p.set_defaults(func=run)
+    # what a folder INPUT cannot use: it is refused there when changed
+    p.set_defaults(scan_only={d: p.get_default(d) for d in _SCAN_ONLY})
     return p
+
+
+#: ``dest -> option`` of the options that apply to a scan INPUT only
+_SCAN_ONLY = {
+    "csv": "--csv",
+    "preset": "--preset",
+    "max_distance": "--max-distance",
+    "min_points": "--min-points",
+    "max_extent": "--max-extent",
+    "cell_size": "--cell-size",
+    "max_window": "--max-window",
+    "ground_threshold": "--ground-threshold",
+    "no_ground": "--no-ground",
+    "stream": "--stream",
+    "chunk_size": "--chunk-size",
+    "bucket_size": "--bucket-size",
+    "scheduler": "--scheduler",
+}
 
 
 def _load(path):
@@ -167,7 +187,7 @@ def write_objects_csv(path, labels, probs, rules, centroid, size, n_points, unit
     """One row per segment (``centroid`` and ``size`` in metres, from
     :func:`~sklearn_mls.segment_geometry`; the CSV in scan units)."""
     centroid, size = centroid / unit, size / unit
-    with open(path, "w", newline="", encoding="utf-8") as fh:
+    with open(path, "w", newline="", encoding="utf-8", errors="surrogateescape") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for i in range(len(labels)):
@@ -303,8 +323,16 @@ def _run_folder(args):
         raise CLIError(
             f"-o {out}: a folder INPUT gives a .csv (file,class,probability,rule)"
         )
-    if args.csv:
-        raise CLIError("--csv is for scan input; a folder INPUT writes -o only")
+    given = [
+        _SCAN_ONLY[d]
+        for d, default in getattr(args, "scan_only", {}).items()
+        if getattr(args, d, default) != default
+    ]
+    if given:
+        raise CLIError(
+            f"{' '.join(given)}: for a scan INPUT only; a folder INPUT is "
+            "classified file by file and writes -o only"
+        )
     prog = Progress(3, args.quiet)
     root = Path(args.scan)
     with output_files({"-o": out}, {"INPUT": root, "--model": args.model}) as tmp:
@@ -323,7 +351,9 @@ def _run_folder(args):
         # lexical, not resolved: a file in the folder may be a link to
         # a file elsewhere, and its row names it where the user put it
         files = [Path(os.path.relpath(f, root)) for f in filenames]
-        with open(tmp["-o"], "w", newline="", encoding="utf-8") as fh:
+        with open(
+            tmp["-o"], "w", newline="", encoding="utf-8", errors="surrogateescape"
+        ) as fh:
             w = csv.writer(fh)
             w.writerow(("file", "class", "probability", "rule"))
             for f, c, pr, r in zip(files, labels, probs, rules):

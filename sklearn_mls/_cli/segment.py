@@ -280,6 +280,12 @@ def run(args):
         f"preset {summary['segmentation_preset']!r}, unit {unit:g} m) in "
         f"{summary['seconds_total']:.1f} s -> {out}"
     )
+    if not summary["segments"]:
+        print(
+            "no segment found: every point is ground or in a cluster too small; "
+            "try --preset or --max-distance / --min-points"
+        )
+        return 1
     return 0
 
 

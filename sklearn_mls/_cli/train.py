@@ -43,8 +43,9 @@ def add_parser(sub):
         help="train a classifier on labelled objects or a classified scan",
         description=(
             "Train a segment classifier and save it as a model file. DATA is a "
-            "folder of labelled object files (.csv .txt .xyz .pts .npy .las "
-            ".laz .bin; labels from the sub-folder names, or --labels MAP.csv) "
+            "folder of labelled object files (.csv .txt .xyz .pts .asc .npy "
+            ".las .laz .bin; each labelled by the name of the folder holding it, "
+            "or by --labels MAP.csv) "
             "or a LAS/LAZ scan whose points carry classes: the scan is cut into "
             "segments, each labelled by the majority class of its points "
             "(ground, road and unclassified segments are skipped)."

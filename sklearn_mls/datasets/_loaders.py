@@ -86,7 +86,8 @@ def _files_under(root, pattern="*"):
 
     Linked folders are followed (``Path.rglob`` skips them before Python
     3.13, which would drop a class kept elsewhere without a word); a link
-    back to a folder being walked (a cycle) is not.
+    back to a folder being walked (a cycle) is not. Broken links are
+    yielded, so that the caller can name them.
     """
     root = Path(root)
 
@@ -101,13 +102,20 @@ def _files_under(root, pattern="*"):
                 real = os.path.realpath(path)
                 if real not in ancestors:
                     yield from walk(path, ancestors | {real})
-            elif entry.is_file() and path.relative_to(root).match(pattern):
-                yield path
+            elif (entry.is_file() or entry.is_symlink()) and path.relative_to(
+                root
+            ).match(pattern):
+                yield path  # a broken link too: the caller says it is broken
 
     yield from walk(root, frozenset({os.path.realpath(root)}))
 
 
 def _npy(path):
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    if magic != b"\x93NUMPY":
+        # np.load would take it for a pickle and advise allow_pickle
+        raise PointCloudFileError(path, "not a .npy array (no NumPy header)")
     try:
         arr = np.load(path, allow_pickle=False)
     except Exception as exc:  # noqa: BLE001 - any failure names the file
@@ -271,13 +279,27 @@ def _read_mapping(mapping_file):
         fi = next(head.index(k) for k in file_keys if k in head)
         li = next(head.index(k) for k in label_keys if k in head)
         rows, start = rows[1:], 2
-    mapping = {}
+    mapping, row_of = {}, {}
     for n, r in enumerate(rows, start=start):
         if len(r) <= max(fi, li):
             raise PointCloudFileError(
                 mapping_file, f"row {n} has {len(r)} fields, expected file,label"
             )
-        mapping[r[fi].strip().replace("\\", "/")] = r[li].strip()
+        key = r[fi].strip().replace("\\", "/")
+        while key.startswith("./"):
+            key = key[2:]
+        label = r[li].strip()
+        if not key or not label:
+            what = "file" if not key else "label"
+            raise PointCloudFileError(mapping_file, f"row {n} has an empty {what}")
+        if key in mapping and mapping[key] != label:
+            raise PointCloudFileError(
+                mapping_file,
+                f"row {n} labels {key!r} {label!r}, row {row_of[key]} "
+                f"{mapping[key]!r}: one label per file",
+            )
+        mapping[key] = label
+        row_of.setdefault(key, n)
     return mapping
 
 
@@ -318,6 +340,54 @@ def _label_fn(label_from, root, label_pattern):
     return mapping, source
 
 
+def _check_found(root, pattern, paths, top, not_objects):
+    """Name what a folder walk leaves out: broken links among the files to
+    read (an error), object files lying directly in a folder whose labels
+    come from sub-folder names and files without an object-file suffix (a
+    warning, or the error when nothing is left to read)."""
+    for p in paths:
+        if not p.exists():
+            raise FileNotFoundError(
+                f"{os.fspath(p)!r} is a broken link (to {os.readlink(p)!r})."
+            )
+    where = os.fspath(root)
+    if not paths and top:
+        raise ValueError(
+            f"the {len(top)} object files under {where!r} lie directly in it, "
+            "but their labels come from the names of sub-folders (one per "
+            "class): move them into class folders, or give the labels "
+            "(label_from= a file,label mapping or 'filename'; on the command "
+            "line --labels MAP.csv)."
+        )
+    if not paths:
+        k = len(not_objects)
+        suffix = f" ({k} other file{'s' if k != 1 else ''} there)" if k else ""
+        raise ValueError(
+            f"no object files matching {pattern!r} found under {where!r}{suffix}; "
+            f"object files end in {' '.join(sorted(_SUFFIXES))}."
+        )
+    parts = []
+    if top:
+        parts.append(
+            f"{len(top)} directly in it, where no sub-folder names their class "
+            f"(e.g. {top[0].name!r})"
+        )
+    if not_objects:
+        eg = ", ".join(repr(p.relative_to(root).as_posix()) for p in not_objects[:3])
+        parts.append(
+            f"{len(not_objects)} without an object-file suffix "
+            f"({' '.join(sorted(_SUFFIXES))}; e.g. {eg})"
+        )
+    if parts:
+        n = len(top) + len(not_objects)
+        warnings.warn(
+            f"{n} file{'s' if n > 1 else ''} under {where!r} not read: "
+            + "; ".join(parts),
+            UserWarning,
+            stacklevel=3,
+        )
+
+
 def load_object_folder(
     root,
     pattern="*",
@@ -344,8 +414,9 @@ def load_object_folder(
     pattern : str, default="*"
         Glob pattern of file names (e.g. ``"*.xyz"``).
     label_from : "parent", "filename", dict, path or callable, default="parent"
-        Where the class label comes from: the parent folder's name (files
-        directly in ``root`` are skipped); the file name, through
+        Where the class label comes from: the name of the folder that holds
+        the file (``car/2019/a.xyz`` is class ``2019``; files directly in
+        ``root`` are skipped, with a warning); the file name, through
         ``label_pattern``; a dict or a CSV mapping file of ``file,label`` rows
         (header optional; ``file`` relative to ``root`` or a bare file name;
         only the files it lists are loaded, and a listed file that is
@@ -400,16 +471,18 @@ def load_object_folder(
     attributes = tuple(str(a) for a in attributes)
     label_fn, mapping_file = _label_fn(label_from, root_p, label_pattern)
     suffixes = None if reader is not None else _SUFFIXES
-    candidates = [
+    found = [
         p
         for p in _files_under(root_p, pattern)
-        if (suffixes is None or p.suffix.lower() in suffixes)
-        and (mapping_file is None or p.resolve() != Path(mapping_file).resolve())
+        if mapping_file is None or p.resolve() != Path(mapping_file).resolve()
     ]
+    candidates = [p for p in found if suffixes is None or p.suffix.lower() in suffixes]
+    not_objects = [p for p in found if suffixes is not None and p not in candidates]
     rel = {p: p.relative_to(root_p).as_posix() for p in candidates}
     paths, labels = [], []
     if isinstance(label_fn, dict):
         by_rel = {rel[p]: p for p in candidates}
+        listed = {}
         by_name = {}
         for p in candidates:
             by_name.setdefault(p.name, []).append(p)
@@ -429,6 +502,12 @@ def load_object_folder(
                 raise FileNotFoundError(
                     f"No such object file {os.fspath(root_p / key)!r}{where}."
                 )
+            if p in listed:
+                raise ValueError(
+                    f"mapping entries {listed[p]!r} and {key!r} are the same file "
+                    f"{rel[p]!r}; list each file once."
+                )
+            listed[p] = key
             paths.append(p)
             labels.append(lab)
         order = sorted(range(len(paths)), key=lambda i: _natural_key(rel[paths[i]]))
@@ -440,10 +519,8 @@ def load_object_folder(
                 continue
             paths.append(p)
             labels.append(str(label_fn(p)))
-    if not paths:
-        raise ValueError(
-            f"no object files matching {pattern!r} found under {os.fspath(root_p)!r}."
-        )
+    top = [p for p in candidates if label_from == "parent" and p.parent == root_p]
+    _check_found(root_p, pattern, paths, top, not_objects)
     arrays, keep = _read_all(
         [os.fspath(p) for p in paths],
         attributes,
@@ -583,7 +660,11 @@ def detect_object_frame(path, *, max_files=None):
     p = Path(os.fspath(path))
     if p.is_dir():
         files = sorted(
-            (q for q in _files_under(p) if q.suffix.lower() in _SUFFIXES),
+            (
+                q
+                for q in _files_under(p)
+                if q.suffix.lower() in _SUFFIXES and q.exists()
+            ),
             key=lambda q: _natural_key(q.relative_to(p).as_posix()),
         )
         if max_files is not None:

@@ -208,7 +208,7 @@ class ClassificationReport:
             if path.endswith(".md")
             else "text"
         )
-        with open(path, "w", encoding="utf-8") as fh:
+        with open(path, "w", encoding="utf-8", errors="surrogateescape") as fh:
             fh.write(self.to_string(fmt))
 
 
