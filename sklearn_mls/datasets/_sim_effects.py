@@ -118,6 +118,7 @@ def ground_contact(obj_xyz, ground_xyz, rng, cut=(0.0, 0.15), fringe=(0.1, 0.6))
     near = np.zeros(n, dtype=bool)
     if box.any():
         bound = reach * (1.0 + 1e-6) + 1e-9
-        d, _ = cKDTree(foot).query(g[box], k=1, distance_upper_bound=bound)
+        tree = cKDTree(foot, balanced_tree=False, compact_nodes=False)
+        d, _ = tree.query(g[box], k=1, distance_upper_bound=bound)
         near[box] = d <= reach
     return keep_obj, near & (rng.random(n) < rng.uniform(0.2, 0.8))
