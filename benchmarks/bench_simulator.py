@@ -52,6 +52,7 @@ def _machine():
         "sklearn": sklearn.__version__,
         "numba_threads": numba.get_num_threads(),
         "load_avg_at_start": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
     }
 
 

@@ -923,10 +923,38 @@ def _date_of(d, path):
         v = _get(d, key)
         if isinstance(v, str):
             return v
-    return (
-        time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(path.stat().st_mtime))
-        + " (file time)"
-    )
+    # a result that records no date: when it was last committed (a fresh
+    # checkout gives every file the checkout's time), else the file's time
+    try:
+        out = subprocess.run(
+            ["git", "log", "-1", "--format=%ct", "--", path.name],
+            cwd=path.parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        out = ""
+    if out and not _modified(path):
+        stamp, how = float(out), "commit time"
+    else:
+        stamp, how = path.stat().st_mtime, "file time"
+    return time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(stamp)) + f" ({how})"
+
+
+def _modified(path):
+    """Whether git sees ``path`` changed since its last commit."""
+    try:
+        out = subprocess.run(
+            ["git", "status", "--porcelain", "--", path.name],
+            cwd=path.parent,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return True
+    return bool(out.strip())
 
 
 def _quick_of(d, path):
