@@ -417,7 +417,7 @@ def test_train_object_folder_frame_auto_and_forced(tmp_path, capsys):
     np.savetxt(root / "tree" / "extra.xyz", X[0][:, :3])
     assert main([*args, "-o", str(tmp_path / "mixed.skmls")]) == 2
     err = capsys.readouterr().err
-    assert "mixes object-file layouts" in err and "extra.xyz" in err
+    assert "mixes object-file frames" in err and "extra.xyz" in err
     assert not (tmp_path / "mixed.skmls").exists()
     given = [*args, "-o", str(tmp_path / "given.skmls"), "--up-axis", "z"]
     assert main([*given, "--unit", "1"]) == 0

@@ -640,7 +640,7 @@ def test_detect_object_frame_lidarnet_and_generic(tmp_path):
     # no one frame fits, and the message names a file of each layout
     np.savetxt(root / "pole" / "pole9.xyz", np.zeros((3, 3)))
     with pytest.raises(
-        ValueError, match=r"mixes object-file layouts.*pole1\.csv.*pole9\.xyz"
+        ValueError, match=r"mixes object-file frames.*pole1\.csv.*pole9\.xyz"
     ):
         detect_object_frame(root)
     (root / "pole" / "pole9.xyz").unlink()
@@ -651,6 +651,25 @@ def test_detect_object_frame_lidarnet_and_generic(tmp_path):
     assert detect_object_frame(root / "pole" / "pole7.npy").layout == "generic"
     with pytest.raises(FileNotFoundError):
         detect_object_frame(tmp_path / "missing")
+
+
+def test_detect_object_frame_reads_the_unit_of_las_objects(tmp_path):
+    from sklearn_mls.datasets import detect_object_frame
+
+    feet = (
+        'PROJCS["NAD83 / Oregon GIC Lambert (ft)",GEOGCS["NAD83",'
+        'UNIT["degree",0.0174532925199433]],UNIT["foot",0.3048]]'
+    )
+    pts = np.random.default_rng(0).uniform(0, 10, (20, 3))
+    (tmp_path / "ft" / "car").mkdir(parents=True)
+    for i in range(2):
+        write_las(tmp_path / "ft" / "car" / f"c{i}.las", pts, crs=feet)
+    frame = detect_object_frame(tmp_path / "ft")
+    assert (frame.layout, frame.up_axis) == ("las-crs", "z")
+    assert frame.scale == pytest.approx(0.3048)
+    write_las(tmp_path / "ft" / "car" / "m.las", pts)  # no CRS: metres
+    with pytest.raises(ValueError, match=r"c0\.las.*CRS is not in metres.*m\.las"):
+        detect_object_frame(tmp_path / "ft")
 
 
 def test_load_object_folder_rejects_bad_frame(tmp_path):

@@ -29,7 +29,8 @@ from sklearn.utils import Bunch
 
 from .._segments import SegmentArray
 from ..utils._progress import progress
-from ._io import PointCloudFileError, read_las, read_xyz
+from ._io import PointCloudFileError, las_header, read_las, read_xyz
+from ._las_layout import linear_unit
 from ._sydney_format import read_sydney_bin
 
 __all__ = [
@@ -615,9 +616,10 @@ def detect_object_frame(path, *, max_files=None):
 
     Known layouts: the LiDARNet v1 CSV (header :data:`LIDARNET_COLUMNS`,
     ``origin_x, ..., object, complexity``), which is y up in units of about
-    0.2 m (the values :func:`load_lidarnet` uses). Anything else is taken
-    as z up in metres (for LAS/LAZ scans the unit comes from their CRS, which
-    this function does not read).
+    0.2 m (the values :func:`load_lidarnet` uses); LAS/LAZ files whose
+    CRS has another linear unit than the metre (US survey feet, say), which
+    are z up in that unit (layout ``"las-crs"``). Anything else is taken as
+    z up in metres.
 
     Parameters
     ----------
@@ -632,15 +634,17 @@ def detect_object_frame(path, *, max_files=None):
     Returns
     -------
     frame : Bunch
-        ``layout`` (``"lidarnet"`` or ``"generic"``), ``up_axis`` (``"y"`` or
-        ``"z"``) and ``scale`` (metres per unit: 0.2 or 1.0), ready for
+        ``layout`` (``"lidarnet"``, ``"las-crs"`` or ``"generic"``),
+        ``up_axis`` (``"y"`` or ``"z"``) and ``scale`` (metres per unit: 0.2
+        for LiDARNet, the CRS's unit for ``"las-crs"``, else 1.0), ready for
         ``load_object_folder(..., up_axis=frame.up_axis, scale=frame.scale)``.
 
     Raises
     ------
     ValueError
-        When the folder mixes LiDARNet CSVs with files of another layout:
-        no one frame fits them all (the message names one file of each).
+        When the folder mixes files of different frames (LiDARNet CSVs and
+        others, LAS files in feet and in metres): no one frame fits them all
+        (the message names one file of each).
 
     Examples
     --------
@@ -673,22 +677,45 @@ def detect_object_frame(path, *, max_files=None):
         files = [p]
     else:
         raise FileNotFoundError(f"No such file or folder: {os.fspath(path)!r}")
-    lidarnet = [
-        q.suffix.lower() in _TEXT_SUFFIXES and _is_lidarnet_file(q) for q in files
-    ]
-    if not any(lidarnet):
+    frames = [_frame_of(q) for q in files]
+    if not frames:
         return Bunch(layout="generic", up_axis="z", scale=1.0)
-    if not all(lidarnet):
-        one = files[lidarnet.index(True)]
-        other = files[lidarnet.index(False)]
-        raise ValueError(
-            f"{os.fspath(p)!r} mixes object-file layouts: {os.fspath(one)!r} is "
-            f"a LiDARNet CSV ({LIDARNET_UP_AXIS} up, {LIDARNET_SCALE:g} m per "
-            f"unit) and {os.fspath(other)!r} is not (taken as z up, metres); "
-            "no one frame fits both. Keep one layout per folder, or give the "
-            "frame (up_axis= and scale=; on the command line --up-axis and --unit)."
-        )
-    return Bunch(layout="lidarnet", up_axis=LIDARNET_UP_AXIS, scale=LIDARNET_SCALE)
+    for q, f in zip(files, frames):
+        if f != frames[0]:
+            raise ValueError(
+                f"{os.fspath(p)!r} mixes object-file frames: "
+                f"{os.fspath(files[0])!r} is {_frame_text(frames[0])} and "
+                f"{os.fspath(q)!r} is {_frame_text(f)}; no one frame fits both. "
+                "Keep one frame per folder, or give it (up_axis= and scale=; "
+                "on the command line --up-axis and --unit)."
+            )
+    layout, up_axis, scale = frames[0]
+    return Bunch(layout=layout, up_axis=up_axis, scale=scale)
+
+
+def _frame_of(path):
+    """``(layout, up_axis, metres per unit)`` of one object file."""
+    suffix = path.suffix.lower()
+    if suffix in _TEXT_SUFFIXES and _is_lidarnet_file(path):
+        return ("lidarnet", LIDARNET_UP_AXIS, LIDARNET_SCALE)
+    if suffix in (".las", ".laz"):
+        try:
+            unit = linear_unit(las_header(path).get("crs"))
+        except (ValueError, OSError, ImportError):
+            unit = 1.0  # a damaged file: the loader names it
+        if unit != 1.0:
+            return ("las-crs", "z", unit)
+    return ("generic", "z", 1.0)
+
+
+def _frame_text(frame):
+    layout, up_axis, scale = frame
+    what = {
+        "lidarnet": "a LiDARNet CSV",
+        "las-crs": "a LAS/LAZ file whose CRS is not in metres",
+        "generic": "an ordinary object file",
+    }[layout]
+    return f"{what} ({up_axis} up, {scale:g} m per unit)"
 
 
 def _resolve_root(root, name):
