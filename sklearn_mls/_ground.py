@@ -15,6 +15,7 @@ estimator converts its metric parameters with its ``unit`` parameter.
 from __future__ import annotations
 
 import copy
+import warnings
 from numbers import Integral, Real
 
 import numpy as np
@@ -420,6 +421,7 @@ _OBJECT_HEIGHT = 0.5  # metres: a cell holding points this high holds an object
 _MAX_CELLS = 30_000_000  # ~240 MB per raster; the filter holds a few
 _AUTO_MAX_CELLS = 4_000_000  # tile_size="auto": one raster up to this size
 _AUTO_TILE_CELLS = 500  # tile edge of tile_size="auto" beyond it
+_SPARSE_TILE_POINTS = 1000  # fewer per occupied tile: warn (mostly empty)
 
 
 class GroundFilter(BaseEstimator):
@@ -616,8 +618,10 @@ class GroundFilter(BaseEstimator):
                 *cells, z, shape, self.cell_, **kw
             )
         else:
+            cells = np.column_stack(cells)
+            self._warn_sparse(cells, tile, shape)
             self.tiles_ = fit_tiles(
-                np.column_stack(cells),
+                cells,
                 z,
                 shape,
                 tile,
@@ -628,6 +632,24 @@ class GroundFilter(BaseEstimator):
             )
         self.labels_ = self._predict(xy, z)
         return self
+
+    def _warn_sparse(self, cells, tile, shape):
+        """Warn when the points are so sparse for the cell size that the
+        terrain is computed on rasters that are almost all empty (slowly):
+        fewer than ``_SPARSE_TILE_POINTS`` points per tile that holds any."""
+        tij = cells // tile
+        n_tiles = np.unique(tij[:, 0] + (shape[1] // tile + 1) * tij[:, 1]).size
+        per_tile = len(cells) / n_tiles
+        if per_tile < _SPARSE_TILE_POINTS:
+            warnings.warn(
+                f"GroundFilter: {len(cells):,} points over {n_tiles} tiles of "
+                f"{tile} x {tile} cells ({per_tile:.0f} points per tile): at "
+                f"cell_size={self.cell_size} m the terrain rasters are almost "
+                "empty and slow to filter; for a scan this sparse raise "
+                "cell_size (and check `unit`).",
+                UserWarning,
+                stacklevel=6,
+            )
 
     def _start_fit(self, lo, hi):
         """Set the layout of a scan spanning ``lo``-``hi`` in x-y (``origin_``,

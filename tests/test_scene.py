@@ -413,6 +413,21 @@ def test_ground_filter_tiles_n_jobs_and_feet(street):
     assert (feet == a).mean() > 0.999
 
 
+def test_ground_filter_warns_when_the_points_are_too_sparse_for_the_cell():
+    # 300 points over 2 km x 2 km at 0.5 m cells: the tiles are almost empty
+    pts = np.c_[np.random.default_rng(0).uniform(0, 2000, (300, 2)), np.zeros(300)]
+    with pytest.warns(
+        UserWarning, match=r"300 points over \d+ tiles .*raise cell_size"
+    ):
+        GroundFilter(tile_size=50.0, max_window=2.0).fit(pts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dense = np.c_[
+            np.random.default_rng(1).uniform(0, 100, (8000, 2)), np.zeros(8000)
+        ]
+        GroundFilter(tile_size=50.0, max_window=2.0).fit(dense)  # 2,000 per tile
+
+
 def test_ground_filter_auto_tiles_a_long_corridor():
     """A diagonal 3 km corridor: its bounding box needs 4.5 M cells of 1 m,
     over "auto"'s one-raster limit; only the tiles the road crosses are built."""
