@@ -26,10 +26,21 @@ import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, MetaEstimatorMixin, clone
 from sklearn.ensemble import RandomForestClassifier
 from sklearn.neighbors import NearestNeighbors
+from sklearn.utils.metadata_routing import (
+    MetadataRouter,
+    MethodMapping,
+    process_routing,
+)
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
+from .utils._sklearn import (
+    HasMethods,
+    Interval,
+    StrOptions,
+    _fit_context,
+    _routing_enabled,
+)
 
 __all__ = ["UNKNOWN", "OpenSetClassifier", "classify_segments"]
 
@@ -62,8 +73,10 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         rejected. Larger is more lenient.
     unknown_label : str, int or "auto", default="auto"
         Label of rejected samples. ``"auto"``: ``"unknown"`` for string
-        classes; for integer classes ``-1``, or one below the smallest class
-        when ``-1`` is a class.
+        classes; for number classes (integer, unsigned, boolean or float)
+        ``-1``, or one below the smallest class when ``-1`` is a class.
+        :meth:`predict` returns a type that holds it beside every class
+        (``int16`` for ``uint8`` classes, objects for booleans).
 
     Attributes
     ----------
@@ -136,7 +149,9 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             Passed to the classifier's ``fit`` when given (the novelty rule
             weighs every training sample alike).
         **fit_params : dict
-            Passed to the classifier's ``fit``.
+            Passed to the classifier's ``fit`` (with metadata routing
+            enabled, those it requests, e.g. ``sample_domain`` for a
+            domain-aware classifier).
 
         Returns
         -------
@@ -144,23 +159,43 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         """
         X, y = validate_data(self, X, y)
         check_classification_targets(y)
-        if self.estimator is None:
-            est = RandomForestClassifier(
-                n_estimators=200, random_state=self.random_state
-            )
-        else:
-            est = clone(self.estimator)
+        est = clone(self._template())
         if sample_weight is not None:
             fit_params = {**fit_params, "sample_weight": sample_weight}
+        if _routing_enabled():
+            fit_params = dict(process_routing(self, "fit", **fit_params).estimator.fit)
         self.estimator_ = est.fit(X, y, **fit_params)
         self.classes_ = self.estimator_.classes_
         self.unknown_label_ = self._resolve_unknown(self.classes_)
         self._fit_novelty(X)
         return self
 
+    def _template(self):
+        if self.estimator is not None:
+            return self.estimator
+        est = RandomForestClassifier(n_estimators=200, random_state=self.random_state)
+        if _routing_enabled():
+            est.set_fit_request(sample_weight=True)
+        return est
+
+    def get_metadata_routing(self):
+        """Get metadata routing of this object.
+
+        ``fit`` metadata go to ``fit`` of the wrapped classifier (the default
+        random forest requests ``sample_weight``).
+
+        Returns
+        -------
+        routing : MetadataRouter
+        """
+        return MetadataRouter(owner=self).add(
+            estimator=self._template(),
+            method_mapping=MethodMapping().add(caller="fit", callee="fit"),
+        )
+
     def _resolve_unknown(self, classes):
         label = self.unknown_label
-        numeric = classes.dtype.kind in "iub"
+        numeric = classes.dtype.kind in "iubf"
         if isinstance(label, str) and label == "auto":
             label = UNKNOWN
             if numeric:
@@ -229,9 +264,22 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
             novel = self._novelty_scores(X) > self.novelty_threshold_
             rule[novel] = RULES[2]
         labels[rule != RULES[0]] = self.unknown_label_
-        dtype = self.classes_.dtype if self.classes_.dtype.kind in "iub" else None
-        labels = np.asarray(labels.tolist(), dtype=dtype)
+        labels = np.asarray(labels.tolist(), dtype=self._label_dtype())
         return labels, top, rule.astype(str)
+
+    def _label_dtype(self):
+        """A dtype that holds every class and the unknown label unchanged:
+        the classes' own when it can, a wider number type for unsigned
+        classes (``-1`` does not fit ``uint8``), objects for booleans (a
+        rejected sample must not read ``True``); strings widen to fit."""
+        kind = self.classes_.dtype.kind
+        if kind == "b":
+            return object
+        if kind in "iuf":
+            return np.result_type(
+                self.classes_.dtype, np.min_scalar_type(self.unknown_label_)
+            )
+        return None
 
     def predict(self, X):
         """Trained classes, or :attr:`unknown_label_` for rejected samples."""

@@ -81,6 +81,29 @@ def test_cross_val_report_is_fold_wise():
         cross_val_report(DecisionTreeClassifier(), X, y, cv=cv, split_params={"x": 1})
 
 
+def test_cross_val_report_pools_labels_longer_than_the_classes():
+    # "unknown" from an open-set model beside '<U4' classes: the pooled
+    # report counts it as the fold reports do (it used to be cut to "unkn")
+    from sklearn.dummy import DummyClassifier
+
+    class Unsure(DummyClassifier):
+        def predict(self, X):
+            return np.where(X[:, 0] > 0, "unknown", super().predict(X))
+
+    X, y = make_classification(60, 4, n_classes=2, random_state=0)
+    y = np.where(y == 1, "car", "pole")
+    assert y.dtype == np.dtype("<U4")
+    cv = StratifiedKFold(3, shuffle=True, random_state=0)
+    labels = ["car", "pole", "unknown"]
+    rep = cross_val_report(Unsure(), X, y, cv=cv, labels=labels)
+    n_unknown = int((X[:, 0] > 0).sum())
+    assert n_unknown > 0
+    assert (rep.y_pred == "unknown").sum() == n_unknown
+    folds = sum(r.confusion[:, labels.index("unknown")].sum() for r in rep.fold_reports)
+    assert folds == n_unknown
+    assert rep.report.confusion[:, labels.index("unknown")].sum() == n_unknown
+
+
 def test_plots_write_pngs(tmp_path):
     pytest.importorskip("matplotlib")
     import matplotlib

@@ -66,6 +66,29 @@ def test_integer_classes_get_an_integer_unknown():
 
 
 @pytest.mark.parametrize(
+    "y_of, dtype",
+    [
+        (lambda t: t, np.bool_),  # True / False classes
+        (lambda t: t.astype(np.uint8), np.uint8),  # -1 does not fit uint8
+        (lambda t: t.astype(float), np.float64),
+    ],
+)
+def test_number_classes_keep_rejections_apart(y_of, dtype):
+    # a rejected sample never reads as a class: not True for booleans, not
+    # an overflow for unsigned classes, not a string for float classes
+    X, y = _blobs()
+    yy = y_of(y == "tree")
+    assert yy.dtype == dtype
+    clf = OpenSetClassifier(random_state=0).fit(X, yy)
+    labels = clf.predict(np.array([[50.0, 50.0, 50.0], [0.0, 0.0, 0.0]]))
+    assert clf.unknown_label_ == -1
+    assert labels[0] == -1 and labels[0] is not True and labels[0] is not False
+    assert labels[1] == yy[0]
+    assert labels.dtype.kind != "U"
+    assert set(labels[1:].tolist()) <= set(yy.tolist())
+
+
+@pytest.mark.parametrize(
     "label, match", [("car", "one of the trained classes"), (7, "type")]
 )
 def test_bad_unknown_label_is_refused(label, match):
@@ -236,3 +259,27 @@ def test_transfer_models_carry_the_probability_rule():
     F = np.random.default_rng(1).normal(size=(20, 3))
     plain.fit(F, np.repeat(["a", "b"], 10), sample_domain=np.repeat([1, -1], 10))
     assert not hasattr(plain, "predict_with_rule")
+
+
+def test_metadata_routing_reaches_a_domain_aware_classifier():
+    # with routing on, sample_domain goes through a Pipeline and the open-set
+    # wrapper to the classifier that requests it (and nowhere else)
+    import sklearn
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from sklearn_mls import DomainAdaptiveClassifier
+
+    X, y = _blobs()
+    sd = np.where(np.arange(len(y)) % 4 == 0, -1, 1)
+    with sklearn.config_context(enable_metadata_routing=True):
+        inner = DomainAdaptiveClassifier(methods=["pooled"], random_state=0)
+        model = make_pipeline(StandardScaler(), OpenSetClassifier(inner))
+        model.fit(X, y, sample_domain=sd)
+        fitted = model[-1].estimator_
+        assert fitted.n_source_samples_ == int((sd > 0).sum())
+        # the default forest takes sample_weight when routing is on
+        w = OpenSetClassifier(random_state=0).fit(X, y, sample_weight=np.ones(len(y)))
+        assert (w.predict(X) == y).mean() > 0.95
+        with pytest.raises(TypeError, match="sample_domain"):
+            OpenSetClassifier(random_state=0).fit(X, y, sample_domain=sd)

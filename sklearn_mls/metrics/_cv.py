@@ -152,7 +152,9 @@ def cross_val_report(
         folds.append(classification_report(y[test], pred, labels=labels))
         y_pred[test] = pred
         test_mask[test] = True
+    # the predictions keep their own type: cast to ``y``'s, a '<U4' of
+    # "car" / "pole" would cut "unknown" to "unkn"
     pooled = classification_report(
-        y[test_mask], np.asarray(list(y_pred[test_mask])).astype(y.dtype), labels=labels
+        y[test_mask], np.asarray(list(y_pred[test_mask])), labels=labels
     )
     return CrossValReport(folds, pooled, y_pred, test_mask)
