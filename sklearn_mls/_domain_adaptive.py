@@ -111,8 +111,9 @@ def _weighted_fit(estimator, X, y, w, rng):
 
 
 def _pool_weights(n_src, n_tgt, source_weight):
-    """Per-sample weights: source total = ``source_weight`` x target total."""
-    if source_weight is None or n_src == 0:
+    """Per-sample weights: source total = ``source_weight`` x target total
+    (every sample 1 when there is no labelled target to weigh against)."""
+    if source_weight is None or n_src == 0 or n_tgt == 0:
         return np.ones(n_src + n_tgt)
     return np.r_[np.full(n_src, source_weight * n_tgt / n_src), np.ones(n_tgt)]
 
@@ -126,6 +127,11 @@ def _fit_candidate(method, params, base, d, seed):
     seeds = [k for k in est.get_params() if k.split("__")[-1] == "random_state"]
     est.set_params(**dict.fromkeys(seeds, seed))
     if method == "target_only":
+        if not len(d.tgt):
+            raise ValueError(
+                "DomainAdaptiveClassifier: target_only needs labelled target "
+                "samples (sample_domain < 0 with a label); none were given."
+            )
         return est.fit(X[d.tgt], y[d.tgt])
     if method == "source_only":
         return est.fit(X[d.src], y[d.src])
@@ -149,7 +155,8 @@ def _fit_candidate(method, params, base, d, seed):
         sd = np.r_[np.ones(len(d.src), int), -np.ones(len(d.tgt), int)]
         return tra.fit(X[idx], y[idx], sample_domain=sd)
     # self_training: pseudo-label confident unlabelled target samples
-    src = d.src if params["source_weight"] else d.src[:0]
+    # source-free needs labelled target samples to start from
+    src = d.src if params["source_weight"] or not len(d.tgt) else d.src[:0]
     X_lab, y_lab = X[np.r_[src, d.tgt]], y[np.r_[src, d.tgt]]
     w_lab = _pool_weights(len(src), len(d.tgt), params["source_weight"])
     pool = X[d.unl]

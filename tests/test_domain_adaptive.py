@@ -218,6 +218,20 @@ def test_single_target_sample_falls_back_with_warning():
     assert f1_score(yte, clf.predict(Xte), average="macro") > 0.7
 
 
+@pytest.mark.parametrize("methods", [None, ["self_training"], ["coral"]])
+def test_no_labelled_target_sample_learns_from_the_source(methods):
+    # only unlabelled target samples: the source is all there is to learn
+    # from (its weights used to be scaled by the target's count, 0)
+    X, y, sd, Xte, yte = _domains(k=2)
+    y = np.where(sd < 0, UNLABELED_STR, y)
+    kw = {} if methods is None else {"methods": methods}
+    with pytest.warns(TransferLearningWarning, match="0 labelled target"):
+        clf = _small(**kw).fit(X, y, sample_domain=sd)
+    assert f1_score(yte, clf.predict(Xte), average="macro") > 0.6
+    with pytest.raises(ValueError, match="target_only needs labelled target"):
+        _small(methods=["target_only"]).fit(X, y, sample_domain=sd)
+
+
 def test_differing_label_sets_predict_the_union():
     """The target brings 'other' (absent from the source), the source brings
     'fence' (absent from the target): both can be predicted."""
