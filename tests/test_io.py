@@ -183,6 +183,16 @@ def test_write_las_errors(tmp_path):
         write_las(tmp_path / "a.las", [[0, 0, 0], [1e7, 0, 0]])
     with pytest.raises(ValueError, match="index into class_names"):
         write_las(tmp_path / "a.las", pts, [0, 1, 5], class_names=["a", "b"])
+    # values their field cannot hold are refused, never wrapped
+    for kw, match in [
+        (dict(segment_id=np.array([0, 2**31, 5])), r"segment_id .*int32"),
+        (dict(attributes={"intensity": [1, 70000, -3]}), r"intensity .*0 to 65535"),
+        (dict(attributes={"user_data": np.array([1, 256, 3])}), r"user_data .*uint8"),
+        (dict(attributes={"intensity": [1.0, np.nan, 2.0]}), "non-finite"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            write_las(tmp_path / "a.las", pts, **kw)
+    assert not (tmp_path / "a.las").exists()
 
 
 def test_read_las_attribute_selection_and_sort(tmp_path, cloud):

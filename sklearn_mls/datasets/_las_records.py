@@ -21,6 +21,22 @@ _BLOCK = 1 << 16  # points per block of the coordinate quantisation
 _COPY_ROWS = 1 << 15  # records per block of the read copy
 
 
+def _check_fits(name, value, dtype):
+    """Refuse integer values that the record's field ``dtype`` cannot hold
+    (an unchecked cast would wrap them: 70000 stored as 4464)."""
+    if dtype.kind not in "iu" or value.size == 0 or value.dtype.kind not in "iuf":
+        return
+    lo, hi = value.min(), value.max()
+    info = np.iinfo(dtype)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ValueError(f"{name} holds non-finite values; its LAS field is {dtype}.")
+    if lo < info.min or hi > info.max:
+        raise ValueError(
+            f"{name} holds values from {lo} to {hi}; its LAS field ({dtype}) "
+            f"stores {info.min} to {info.max} only."
+        )
+
+
 def fill_record(rec, pts, values):
     """Fill a zeroed laspy point record in place, as laspy's setters would.
 
@@ -60,6 +76,8 @@ def fill_record(rec, pts, values):
             continue
         view = rec[name]
         if type(view) is np.ndarray:
+            value = np.asarray(value)
+            _check_fits(name, value, view.dtype)
             view[...] = value
             continue
         value = np.asarray(value)
