@@ -146,8 +146,9 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         X : array-like of shape (n_samples, n_features)
         y : array-like of shape (n_samples,)
         sample_weight : array-like of shape (n_samples,), default=None
-            Passed to the classifier's ``fit`` when given (the novelty rule
-            weighs every training sample alike).
+            Passed to the classifier's ``fit`` when given, with or without
+            metadata routing (the novelty rule weighs every training sample
+            alike).
         **fit_params : dict
             Passed to the classifier's ``fit`` (with metadata routing
             enabled, those it requests, e.g. ``sample_domain`` for a
@@ -160,10 +161,10 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         X, y = validate_data(self, X, y)
         check_classification_targets(y)
         est = clone(self._template())
-        if sample_weight is not None:
-            fit_params = {**fit_params, "sample_weight": sample_weight}
         if _routing_enabled():
             fit_params = dict(process_routing(self, "fit", **fit_params).estimator.fit)
+        if sample_weight is not None:  # given to the classifier, routed or not
+            fit_params = {**fit_params, "sample_weight": sample_weight}
         self.estimator_ = est.fit(X, y, **fit_params)
         self.classes_ = self.estimator_.classes_
         self.unknown_label_ = self._resolve_unknown(self.classes_)
@@ -173,16 +174,14 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
     def _template(self):
         if self.estimator is not None:
             return self.estimator
-        est = RandomForestClassifier(n_estimators=200, random_state=self.random_state)
-        if _routing_enabled():
-            est.set_fit_request(sample_weight=True)
-        return est
+        return RandomForestClassifier(n_estimators=200, random_state=self.random_state)
 
     def get_metadata_routing(self):
         """Get metadata routing of this object.
 
-        ``fit`` metadata go to ``fit`` of the wrapped classifier (the default
-        random forest requests ``sample_weight``).
+        ``fit`` metadata other than ``sample_weight`` (which ``fit`` always
+        hands to the classifier) go to ``fit`` of the wrapped classifier
+        where it requests them.
 
         Returns
         -------

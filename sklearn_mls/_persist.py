@@ -205,6 +205,20 @@ def _check_header(header, path, start, size):
             )
 
 
+def _json_value(value):
+    """What JSON cannot store as is: NumPy numbers and arrays become numbers
+    and lists, paths strings; anything else is refused (it would be read
+    back as a different thing)."""
+    if hasattr(value, "dtype") and hasattr(value, "tolist"):  # NumPy's
+        return value.tolist()
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
+    raise TypeError(
+        f"metadata holds a {type(value).__name__} ({_short(repr(value))}), which "
+        "a model file cannot store: give numbers, strings, lists and dicts."
+    )
+
+
 def _short(value, n=60):
     text = json.dumps(value, default=str)
     return text if len(text) <= n else text[: n - 3] + "..."
@@ -602,7 +616,9 @@ def save_model(model, path, *, metadata=None, compress=3):
         included).
     path : str or Path
     metadata : dict, default=None
-        JSON-serialisable extra information (training data, parameters, ...).
+        JSON-serialisable extra information (training data, parameters,
+        ...); NumPy numbers and arrays are stored as numbers and lists, paths
+        as strings, and any other type raises ``TypeError``.
     compress : int, default=3
         zip (deflate) compression level of the estimator, 0 to 9.
 
@@ -673,7 +689,7 @@ def save_model(model, path, *, metadata=None, compress=3):
         "metadata": metadata or {},
         "payload": {"skops": len(blob), "torch": len(tensors)},
     }
-    text = json.dumps(header, default=str).encode("utf-8")
+    text = json.dumps(header, default=_json_value).encode("utf-8")
     if len(text) > MAX_HEADER_BYTES:
         raise ModelFileError(
             f"cannot save: the header ({len(text)} bytes, mostly metadata) is "

@@ -699,6 +699,9 @@ def segment_geometry(segments):
     n = np.diff(off)
     if not len(n):
         return np.zeros((0, 3)), np.zeros((0, 3))
+    empty = np.flatnonzero(n == 0)
+    if empty.size:  # a SegmentArray may hold one: it has no centroid
+        raise _bad_segment_error("segments", int(empty[0]), "is empty (0 points)", None)
     ids = np.repeat(np.arange(len(n)), n)
     centroid = np.stack(
         [np.bincount(ids, xyz[:, d], minlength=len(n)) / n for d in range(3)], axis=1

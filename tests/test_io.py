@@ -594,6 +594,13 @@ def test_segment_labels_majority_purity_and_non_object_classes():
     assert keep.tolist() == [1]  # car 3/4 of its points, tree 2/3
     with pytest.raises(ValueError, match="min_purity"):
         segment_labels(codes, index, 4, names, min_purity=2)
+    # an index past the segments, a length mismatch, a negative code: named
+    with pytest.raises(ValueError, match=r"index\[11\] = 3 is not a segment"):
+        segment_labels(codes, index, 3, names)
+    with pytest.raises(ValueError, match="one length"):
+        segment_labels(codes[:-1], index, 4, names)
+    with pytest.raises(ValueError, match=r"codes\[0\] = -2"):
+        segment_labels(np.r_[-2, codes[1:]], index, 4, names)
 
 
 @pytest.mark.parametrize("suffix", [".las", ".laz"])

@@ -278,7 +278,7 @@ def test_metadata_routing_reaches_a_domain_aware_classifier():
         model.fit(X, y, sample_domain=sd)
         fitted = model[-1].estimator_
         assert fitted.n_source_samples_ == int((sd > 0).sum())
-        # the default forest takes sample_weight when routing is on
+        # sample_weight reaches the classifier, requested or not
         w = OpenSetClassifier(random_state=0).fit(X, y, sample_weight=np.ones(len(y)))
         assert (w.predict(X) == y).mean() > 0.95
         with pytest.raises(TypeError, match="sample_domain"):

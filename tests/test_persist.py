@@ -170,6 +170,22 @@ def test_round_trip_and_header(tmp_path):
     assert zipfile.is_zipfile(io.BytesIO(payload))
 
 
+def test_metadata_round_trips_or_is_refused(tmp_path):
+    # NumPy numbers come back as numbers (not the strings "120", "0.5"); a
+    # type JSON cannot store is refused before any file is written
+    model, _ = _model()
+    meta = {"n": np.int64(120), "score": np.float32(0.5), "ids": np.arange(3)}
+    path = save_model(model, tmp_path / "m.model", metadata=meta)
+    assert read_model_header(path)["metadata"] == {
+        "n": 120,
+        "score": 0.5,
+        "ids": [0, 1, 2],
+    }
+    with pytest.raises(TypeError, match="metadata holds a set"):
+        save_model(model, tmp_path / "s.model", metadata={"tags": {"a", "b"}})
+    assert not (tmp_path / "s.model").exists()
+
+
 def _args(features, classifier):
     return argparse.Namespace(
         features=features,

@@ -214,3 +214,8 @@ def test_segment_geometry_matches_per_segment_numpy():
     assert size[0].tolist() == [0.0, 0.0, 0.0]
     empty = segment_geometry(SegmentArray.from_list([]))
     assert empty[0].shape == (0, 3) and empty[1].shape == (0, 3)
+    # an empty segment (last or in the middle) is named, not a crash or NaN
+    pts = np.arange(12.0).reshape(4, 3)
+    for offsets, i in [([0, 2, 4, 4], 2), ([0, 2, 2, 4], 1)]:
+        with pytest.raises(ValueError, match=f"segment {i} is empty"):
+            segment_geometry(SegmentArray(pts, offsets))

@@ -153,6 +153,16 @@ def test_invalid_scene_arguments():
         make_street_scene(length=5, sensor="nope")
     with pytest.raises(ValueError, match="road_width"):
         make_street_scene(length=5, road_width=1.0)
+    # NaN, inf and negative values are named, not an empty scene
+    for kw in [
+        dict(margin=-5.0),
+        dict(margin=float("nan")),
+        dict(road_width=float("nan")),
+        dict(speed=float("inf")),
+        dict(object_density=float("nan")),
+    ]:
+        with pytest.raises(ValueError, match=f"{next(iter(kw))} must be a finite"):
+            make_street_scene(length=5, **kw)
 
 
 def test_sensor_profiles():

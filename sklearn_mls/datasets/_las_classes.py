@@ -340,6 +340,21 @@ def segment_labels(codes, index, n_segments, class_names=None, min_purity=0.5):
     index = np.asarray(index).astype(np.int64)
     if not 0 <= min_purity <= 1:
         raise ValueError(f"min_purity must be in [0, 1], got {min_purity}.")
+    n_segments = int(n_segments)
+    if codes.ndim != 1 or index.shape != codes.shape:
+        raise ValueError(
+            f"codes and index must be 1-D of one length, got {codes.shape} and "
+            f"{index.shape}."
+        )
+    bad = np.flatnonzero((index < -1) | (index >= n_segments))
+    if bad.size:
+        raise ValueError(
+            f"index[{bad[0]}] = {index[bad[0]]} is not a segment: index holds -1 "
+            f"(none) or 0 to n_segments - 1 = {n_segments - 1}."
+        )
+    if codes.size and codes.min() < 0:
+        i = int(np.argmin(codes))
+        raise ValueError(f"codes[{i}] = {codes[i]}: class codes are >= 0.")
     names = {
         **ASPRS_CLASSES,
         **{int(k): str(v) for k, v in (class_names or {}).items()},

@@ -351,8 +351,23 @@ def _trajectory_rays(sensor, rng, st, lane_y, t0, t1):
             )
 
 
-def _scene_sensor(length, sensor, speed, clutter, object_density, widths, pedestrians):
+def _finite(name, val, lo, hi=np.inf, unit=""):
+    """``val`` as a float in ``[lo, hi]`` (NaN and inf refused, by name)."""
+    if (
+        isinstance(val, bool)
+        or not isinstance(val, numbers.Real)
+        or not (np.isfinite(val) and lo <= val <= hi)
+    ):
+        span = f">= {lo}" if hi == np.inf else f"in [{lo}, {hi}]"
+        raise ValueError(f"{name} must be a finite number {span}{unit}, got {val!r}.")
+    return float(val)
+
+
+def _scene_sensor(
+    length, sensor, speed, clutter, object_density, widths, pedestrians, margin=0.0
+):
     """The validated sensor profile of a scene; a ValueError names a bad argument."""
+    _finite("margin", margin, 0.0, unit=" m")
     if (
         isinstance(length, bool)
         or not isinstance(length, numbers.Real)
@@ -363,15 +378,14 @@ def _scene_sensor(length, sensor, speed, clutter, object_density, widths, pedest
         )
     prof = get_sensor(sensor)
     if speed is not None:
-        if not isinstance(speed, numbers.Real) or speed <= 0:
+        if _finite("speed", speed, 0.0, unit=" m/s") <= 0:
             raise ValueError(f"speed must be > 0, got {speed!r}.")
         prof = get_sensor(prof, speed=float(speed))
     check_flag("clutter", clutter)
-    if not isinstance(object_density, numbers.Real) or object_density < 0:
-        raise ValueError(f"object_density must be >= 0, got {object_density!r}.")
+    _finite("object_density", object_density, 0.0)
     for name, val, lo in zip(("road_width", "sidewalk_width"), widths, (6.0, 0.5)):
-        if val is not None and (not isinstance(val, numbers.Real) or val < lo):
-            raise ValueError(f"{name} must be >= {lo} m, got {val!r}.")
+        if val is not None:
+            _finite(name, val, lo, unit=" m")
     if pedestrians is not None and (
         not isinstance(pedestrians, numbers.Integral) or pedestrians < 0
     ):
@@ -635,6 +649,7 @@ def make_street_scene(
         object_density,
         (road_width, sidewalk_width),
         pedestrians,
+        margin,
     )
     seed = seed_from(random_state)
     rng = np.random.default_rng([seed, 424242])
