@@ -312,6 +312,14 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
                     )
                 present.append(known[m])
             out[g] = sorted(present)
+        for g, members in out.items():
+            # a group named after a class it does not hold: two coarse classes
+            # would carry one name
+            if g in known and known[g] not in members:
+                raise ValueError(
+                    f"groups[{g!r}] is named after the class {g!r}, which it "
+                    "does not hold; rename the group."
+                )
         return out
 
     def _learn_groups(self, X, y_enc, n_classes, params):

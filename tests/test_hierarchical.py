@@ -101,6 +101,14 @@ def test_fine_step_trained_on_true_group_members_only():
     assert sorted(set(clf.classes_[entry["y"]])) == ["lamp", "sign"]
 
 
+def test_group_named_after_a_class_outside_it_raises():
+    # "tree" as the name of a group of other classes would give two coarse
+    # classes of one name
+    X, y = _data()
+    with pytest.raises(ValueError, match="named after the class 'tree'"):
+        _clf(groups={"tree": ["lamp", "sign"]}).fit(X, y)
+
+
 def test_groups_as_list_and_overrides():
     X, y = _data()
     over = LR(C=0.01)

@@ -157,6 +157,8 @@ def test_load_object_folder_filename_and_mapping(folder, tmp_path):
     assert ds.target.tolist() == ["x"]
     ds = load_object_folder(root, label_from=lambda p: p.suffix)
     assert sorted(set(ds.target)) == [".csv", ".las", ".npy", ".txt", ".xyz"]
+    with pytest.raises(ValueError, match="gave no label"):
+        load_object_folder(root, label_from=lambda p: None)
     mapping.write_text("file,label\ncar/missing.xyz,vehicle\n")
     with pytest.raises(FileNotFoundError, match="missing.xyz"):
         load_object_folder(root, label_from=mapping)

@@ -136,6 +136,7 @@ def test_attributes_and_metadata():
         (dict(occlusion=2.0), "occlusion"),
         (dict(attributes=("colour",)), "unknown attribute"),
         (dict(distance=(5, 1)), "distance"),
+        (dict(distance=(5, float("inf"))), "distance must be finite"),
         (dict(random_state=-3), "random_state"),
     ],
 )

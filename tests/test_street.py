@@ -41,6 +41,10 @@ def test_read_kitti_bin_round_trip_and_bad_size(tmp_path):
         read_kitti_bin(tmp_path / "bad.bin")
     with pytest.raises(FileNotFoundError, match="no such KITTI scan"):
         read_kitti_bin(tmp_path / "missing.bin")
+    pts[1, 2] = np.nan  # a corrupt record, as the text readers refuse it
+    _write_bin(tmp_path / "nan.bin", pts)
+    with pytest.raises(PointCloudFileError, match="non-finite coordinates in record 1"):
+        read_kitti_bin(tmp_path / "nan.bin")
 
 
 def test_semantickitti_labels_decode(tmp_path):

@@ -518,8 +518,14 @@ def load_object_folder(
         for p in sorted(candidates, key=lambda q: _natural_key(rel[q])):
             if label_from == "parent" and p.parent == root_p:
                 continue
+            label = label_fn(p)
+            if label is None or str(label) == "":
+                raise ValueError(
+                    f"label_from gave no label ({label!r}) for "
+                    f"{rel[p]!r}; return a class name for every file."
+                )
             paths.append(p)
-            labels.append(str(label_fn(p)))
+            labels.append(str(label))
     top = [p for p in candidates if label_from == "parent" and p.parent == root_p]
     _check_found(root_p, pattern, paths, top, not_objects)
     arrays, keep = _read_all(

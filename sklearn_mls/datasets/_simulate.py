@@ -567,9 +567,13 @@ def _resolve_distance(distance, sensor):
     if distance is None:
         distance = sensor.object_distance
     distance = tuple(float(v) for v in distance)
-    if len(distance) != 2 or not 0 < distance[0] <= distance[1]:
+    if (
+        len(distance) != 2
+        or not np.isfinite(distance).all()
+        or not 0 < distance[0] <= distance[1]
+    ):
         raise ValueError(
-            f"distance must be (lo, hi) with 0 < lo <= hi, got {distance!r}."
+            f"distance must be finite (lo, hi) with 0 < lo <= hi, got {distance!r}."
         )
     return distance
 

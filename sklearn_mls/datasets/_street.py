@@ -174,7 +174,8 @@ def read_kitti_bin(path):
     Raises
     ------
     PointCloudFileError
-        When the file size is not a multiple of 16 bytes.
+        When the file size is not a multiple of 16 bytes, or a record holds
+        a NaN or infinite coordinate.
 
     Examples
     --------
@@ -193,7 +194,11 @@ def read_kitti_bin(path):
             f"{raw.size * 4} bytes is not a whole number of 16-byte "
             "(x, y, z, reflectance) float32 records",
         )
-    return raw.reshape(-1, 4)
+    pts = raw.reshape(-1, 4)
+    bad = np.flatnonzero(~np.isfinite(pts[:, :3]).all(axis=1))
+    if bad.size:  # as the text readers: a corrupt record is named
+        raise PointCloudFileError(path, f"non-finite coordinates in record {bad[0]}")
+    return pts
 
 
 def load_semantickitti_frame(bin_path, label_path=None):
