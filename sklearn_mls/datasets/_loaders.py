@@ -341,6 +341,61 @@ def _label_fn(label_from, root, label_pattern):
     return mapping, source
 
 
+def _mapped_files(mapping, candidates, rel, root, mapping_file):
+    """The files a ``file -> label`` mapping lists, in natural order, with
+    their labels (each key a path relative to ``root`` or a bare name)."""
+    paths, labels = [], []
+    by_rel = {rel[p]: p for p in candidates}
+    listed = {}
+    by_name = {}
+    for p in candidates:
+        by_name.setdefault(p.name, []).append(p)
+    for key, lab in mapping.items():
+        if key in by_rel:
+            p = by_rel[key]
+        elif key in by_name and len(by_name[key]) == 1:
+            p = by_name[key][0]
+        elif key in by_name:
+            raise ValueError(
+                f"mapping entry {key!r} matches several files: "
+                f"{[rel[q] for q in by_name[key]]}; give its path relative "
+                "to root."
+            )
+        else:
+            where = f" (listed in {mapping_file})" if mapping_file else ""
+            raise FileNotFoundError(
+                f"No such object file {os.fspath(root / key)!r}{where}."
+            )
+        if p in listed:
+            raise ValueError(
+                f"mapping entries {listed[p]!r} and {key!r} are the same file "
+                f"{rel[p]!r}; list each file once."
+            )
+        listed[p] = key
+        paths.append(p)
+        labels.append(lab)
+    order = sorted(range(len(paths)), key=lambda i: _natural_key(rel[paths[i]]))
+    return [paths[i] for i in order], [labels[i] for i in order]
+
+
+def _labelled_files(label_fn, label_from, candidates, rel, root):
+    """Every candidate file (but those directly in ``root`` when labels come
+    from folder names), in natural order, with ``label_fn(path)``."""
+    paths, labels = [], []
+    for p in sorted(candidates, key=lambda q: _natural_key(rel[q])):
+        if label_from == "parent" and p.parent == root:
+            continue
+        label = label_fn(p)
+        if label is None or str(label) == "":
+            raise ValueError(
+                f"label_from gave no label ({label!r}) for "
+                f"{rel[p]!r}; return a class name for every file."
+            )
+        paths.append(p)
+        labels.append(str(label))
+    return paths, labels
+
+
 def _check_found(root, pattern, paths, top, not_objects):
     """Name what a folder walk leaves out: broken links among the files to
     read (an error), object files lying directly in a folder whose labels
@@ -480,52 +535,10 @@ def load_object_folder(
     candidates = [p for p in found if suffixes is None or p.suffix.lower() in suffixes]
     not_objects = [p for p in found if suffixes is not None and p not in candidates]
     rel = {p: p.relative_to(root_p).as_posix() for p in candidates}
-    paths, labels = [], []
     if isinstance(label_fn, dict):
-        by_rel = {rel[p]: p for p in candidates}
-        listed = {}
-        by_name = {}
-        for p in candidates:
-            by_name.setdefault(p.name, []).append(p)
-        for key, lab in label_fn.items():
-            if key in by_rel:
-                p = by_rel[key]
-            elif key in by_name and len(by_name[key]) == 1:
-                p = by_name[key][0]
-            elif key in by_name:
-                raise ValueError(
-                    f"mapping entry {key!r} matches several files: "
-                    f"{[rel[q] for q in by_name[key]]}; give its path relative "
-                    "to root."
-                )
-            else:
-                where = f" (listed in {mapping_file})" if mapping_file else ""
-                raise FileNotFoundError(
-                    f"No such object file {os.fspath(root_p / key)!r}{where}."
-                )
-            if p in listed:
-                raise ValueError(
-                    f"mapping entries {listed[p]!r} and {key!r} are the same file "
-                    f"{rel[p]!r}; list each file once."
-                )
-            listed[p] = key
-            paths.append(p)
-            labels.append(lab)
-        order = sorted(range(len(paths)), key=lambda i: _natural_key(rel[paths[i]]))
-        paths = [paths[i] for i in order]
-        labels = [labels[i] for i in order]
+        paths, labels = _mapped_files(label_fn, candidates, rel, root_p, mapping_file)
     else:
-        for p in sorted(candidates, key=lambda q: _natural_key(rel[q])):
-            if label_from == "parent" and p.parent == root_p:
-                continue
-            label = label_fn(p)
-            if label is None or str(label) == "":
-                raise ValueError(
-                    f"label_from gave no label ({label!r}) for "
-                    f"{rel[p]!r}; return a class name for every file."
-                )
-            paths.append(p)
-            labels.append(str(label))
+        paths, labels = _labelled_files(label_fn, label_from, candidates, rel, root_p)
     top = [p for p in candidates if label_from == "parent" and p.parent == root_p]
     _check_found(root_p, pattern, paths, top, not_objects)
     arrays, keep = _read_all(
