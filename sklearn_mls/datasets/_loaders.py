@@ -386,7 +386,7 @@ def _labelled_files(label_fn, label_from, candidates, rel, root):
         if label_from == "parent" and p.parent == root:
             continue
         label = label_fn(p)
-        if label is None or str(label) == "":
+        if label is None:  # "" is allowed: an unlabelled folder's marker
             raise ValueError(
                 f"label_from gave no label ({label!r}) for "
                 f"{rel[p]!r}; return a class name for every file."
