@@ -573,6 +573,19 @@ def test_evaluate_transfer_scores_target_only(files, tmp_path, capsys):
     assert [int(rows[c]["support"]) for c in CLASSES] == [5] * 5
 
 
+def test_scan_options_refused_when_every_input_is_a_folder(files, tmp_path, capsys):
+    # a folder of objects is already cut into objects: segmentation options
+    # would be ignored, so they are refused (naming them)
+    folder = str(files["folder"])
+    out = str(tmp_path / "m.skmls")
+    assert main(["train", folder, "-o", out, "--max-distance", "0.7", "-q"]) == 2
+    assert "--max-distance: for scan input only" in capsys.readouterr().err
+    argv = ["evaluate", folder, "--preset", "mobile", "--min-purity", "0.8"]
+    assert main(argv) == 2
+    assert "--preset --min-purity: for scan input only" in capsys.readouterr().err
+    assert not (tmp_path / "m.skmls").exists()
+
+
 def test_evaluate_labels_map_data_not_the_source(files, tmp_path, capsys):
     # --labels maps DATA's files; the source keeps its folder labels
     flat, labels = _flat_with_map(files, tmp_path)

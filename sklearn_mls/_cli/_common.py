@@ -146,6 +146,44 @@ def add_unit_arg(p, *, objects=False):
         )
 
 
+#: ``dest -> option`` of :func:`add_segmentation_args` (scan input only)
+SEGMENTATION_OPTIONS = {
+    "preset": "--preset",
+    "max_distance": "--max-distance",
+    "min_points": "--min-points",
+    "max_extent": "--max-extent",
+    "cell_size": "--cell-size",
+    "max_window": "--max-window",
+    "ground_threshold": "--ground-threshold",
+    "no_ground": "--no-ground",
+}
+
+
+def scan_options_given(args):
+    """The scan-only options of ``args`` changed from their defaults (the
+    parser's ``scan_only`` default: ``{dest: default}``), as typed."""
+    options = getattr(args, "scan_only", {})
+    names = {**SEGMENTATION_OPTIONS, "min_purity": "--min-purity"}
+    return [
+        names.get(d, "--" + d.replace("_", "-"))
+        for d, default in options.items()
+        if getattr(args, d, default) != default
+    ]
+
+
+def refuse_scan_options_for_folders(args, inputs):
+    """Refuse the scan-only options when every input (``{name: path}``,
+    ``None`` entries skipped) is a folder of object files: none would use
+    them."""
+    given = scan_options_given(args)
+    paths = [Path(v) for v in inputs.values() if v is not None]
+    if given and paths and all(p.is_dir() for p in paths):
+        raise CLIError(
+            f"{' '.join(given)}: for scan input only; every input here is a "
+            "folder of object files, already cut into objects"
+        )
+
+
 def add_segmentation_args(p):
     """Scene segmentation options (metres), as in ``sklearn-mls segment``."""
     from .._scene_presets import AIRBORNE_DENSITY
@@ -355,6 +393,9 @@ def add_training_args(p):
     add_model_args(p)
     add_segmentation_args(p)
     add_common_args(p)
+    # what only a scan input uses: refused when every input is a folder
+    dests = [*SEGMENTATION_OPTIONS, "min_purity"]
+    p.set_defaults(scan_only={d: p.get_default(d) for d in dests})
 
 
 # ---------------------------------------------------------------- progress

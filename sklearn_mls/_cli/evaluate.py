@@ -28,6 +28,7 @@ from ._common import (
     class_counts_text,
     load_labelled,
     output_files,
+    refuse_scan_options_for_folders,
 )
 
 
@@ -125,6 +126,7 @@ def run(args):
         args = argparse.Namespace(
             **{**vars(args), "data": args.target, "source": args.data, "target": None}
         )
+    refuse_scan_options_for_folders(args, {"DATA": args.data, "--source": args.source})
     inputs = {"DATA": args.data, "--source": args.source, "--labels": args.labels}
     with output_files({"-o": args.output}, inputs) as tmp:
         return _evaluate(args, tmp.get("-o"))

@@ -43,6 +43,7 @@ from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
     PREDICT_STREAM_ABOVE,
+    SEGMENTATION_OPTIONS,
     Progress,
     add_common_args,
     add_file_command,
@@ -138,14 +139,7 @@ def add_parser(sub):
 #: ``dest -> option`` of the options that apply to a scan INPUT only
 _SCAN_ONLY = {
     "csv": "--csv",
-    "preset": "--preset",
-    "max_distance": "--max-distance",
-    "min_points": "--min-points",
-    "max_extent": "--max-extent",
-    "cell_size": "--cell-size",
-    "max_window": "--max-window",
-    "ground_threshold": "--ground-threshold",
-    "no_ground": "--no-ground",
+    **SEGMENTATION_OPTIONS,
     "stream": "--stream",
     "chunk_size": "--chunk-size",
     "bucket_size": "--bucket-size",

@@ -33,6 +33,7 @@ from ._common import (
     load_labelled,
     load_unlabelled,
     output_files,
+    refuse_scan_options_for_folders,
 )
 
 
@@ -91,6 +92,10 @@ def add_parser(sub):
 def run(args):
     if not 0 <= args.min_purity <= 1:
         raise CLIError(f"--min-purity must be in [0, 1], got {args.min_purity}")
+    refuse_scan_options_for_folders(
+        args,
+        {"DATA": args.data, "--target": args.target, "--unlabelled": args.unlabelled},
+    )
     inputs = {"DATA": args.data, "--labels": args.labels}
     if args.target is None:
         if args.unlabelled is not None or args.method != "auto":
