@@ -436,8 +436,7 @@ def segment_las(
     were. An ``out_segments`` without the ``.npz`` suffix gets it, as with
     :func:`numpy.savez`.
     """
-    if not float(bucket_size) > 0:
-        raise ValueError(f"bucket_size must be > 0 metres, got {bucket_size!r}.")
+    _check_bucket_size(bucket_size)
     seg = clone(segmenter)
     seg._validate_params()
     out_segments = Path(out_segments)
@@ -513,6 +512,22 @@ class ScanLabels:
         return out
 
 
+#: smallest bucket edge (metres): finer ones make millions of spill files
+MIN_BUCKET_SIZE = 0.1
+
+
+def _check_bucket_size(bucket_size):
+    try:
+        value = float(bucket_size)
+    except (TypeError, ValueError):
+        value = float("nan")
+    if not (np.isfinite(value) and value >= MIN_BUCKET_SIZE):
+        raise ValueError(
+            f"bucket_size must be a finite number >= {MIN_BUCKET_SIZE} metres, "
+            f"got {bucket_size!r}."
+        )
+
+
 def label_scan(
     path, ground_filter, segmenter, work, *,
     chunk_size=2_000_000, bucket_size=50.0, mapper=None, verbose=0, spill=None,
@@ -531,6 +546,7 @@ def label_scan(
     """
     from .datasets._io import iter_las_chunks
 
+    _check_bucket_size(bucket_size)
     mapper = mapper or local_map
     seg = segmenter
     seg._validate_params()

@@ -40,3 +40,41 @@ def test_simulate_user_errors(tmp_path, capsys, monkeypatch, args, match):
     monkeypatch.chdir(tmp_path)
     assert main(["simulate", *args, "-q"]) == 2
     assert match in capsys.readouterr().err
+
+
+def test_options_of_the_other_mode_are_refused(tmp_path, capsys):
+    # a scene has no classes or per-class counts; objects have no length:
+    # such options would be ignored, so they are refused by name
+    scene = ["simulate", "scene", "-o", str(tmp_path / "s.laz"), "--length", "5"]
+    assert main([*scene, "--classes", "bogus", "--n-per-class", "3"]) == 2
+    assert "--n-per-class --classes: for 'simulate objects' only" in (
+        capsys.readouterr().err
+    )
+    objects = ["simulate", "objects", "-o", str(tmp_path / "o"), "--length", "5"]
+    assert main(objects) == 2
+    assert "--length: for 'simulate scene' only" in capsys.readouterr().err
+    assert not (tmp_path / "s.laz").exists() and not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "argv, option",
+    [
+        (
+            ["predict", "x.las", "--model", "m", "-o", "y.las", "--bucket-size", "0"],
+            "--bucket-size",
+        ),
+        (
+            ["predict", "x.las", "--model", "m", "-o", "y.las", "--bucket-size", "nan"],
+            "--bucket-size",
+        ),
+        (
+            ["train", "x", "-o", "y", "--features", "voxnet", "--epochs", "0"],
+            "--epochs",
+        ),
+    ],
+)
+def test_bad_numbers_are_argument_errors(argv, option, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert f"argument {option}: must be" in capsys.readouterr().err

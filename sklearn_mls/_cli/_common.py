@@ -219,6 +219,31 @@ STREAM_ABOVE = 30_000_000  # --stream auto: out of core above this many points
 PREDICT_STREAM_ABOVE = 5_000_000
 
 
+def _bucket_size(text):
+    """``--bucket-size``: a finite number of metres, not too fine."""
+    from .._scene_stream import MIN_BUCKET_SIZE
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and value >= MIN_BUCKET_SIZE):
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number >= {MIN_BUCKET_SIZE} (metres), got {text!r}"
+        )
+    return value
+
+
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value
+
+
 def add_stream_args(p, above=STREAM_ABOVE):
     """``--stream``, ``--chunk-size`` and ``--bucket-size`` (out-of-core
     scans); ``--stream auto`` streams scans of more than ``above`` points."""
@@ -237,7 +262,7 @@ def add_stream_args(p, above=STREAM_ABOVE):
     )
     p.add_argument(
         "--bucket-size",
-        type=float,
+        type=_bucket_size,
         default=50.0,
         help="edge of the on-disk buckets (metres) when streaming",
     )
@@ -365,7 +390,9 @@ def add_model_args(p):
         metavar="NAME=A,B[;NAME2=C,D]",
         help="class groups of the two-step classifier; default: learnt",
     )
-    g.add_argument("--epochs", type=int, default=8, help="VoxNet epochs (voxnet)")
+    g.add_argument(
+        "--epochs", type=_positive_int, default=8, help="VoxNet epochs (voxnet)"
+    )
     g.add_argument(
         "--device",
         default="cpu",

@@ -94,7 +94,34 @@ def add_parser(sub):
     )
     add_common_args(p, n_jobs=False)
     p.set_defaults(func=run)
+    p.set_defaults(
+        mode_defaults={d: p.get_default(d) for m in _MODE_ONLY.values() for d in m}
+    )
     return p
+
+
+#: the options one mode uses and the other would ignore (``dest -> option``)
+_MODE_ONLY = {
+    "scene": {"length": "--length"},
+    "objects": {
+        "n_per_class": "--n-per-class",
+        "classes": "--classes",
+        "n_other": "--n-other",
+        "file_format": "--format",
+    },
+}
+
+
+def _refuse_other_mode(args):
+    other = "objects" if args.what == "scene" else "scene"
+    defaults = getattr(args, "mode_defaults", {})
+    given = [
+        opt
+        for d, opt in _MODE_ONLY[other].items()
+        if d in defaults and getattr(args, d) != defaults[d]
+    ]
+    if given:
+        raise CLIError(f"{' '.join(given)}: for 'simulate {other}' only")
 
 
 def _simulate(make, args, *params, **kwargs):
@@ -171,6 +198,7 @@ def _is_object_folder(entry):
 
 
 def run(args):
+    _refuse_other_mode(args)
     progress = Progress(2, quiet=args.quiet)
     if args.n_per_class < 1:
         raise CLIError("--n-per-class must be at least 1")
