@@ -19,7 +19,7 @@ from sklearn_mls.datasets import (
     write_las,
     write_xyz,
 )
-from sklearn_mls.datasets._io import _factorize_labels, class_codes
+from sklearn_mls.datasets._io import _factorize_labels, class_codes, las_header
 from sklearn_mls.exceptions import LasFormatWarning
 from sklearn_mls.utils._spatial import morton_codes, morton_order
 
@@ -662,3 +662,24 @@ def test_grow_header_is_laspys_grow(n):
             a.number_of_points_by_return, b.number_of_points_by_return
         )
         assert a.number_of_points_by_return.dtype == b.number_of_points_by_return.dtype
+
+
+@pytest.mark.skipif(not AUTZEN.is_file(), reason=f"{AUTZEN} absent")
+def test_unit_from_geotiff_keys_without_wkt(tmp_path):
+    # the same feet CRS given only as GeoTIFF keys (no WKT, no pyproj to
+    # parse them): the unit is read from ProjLinearUnitsGeoKey, not 1 m
+    import laspy
+
+    las = laspy.read(AUTZEN)
+    assert las_header(AUTZEN)["unit"] == pytest.approx(0.3048)
+    las.header.vlrs = [
+        v for v in las.header.vlrs if type(v).__name__ != "WktCoordinateSystemVlr"
+    ]
+    path = tmp_path / "geokeys.laz"
+    las.write(path)
+    header = las_header(path)
+    assert "PROJCS" not in (header["crs"] or "")
+    assert header["unit"] == pytest.approx(0.3048)
+    pts = np.c_[np.zeros((3, 2)), np.arange(3.0)]
+    write_las(tmp_path / "plain.las", pts)
+    assert las_header(tmp_path / "plain.las")["unit"] == 1.0

@@ -535,7 +535,9 @@ def resolve_unit(unit, header=None):
     if unit in (None, "auto"):
         from ..datasets import linear_unit
 
-        return linear_unit((header or {}).get("crs"))
+        header = header or {}
+        # a LAS header knows its unit (a WKT's, or its GeoTIFF keys')
+        return header.get("unit") or linear_unit(header.get("crs"))
     try:
         value = float(unit)
     except ValueError:

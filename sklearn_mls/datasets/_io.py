@@ -64,7 +64,7 @@ from ._las_classes import (
     _factorize_labels,
     class_codes,
 )
-from ._las_layout import LasLayout, carried_dimensions, template_header
+from ._las_layout import LasLayout, carried_dimensions, linear_unit, template_header
 from ._las_records import KERNEL_POINTS as _KERNEL_POINTS
 from ._las_records import dimension_arrays
 from ._las_records import fill_record as _fill_record
@@ -116,6 +116,22 @@ def _wrap(path, exc, what="not a readable LAS/LAZ file"):
     return PointCloudFileError(path, f"{what} ({type(exc).__name__}: {exc})")
 
 
+#: EPSG linear units of GeoTIFF's ProjLinearUnitsGeoKey -> metres
+_GEOKEY_UNITS = {9001: 1.0, 9002: 0.3048, 9003: 1200 / 3937}
+
+
+def _geokey_unit(header):
+    """Metres per unit from the GeoTIFF keys (``ProjLinearUnitsGeoKey``,
+    3076) of a LAS file that has no WKT: read directly, so a CRS in feet
+    is not taken for metres when pyproj cannot parse the keys. 1.0 when
+    the keys say nothing."""
+    for vlr in header.vlrs:
+        for key in getattr(vlr, "geo_keys", None) or ():
+            if key.id == 3076 and key.tiff_tag_location == 0:
+                return _GEOKEY_UNITS.get(int(key.value_offset), 1.0)
+    return 1.0
+
+
 def _header_info(header, path):
     crs = None
     for vlr in list(header.vlrs) + list(getattr(header, "evlrs", None) or []):
@@ -130,6 +146,7 @@ def _header_info(header, path):
             crs = parsed.to_wkt() if parsed is not None else None
         except Exception:  # noqa: BLE001 - pyproj missing or keys unparsable
             crs = None
+    unit = linear_unit(crs) if crs else _geokey_unit(header)
     class_map = {}
     for vlr in header.vlrs:
         if (
@@ -158,6 +175,7 @@ def _header_info(header, path):
         "mins": np.asarray(header.mins, dtype=np.float64).copy(),
         "maxs": np.asarray(header.maxs, dtype=np.float64).copy(),
         "crs": crs,
+        "unit": unit,
         "system_identifier": str(header.system_identifier),
         "generating_software": str(header.generating_software),
         "creation_date": date.isoformat() if date is not None else None,

@@ -719,7 +719,8 @@ def _frame_of(path):
         return ("lidarnet", LIDARNET_UP_AXIS, LIDARNET_SCALE)
     if suffix in (".las", ".laz"):
         try:
-            unit = linear_unit(las_header(path).get("crs"))
+            header = las_header(path)
+            unit = header.get("unit") or linear_unit(header.get("crs"))
         except (ValueError, OSError, ImportError):
             unit = 1.0  # a damaged file: the loader names it
         if unit != 1.0:
