@@ -121,8 +121,10 @@ def add_parser(sub):
         default=None,
         metavar="P",
         help=(
-            "objects whose highest class probability is below P get 'unknown' "
-            "(default: the model's own rule)"
+            "objects whose highest class probability is below P get 'unknown', "
+            "on top of the model's own rules (its threshold, 0.25 for a model "
+            "train builds, and any novelty check): P can raise the threshold, "
+            "not lower it"
         ),
     )
     add_unit_arg(p, objects=True)
