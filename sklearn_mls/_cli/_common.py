@@ -146,26 +146,26 @@ def add_unit_arg(p, *, objects=False):
         )
 
 
-#: ``dest -> option`` of :func:`add_segmentation_args` (scan input only)
-SEGMENTATION_OPTIONS = {
-    "preset": "--preset",
-    "max_distance": "--max-distance",
-    "min_points": "--min-points",
-    "max_extent": "--max-extent",
-    "cell_size": "--cell-size",
-    "max_window": "--max-window",
-    "ground_threshold": "--ground-threshold",
-    "no_ground": "--no-ground",
-}
+#: the ``dest`` of the options of :func:`add_segmentation_args` (scan input
+#: only; each option is ``--`` + its dest with ``-`` for ``_``)
+SEGMENTATION_OPTIONS = (
+    "preset",
+    "max_distance",
+    "min_points",
+    "max_extent",
+    "cell_size",
+    "max_window",
+    "ground_threshold",
+    "no_ground",
+)
 
 
 def scan_options_given(args):
     """The scan-only options of ``args`` changed from their defaults (the
     parser's ``scan_only`` default: ``{dest: default}``), as typed."""
     options = getattr(args, "scan_only", {})
-    names = {**SEGMENTATION_OPTIONS, "min_purity": "--min-purity"}
     return [
-        names.get(d, "--" + d.replace("_", "-"))
+        "--" + d.replace("_", "-")
         for d, default in options.items()
         if getattr(args, d, default) != default
     ]

@@ -60,6 +60,7 @@ from ._common import (
     read_scan,
     resolve_unit,
     scan_header,
+    scan_options_given,
     segment_scan,
     use_stream,
 )
@@ -138,15 +139,15 @@ def add_parser(sub):
     return p
 
 
-#: ``dest -> option`` of the options that apply to a scan INPUT only
-_SCAN_ONLY = {
-    "csv": "--csv",
-    **SEGMENTATION_OPTIONS,
-    "stream": "--stream",
-    "chunk_size": "--chunk-size",
-    "bucket_size": "--bucket-size",
-    "scheduler": "--scheduler",
-}
+#: the options (``dest``) that apply to a scan INPUT only
+_SCAN_ONLY = (
+    "csv",
+    *SEGMENTATION_OPTIONS,
+    "stream",
+    "chunk_size",
+    "bucket_size",
+    "scheduler",
+)
 
 
 def _load(path):
@@ -319,11 +320,7 @@ def _run_folder(args):
         raise CLIError(
             f"-o {out}: a folder INPUT gives a .csv (file,class,probability,rule)"
         )
-    given = [
-        _SCAN_ONLY[d]
-        for d, default in getattr(args, "scan_only", {}).items()
-        if getattr(args, d, default) != default
-    ]
+    given = scan_options_given(args)
     if given:
         raise CLIError(
             f"{' '.join(given)}: for a scan INPUT only; a folder INPUT is "
