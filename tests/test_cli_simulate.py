@@ -71,10 +71,15 @@ def test_options_of_the_other_mode_are_refused(tmp_path, capsys):
             ["train", "x", "-o", "y", "--features", "voxnet", "--epochs", "0"],
             "--epochs",
         ),
+        (
+            ["predict", "x.las", "--model", "m", "-o", "y.las", "--scheduler", " "],
+            "--scheduler",
+        ),
     ],
 )
 def test_bad_numbers_are_argument_errors(argv, option, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(argv)
     assert exit_.value.code == 2
-    assert f"argument {option}: must be" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"argument {option}: must be" in err or f"argument {option}: needs" in err

@@ -268,10 +268,18 @@ def add_stream_args(p, above=STREAM_ABOVE):
     )
 
 
+def _address(text):
+    """``--scheduler``: an address (an empty one would run in one process)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("needs an address, e.g. tcp://host:8786")
+    return text
+
+
 def add_scheduler_arg(p):
     """``--scheduler ADDRESS``: the out-of-core path on a dask cluster."""
     p.add_argument(
         "--scheduler",
+        type=_address,
         default=None,
         metavar="ADDRESS",
         help=(
