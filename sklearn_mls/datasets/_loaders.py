@@ -532,8 +532,10 @@ def load_object_folder(
         for p in _files_under(root_p, pattern)
         if mapping_file is None or p.resolve() != Path(mapping_file).resolve()
     ]
-    candidates = [p for p in found if suffixes is None or p.suffix.lower() in suffixes]
-    not_objects = [p for p in found if suffixes is not None and p not in candidates]
+    candidates, not_objects = [], []  # one pass: no list look-up per file
+    for p in found:
+        known = suffixes is None or p.suffix.lower() in suffixes
+        (candidates if known else not_objects).append(p)
     rel = {p: p.relative_to(root_p).as_posix() for p in candidates}
     if isinstance(label_fn, dict):
         paths, labels = _mapped_files(label_fn, candidates, rel, root_p, mapping_file)
