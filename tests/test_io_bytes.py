@@ -1,7 +1,9 @@
 """The LAS/LAZ writer's output bytes are pinned: the records, header and VLRs
 of a set of layouts (LAS and LAZ, with and without ``like=`` an input, str
 labels, class names, integer codes, extra dimensions, chunks) hash to the
-digests the writer produced before its speed-ups."""
+digests the writer produced before its speed-ups (the extra dimensions'
+ranges in the ExtraBytes VLR since made true: laspy's writer kept the first
+point of each chunk instead, see ``test_extra_dimension_ranges_are_true``)."""
 
 import hashlib
 import warnings
@@ -154,22 +156,22 @@ def digest(path):
 
 
 _DIGESTS = {
-    "asprs1.las": "98df48f3ad0d299f43e5c4033e8cb06b8636cf36c3cd226d0d023bb20812a80c",
-    "asprs1.laz": "61052aa7c8edbe166b037e3fc80dc35e544496ba683f86ab5100a5720e1a3272",
-    "chunks.las": "3d866237d72bf31290885aa3e923c816a08e90890c2ebc5bf4deead239b57934",
-    "chunks.laz": "53e0096d17acb51a06842f7657f5f7c210e59ba6bc2e2ddc938f3434a76312cd",
-    "codes.las": "0eaf1fbcb44129acecbf761a25713ed8c41480d5e69919f74ad28c7a46234dc7",
-    "codes.laz": "ccf9c732fa86d3821308d072f59b478502a938fdbbc415bc8482355974028ef1",
-    "like1.las": "fbfbba950c1d97683c4dedf7069859e047c850fe6e2d46161a52de7a3469e4a3",
-    "like1.laz": "76af5e427ff7fb46d3541a0a3557db2b0546b94b465db2fdbf0551792188f60b",
-    "like3.las": "51632849186b5e108d4908121ea72aa55d10e87a688a7f75639107556f45387b",
-    "like3.laz": "7ce6aeb40d98f47e25bde4c2639f0a8f5fcef4353e57855cfda420fbe051ebcc",
-    "like7.las": "005886b82fa93c510f2e38f98d29efe49f3c6b283e8c5744c8acfdee284b47ff",
-    "like7.laz": "d3fb4a176d03376846188b4f7e196303f16e482a34d38165d8a8a0b0625ab2ac",
+    "asprs1.las": "ac6cb09da0bd52b92c7fca8a1c4ffc040699f07dd0ee8ddc79dba65f6b353cd5",
+    "asprs1.laz": "c982c783c8d0aef17475673efbc38dc9772705db5a696d1af9649f06a7c44998",
+    "chunks.las": "dcbba079ecab854da820aec6dd5ccba3020e4faf7330c052bc28160aaadb9027",
+    "chunks.laz": "c221a6c5f81a3d5c909ae715b718a8950b4f610e28c8e9a9426f0f3365454172",
+    "codes.las": "3aa7c9ee9bf18896bc22477972ad0132937307735742616a84d2d6bd4b47fd45",
+    "codes.laz": "a193d797bf90296a6ee8636fb4ef8d842c6db65a0a521871b1927595a3bda660",
+    "like1.las": "efe9d5536ed68f4f2ff790375ef07d34dd97f3ff58ba40404f565bee905f1bb6",
+    "like1.laz": "b91d264840eb3bd32189e5c3898b893f4214f10b612645b750fccf00b1fd702c",
+    "like3.las": "1ead7d91525fe5ce4aaaf0e0c7106f06d6225e53d1ec39e87da5b8dffd6ebf1b",
+    "like3.laz": "6e4150e04db5241dbc13c88127cfc5450327f129a066c2772a6033f8666dab51",
+    "like7.las": "ee5cd69616e9dc9cabd3b829c1761de89c99ac54c97108313ded52c509dc471f",
+    "like7.laz": "c7d3ed9e1fff5a18c991626f3a656ed753f368907f220073ce59a817ef662b76",
     "names.las": "7243006448b0efc1af869fe4065273005471dae40ee3d72f20425c4b407f5f81",
     "names.laz": "595a4b289d5d7952315e6775c48573aef0fbf82a1392d74f1927989158f6ea40",
-    "plain.las": "b38dbda110b18809a97fbe18ba2bad16e32a78b12736a3f038639d0fc3fdc9c4",
-    "plain.laz": "137c05ececc05bb98d54f567f35592e79ac936eb6d11595d59beeaa17736f406",
+    "plain.las": "80a81d6c5a290e2693a4d0cf247b0ce901ca398d838c3a31aea045d6ded8fa82",
+    "plain.laz": "02a952a4aaa24dac525de89970ec36039e0baa693ec42887c13f9f10d746a525",
 }
 
 
@@ -287,3 +289,55 @@ def test_read_las_dimensions_equal_laspy(tmp_path, monkeypatch, copy_rows):
         for name, values in scan.attributes.items():
             joined = np.concatenate([c.attributes[name] for c in chunks])
             np.testing.assert_array_equal(joined, values, err_msg=name)
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+@pytest.mark.parametrize("chunk", [1000, 300, 7])
+def test_extra_dimension_ranges_are_true(tmp_path, suffix, chunk):
+    """The ExtraBytes VLR's minimum and maximum of each extra dimension are
+    the range of its values, whatever the chunks (laspy's own writer took
+    the first point of each chunk: -1 and -1 here in one chunk), without the
+    points equal to a dimension's no_data value, which a copy keeps."""
+    import laspy
+
+    from sklearn_mls.datasets import LasWriter
+
+    n = 1000
+    xyz = np.c_[np.arange(n), np.arange(n), np.arange(n)].astype(float)
+    seg = np.r_[np.full(500, -1), np.arange(500) % 26]
+    refl = np.linspace(-2.0, 3.0, n).astype(np.float32)[::-1].copy()
+    path = tmp_path / f"a{suffix}"
+    with LasWriter(path) as w:
+        for a in range(0, n, chunk):
+            w.write(
+                xyz[a : a + chunk],
+                None,
+                seg[a : a + chunk],
+                {"refl": refl[a : a + chunk]},
+            )
+    ranges = {
+        s.format_name(): (s._raw_min()[0], s._raw_max()[0])
+        for s in laspy.read(path)
+        .header.vlrs.get("ExtraBytesVlr")[0]
+        .extra_bytes_structs
+    }
+    assert ranges["segment_id"] == (-1, 25)
+    assert ranges["refl"] == pytest.approx((-2.0, 3.0))
+    assert np.array_equal(laspy.read(path).segment_id, seg)
+
+    # a dimension with a no_data value: its range leaves those points out
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.add_extra_dim(laspy.ExtraBytesParams("d", "int16", no_data=[-9]))
+    las = laspy.LasData(h)
+    las.x = las.y = las.z = np.arange(6.0)
+    las.d = np.array([-9, 4, 2, -9, 7, 3], np.int16)
+    src = tmp_path / f"nd{suffix}"
+    las.write(src)
+    out = tmp_path / f"nd_out{suffix}"
+    xyz, d = np.c_[las.x, las.y, las.z], np.asarray(las.d)
+    with LasWriter(out, like=src) as w:
+        for a in range(0, 6, 2):
+            w.write(xyz[a : a + 2], None, None, {"d": d[a : a + 2]})
+    (s,) = laspy.read(out).header.vlrs.get("ExtraBytesVlr")[0].extra_bytes_structs
+    assert s.no_data[0] == -9  # carried from the input's descriptor
+    assert (s._raw_min()[0], s._raw_max()[0]) == (2, 7)

@@ -117,6 +117,7 @@ def test_cli_stream_on_equals_off(scan, tmp_path):
 
     path, _ = scan
     common = ["-q", "--min-points", "80", "--ground-tile-size", "8"]
+    common += ["--chunk-size", "17000"]  # many chunks when streamed
     out = {}
     for mode in ("on", "off"):
         o = tmp_path / mode
@@ -133,6 +134,12 @@ def test_cli_stream_on_equals_off(scan, tmp_path):
             )
     for a, b in zip(out["on"], out["off"]):
         np.testing.assert_array_equal(a, b)
+    # the same file, header statistics included (the extra dimensions'
+    # ranges were laspy's per-chunk first points, so they differed)
+    on, off = (
+        (tmp_path / m / "street_segmented.las").read_bytes() for m in ("on", "off")
+    )
+    assert on == off
     import json
 
     summary = json.loads((tmp_path / "on" / "summary.json").read_text())

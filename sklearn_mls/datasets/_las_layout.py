@@ -157,6 +157,7 @@ class LasLayout:
             for vlr in tmpl.vlrs:
                 if type(vlr).__name__ not in _REBUILT_VLRS:
                     header.vlrs.append(vlr)
+            _carry_no_data(tmpl, header)
         return header
 
     @staticmethod
@@ -276,3 +277,21 @@ def linear_unit(crs_wkt):
     if "degree" in name.lower() or not 0 < value < 1e4:
         return 1.0
     return value
+
+
+def _extra_structs(header):
+    vlrs = header.vlrs.get("ExtraBytesVlr")
+    return {s.format_name(): s for s in vlrs[0].extra_bytes_structs} if vlrs else {}
+
+
+def _carry_no_data(template, header):
+    """Give ``header``'s extra dimensions carried from ``template`` the
+    template's ``no_data`` values (laspy rebuilds the ExtraBytes VLR from
+    the point format, which does not keep them)."""
+    old = _extra_structs(template)
+    for name, struct in _extra_structs(header).items():
+        source = old.get(name)
+        if source is None or source.no_data is None or not struct.data_type:
+            continue
+        if source.data_type == struct.data_type:
+            struct.no_data = source.no_data

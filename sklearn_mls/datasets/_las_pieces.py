@@ -9,9 +9,8 @@ e.g. on the workers of a dask cluster:
   file) goes to the workers in the :attr:`LasPieces.plan`;
   :func:`encode_piece` turns a piece's chunks into point records with it;
 - the header's statistics (counts per return, bounds, GPS-time range,
-  extra dimensions' ranges) are laspy's, grown over the very chunks one
-  writer would write (``chunk_size`` points from the first point on; laspy's
-  extra-dimension ranges depend on where chunks start): each piece grows
+  extra dimensions' ranges) are grown over the very chunks one writer would
+  write (``chunk_size`` points from the first point on): each piece grows
   those that start in it, reading on to the end of the last one
   (:func:`piece_reads`), and the client merges them;
 - in a LAS file a point's record lies at a known offset, so a worker writes
@@ -36,6 +35,7 @@ import numpy as np
 
 from ..utils._atomic import commit_or_abort
 from ._io import _laspy
+from ._las_records import grow_header
 
 __all__ = ["LasPieces", "encode_piece", "piece_ranges", "piece_reads"]
 
@@ -104,7 +104,7 @@ def _extra_structs(header):
 
 
 def _statistics(header):
-    """The statistics :meth:`laspy.LasHeader.grow` keeps, from a header that
+    """The statistics :func:`~._las_records.grow_header` keeps, from a header that
     grew over a piece's records (the extra dimensions' raw ranges through
     laspy's own buffers)."""
     ranges = [
@@ -123,8 +123,9 @@ def _statistics(header):
 
 
 def _merge(header, stats):
-    """Grow ``header`` by a piece's :func:`_statistics` as laspy's ``grow``
-    would have grown it over the piece's records."""
+    """Grow ``header`` by a piece's :func:`_statistics` as
+    :func:`~._las_records.grow_header` would have grown it over the piece's
+    records."""
     header.mins = np.array([min(a, b) for a, b in zip(header.mins, stats["mins"])])
     header.maxs = np.array([max(a, b) for a, b in zip(header.maxs, stats["maxs"])])
     header.min_gps_time = min(header.min_gps_time, stats["gps"][0])
@@ -193,7 +194,7 @@ def _records(plan, start, stop, chunks, header):
                 f"of chunk_size={size}: read the ranges of piece_reads."
             )
         if at % size == 0 and at < stop:
-            header.grow(rec)  # the records share the header's scales
+            grow_header(header, rec)  # the records share the header's scales
         if at < stop:
             yield rec[: stop - at] if at + len(rec) > stop else rec
         at += len(rec)

@@ -6,7 +6,9 @@ least :data:`KERNEL_POINTS` points go through the compiled kernels of
 :mod:`._las_kernels` (imported, with numba, on first use). Reading:
 :func:`dimension_arrays` copies the fields out in one pass over the record.
 :func:`grow_header` is laspy's ``LasHeader.grow`` (the header statistics a
-writer keeps) with one compiled pass for the coordinate extremes.
+writer keeps) with one compiled pass for the coordinate extremes, and the
+true ranges of the extra dimensions (laspy's own takes the first point of
+each chunk as a one-value dimension's minimum and maximum).
 """
 
 from __future__ import annotations
@@ -169,7 +171,39 @@ def grow_header(header, points):
     header.point_count += len(points)
     vlrs = header.vlrs.get("ExtraBytesVlr")
     if vlrs:
-        vlrs[0].grow(points)
+        for struct in vlrs[0].extra_bytes_structs:
+            _grow_extra(struct, points)
+
+
+def _grow_extra(struct, points):
+    """Grow the raw minimum and maximum an extra-bytes descriptor keeps by
+    the values of its dimension in ``points`` (element by element, without
+    the points equal to its ``no_data`` value), where the descriptor says
+    they are kept; the same order-free ranges whatever the chunks."""
+    if struct.data_type == 0:
+        return  # untyped bytes: no range
+    lo, hi = struct._raw_min(), struct._raw_max()  # noqa: SLF001 - laspy's buffers
+    if lo is None and hi is None:
+        return
+    try:
+        values = points[struct.format_name()]
+    except ValueError:
+        return
+    values = getattr(values, "array", values)  # scaled: the stored integers
+    values = np.asarray(values).reshape(len(points), -1)
+    no_data = struct.no_data
+    for i in range(values.shape[1]):
+        column = values[:, i]
+        if no_data is not None:
+            column = column[column != no_data[i]]
+        if column.dtype.kind == "f":
+            column = column[~np.isnan(column)]
+        if column.size == 0:
+            continue
+        if lo is not None:
+            lo[i] = min(lo[i], column.min())
+        if hi is not None:
+            hi[i] = max(hi[i], column.max())
 
 
 def _value_counts(view):
