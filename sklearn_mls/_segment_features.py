@@ -157,7 +157,9 @@ def _occupancy(xyz, zmin, height, offsets, cell):
     n_levels = np.bincount(levels // w, minlength=n)
     area = n_cells * cell**2
     volume = n_vox * cell**3
-    rect = np.prod(np.floor((hi - lo) / cell) + 1, axis=1) * cell**2
+    # the cells the rounding about the centre can reach: 2 * round(half
+    # extent / cell) + 1 per axis, so neither fill exceeds 1
+    rect = np.prod(2 * np.rint(0.5 * (hi - lo) / cell) + 1, axis=1) * cell**2
     box = rect * (np.floor(height / cell) + 1) * cell
     return np.stack([area, volume, area / rect, volume / box, n_levels * 1.0], 1)
 
@@ -165,11 +167,12 @@ def _occupancy(xyz, zmin, height, offsets, cell):
 def _even_subsample(seg, max_points):
     """Every ``m``-th point of each segment larger than ``max_points``.
 
-    Points are taken in their ``(x, y, z)`` lexicographic order within the
-    segment, with the stride ``m = ceil(n / max_points)``: the choice depends
-    on the points, not on their order in the input, and keeps between
-    ``max_points / 2`` and ``max_points`` of them. Smaller segments are kept
-    whole.
+    Points are taken in the order of their height, then of their horizontal
+    distance from the segment's centroid, with the stride ``m = ceil(n /
+    max_points)``: the choice depends on the points, not on their order in
+    the input nor on a rotation about z or a translation of the segment,
+    and keeps between ``max_points / 2`` and ``max_points`` of them (evenly
+    over the height). Smaller segments are kept whole.
     """
     off = np.asarray(seg.offsets, dtype=np.int64)
     lens = np.diff(off)
@@ -181,7 +184,9 @@ def _even_subsample(seg, max_points):
     counts = lens.copy()
     for i in big:  # only the large segments are sorted, each on its own
         a, b = off[i], off[i + 1]
-        order = np.lexsort((xyz[a:b, 2], xyz[a:b, 1], xyz[a:b, 0]))
+        p = xyz[a:b, :3]
+        r = np.hypot(*(p[:, :2] - p[:, :2].mean(axis=0)).T)
+        order = np.lexsort((r, p[:, 2]))
         taken = order[:: -(-(b - a) // max_points)]  # stride: ceil
         keep[a:b] = False
         keep[a + taken] = True

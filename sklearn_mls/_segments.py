@@ -495,7 +495,12 @@ class SegmentArray(RaggedArray):
 
 
 def _numeric_block(block, i, input_name, dtype=float):
-    """``block`` (segment ``i`` of ``input_name``) as a numeric array."""
+    """``block`` (segment ``i`` of ``input_name``) as a numeric array
+    (``dtype=None``: a float32 array stays float32, anything else becomes
+    float64)."""
+    if dtype is None:
+        is32 = getattr(block, "dtype", None) == np.float32
+        dtype = np.float32 if is32 else np.float64
     try:
         return np.asarray(block, dtype=dtype)
     except (TypeError, ValueError) as exc:
@@ -623,9 +628,7 @@ def check_segments(
                     estimator,
                 )
 
-        seg = _from_blocks(
-            SegmentArray, X, input_name, check_points, float if dtype is None else dtype
-        )
+        seg = _from_blocks(SegmentArray, X, input_name, check_points, dtype)
     else:
         raise TypeError(
             f"{input_name} must be a SegmentArray or a list of (n_points, d) arrays, "

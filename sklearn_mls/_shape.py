@@ -65,6 +65,9 @@ def _shape_features(points, offsets, with_count):
     planarity = (l2 - l3) / denom
     scattering = l3 / denom
     verticality = np.abs(evecs[:, 2, 2])  # |z| of the principal axis
+    few = lens < 3  # no plane, no scatter: the eigenvalue features are 0
+    for values in (linearity, planarity, scattering, verticality):
+        values[few] = 0.0
 
     zmin, zmax = _segment_min_max(xyz[:, 2], ids, offsets)
     height = zmax - zmin
@@ -127,7 +130,8 @@ class GlobalShapeFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     Notes
     -----
     Needs at least 1 point per segment (fewer raise ``ValueError``); with
-    fewer than 3 points the eigenvalue features are 0. Invariant to point
+    fewer than 3 points the eigenvalue features (linearity, planarity,
+    scattering, verticality) are 0. Invariant to point
     order and translation; rotation about z changes nothing but the
     floating-point round-off.
 

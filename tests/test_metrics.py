@@ -146,3 +146,36 @@ def test_plots_write_pngs(tmp_path):
     with pytest.raises(ValueError, match="metric"):
         plot_per_class_bars(reps, metric="auc")
     plt.close("all")
+
+
+def test_report_keeps_fractional_sample_weights():
+    """Weighted support and correct counts are sums of weights, not rounded
+    down: with every weight 0.5 the accuracy is scikit-learn's 2/3, not 0."""
+    from sklearn.metrics import accuracy_score
+
+    yt = np.array(["car", "car", "tree", "tree", "pole", "pole"])
+    yp = np.array(["car", "pole", "tree", "car", "pole", "pole"])
+    for w in (np.full(6, 0.5), np.array([1, 2.5, 1, 1, 3.7, 1])):
+        rep = classification_report(yt, yp, sample_weight=w)
+        assert rep.accuracy == pytest.approx(accuracy_score(yt, yp, sample_weight=w))
+        assert rep.weighted_f1 == pytest.approx(
+            f1_score(yt, yp, average="weighted", sample_weight=w)
+        )
+        assert rep.support.sum() == pytest.approx(w.sum())
+        assert rep.to_dict()["car"]["support"] == pytest.approx(w[:2].sum())
+    rep = classification_report(yt, yp, sample_weight=np.full(6, 2.0))
+    assert rep.support.dtype.kind == "i" and rep.to_dict()["car"]["support"] == 4
+
+
+def test_report_macro_average_is_over_true_classes():
+    """A class that is only predicted (an open-set 'unknown') has its row but
+    stays out of the macro average, as the docstring says; scikit-learn's
+    macro average over the true classes' labels is the same number."""
+    yt = np.array(["car", "car", "tree", "tree"])
+    yp = np.array(["car", "unknown", "tree", "tree"])
+    rep = classification_report(yt, yp)
+    assert list(rep.labels) == ["car", "tree", "unknown"]
+    assert rep.macro_f1 == pytest.approx(
+        f1_score(yt, yp, labels=["car", "tree"], average="macro")
+    )
+    assert rep.macro_f1 > f1_score(yt, yp, average="macro")

@@ -127,6 +127,13 @@ def test_predefined_folds_per_sample_and_per_target():
     a = list(PredefinedTargetSplit(per_target).split(X, y, sample_domain=sd))
     b = list(PredefinedTargetSplit(per_sample).split(X, y, sample_domain=sd))
     assert len(a) == 3 == PredefinedTargetSplit(per_target).get_n_splits()
+    # the source samples' id 7 makes no split (its test fold would be empty)
+    assert (
+        len(b)
+        == 3
+        == PredefinedTargetSplit(per_sample).get_n_splits(X, y, sample_domain=sd)
+    )
+    assert all(len(te) for _, te in b)
     for (tr1, te1), (tr2, te2), f in zip(a, b, [0, 1, 2]):
         np.testing.assert_array_equal(te1, tgt[per_target == f])
         np.testing.assert_array_equal(tr1, tr2)

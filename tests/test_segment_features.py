@@ -201,24 +201,60 @@ def test_surface_part_of_large_segments_uses_an_even_subsample():
     np.testing.assert_allclose(full.transform(X)[1], est.transform(X)[1])
 
 
-def test_even_subsample_is_every_mth_point_in_xyz_order():
+def test_even_subsample_is_every_mth_point_by_height_then_radius():
     from sklearn_mls._segment_features import _even_subsample
 
     rng = np.random.default_rng(5)
-    # coarse coordinates: ties in x, in (x, y) and whole duplicate points
+    # coarse coordinates: ties in z, in (z, radius) and whole duplicate points
     parts = [np.round(rng.normal(size=(n, 3)), 1) for n in (3000, 40, 2049, 700)]
     X = SegmentArray.from_list(parts)
     sub = _even_subsample(X, 700)
-    # the rule over all points at once: (x, y, z) order within each segment
+    # the rule over all points at once: by height, then by the horizontal
+    # distance from the segment's centroid, within each segment
     off = X.offsets
     ids = np.repeat(np.arange(len(parts)), np.diff(off))
-    order = np.lexsort((X.points[:, 2], X.points[:, 1], X.points[:, 0], ids))
+    centre = np.array([p[:, :2].mean(axis=0) for p in parts])
+    r = np.hypot(*(X.points[:, :2] - centre[ids]).T)
+    order = np.lexsort((r, X.points[:, 2], ids))
     rank = np.arange(len(order)) - off[:-1][ids[order]]
     stride = -(-np.diff(off) // 700)
     keep = np.sort(order[rank % stride[ids[order]] == 0])
     np.testing.assert_array_equal(sub.points, X.points[keep])
     np.testing.assert_array_equal(np.diff(sub.offsets), np.bincount(ids[keep]))
     assert np.diff(sub.offsets).tolist() == [600, 40, 683, 700]
+
+
+def test_surface_subsample_is_rotation_invariant():
+    """A segment larger than ``surface_max_points`` is described by the same
+    subsample after a rotation about z (the former (x, y, z)-order stride
+    took other points: surface_nz_bin_0 moved by 0.027 at 0.3 rad)."""
+    rng = np.random.default_rng(0)
+    pts = rng.uniform([-2, -1, 0], [2, 1, 1.5], (6000, 3))
+    face = rng.integers(0, 3, 6000)
+    for j, (lo, hi) in enumerate([(-2, 2), (-1, 1), (0, 1.5)]):
+        s = face == j
+        pts[s, j] = np.where(rng.random(s.sum()) < 0.5, lo, hi)
+    pts += rng.normal(0, 0.01, pts.shape)
+    est = SegmentFeatures(surface_max_points=2048).fit([pts])
+    F = est.transform([pts])
+    for angle in (0.3, 2.0):
+        rotated = _rotate_z(SegmentArray.from_list([pts]), angle)
+        np.testing.assert_allclose(est.transform(rotated), F, atol=1e-9)
+        moved = [pts + [5e5, 5e6, 100.0]]
+        np.testing.assert_allclose(est.transform(moved), F, atol=1e-6)
+
+
+def test_occupancy_fills_are_at_most_one():
+    """The fills divide by the cells the centred rounding can reach: a dense
+    solid cube filled 1.25 of its 'rectangle' before."""
+    rng = np.random.default_rng(0)
+    est = SegmentFeatures(shape=False, surface_k=0, occupancy=True)
+    est.fit([np.zeros((3, 3))])
+    names = list(est.get_feature_names_out())
+    cubes = [rng.uniform(0, e, (20000, 3)) for e in (0.3, 0.55, 1.0, 2.13)]
+    F = est.transform(cubes)
+    fills = F[:, [names.index("footprint_fill"), names.index("volume_fill")]]
+    assert np.all(fills <= 1.0) and np.all(fills > 0.4)
 
 
 def test_segment_min_max_equals_the_per_point_reduction():
@@ -332,3 +368,24 @@ def test_bad_parameters():
         SegmentFeatures(cell_size=0).fit(X)
     with pytest.raises(ValueError, match="n_words"):
         SegmentFeatures(local="fpfh", n_words=500).fit(X)
+
+
+def test_eigenvalue_features_are_zero_under_three_points():
+    """As GlobalShapeFeatures' Notes say: with 1 or 2 points linearity,
+    planarity, scattering and verticality are 0 (2 points gave linearity 1
+    and verticality 0.707; 1 point verticality 1)."""
+    from sklearn_mls import GlobalShapeFeatures
+
+    est = GlobalShapeFeatures().fit([np.zeros((4, 3))])
+    names = list(est.get_feature_names_out())
+    eig = [
+        names.index(n) for n in ("linearity", "planarity", "scattering", "verticality")
+    ]
+    X = [
+        np.zeros((1, 3)),
+        np.array([[0, 0, 0], [1, 0, 1.0]]),
+        np.array([[0, 0, 0], [0, 0, 1.0], [0.1, 0, 2.0]]),
+    ]
+    F = est.transform(X)
+    np.testing.assert_array_equal(F[:2, eig], 0.0)
+    assert F[2, eig[0]] > 0.9 and F[2, eig[3]] > 0.9  # 3 points: a vertical line

@@ -109,6 +109,16 @@ def test_integer_input_converted_to_float():
     assert seg32.dtype == np.float32
 
 
+def test_check_segments_keeps_float32_lists_float32():
+    """``dtype=None`` keeps float32 for a list of float32 arrays, as it does
+    for a float32 SegmentArray; anything else becomes float64."""
+    f32 = [np.zeros((3, 3), np.float32), np.ones((2, 3), np.float32)]
+    assert check_segments(f32).dtype == np.float32
+    assert check_segments(f32 + [np.zeros((2, 3))]).dtype == np.float64
+    assert check_segments([np.zeros((3, 3), int)]).dtype == np.float64
+    assert check_segments(f32, dtype=np.float64).dtype == np.float64
+
+
 def test_check_segments_accepts_containers_and_never_copies_needlessly():
     blocks = _make([3, 4])
     seg = SegmentArray.from_list(blocks)

@@ -11,7 +11,7 @@ from sklearn.model_selection import check_cv
 
 from ..utils._progress import progress
 from ..utils._sklearn import _safe_indexing
-from ._report import classification_report, format_table
+from ._report import _count, classification_report, format_table
 
 __all__ = ["CrossValReport", "cross_val_report"]
 
@@ -53,7 +53,13 @@ class CrossValReport:
     def summary(self, fmt="text"):
         """Per-fold macro/weighted F1 and accuracy, then mean and std."""
         rows = [
-            [f"fold {i}", r.macro_f1, r.weighted_f1, r.accuracy, int(r.support.sum())]
+            [
+                f"fold {i}",
+                r.macro_f1,
+                r.weighted_f1,
+                r.accuracy,
+                _count(r.support.sum()),
+            ]
             for i, r in enumerate(self.fold_reports)
         ]
         for name, fn in (("mean", np.mean), ("std", np.std)):

@@ -74,6 +74,20 @@ def format_table(rows, columns, fmt="text", floatfmt=".3f"):
     return "\n".join([line, "-" * len(line), *body]) + "\n"
 
 
+def _counts(values):
+    """Per-class counts as integers, or as floats when they are sums of
+    sample weights that are not whole."""
+    values = np.asarray(values)
+    if values.dtype.kind == "f" and not np.all(values == np.round(values)):
+        return values.astype(float)
+    return values.astype(int)
+
+
+def _count(value):
+    """A count for a table or a dict: ``int`` when whole, else ``float``."""
+    return int(value) if float(value).is_integer() else float(value)
+
+
 class ClassificationReport:
     """Per-class precision/recall/F1/support plus macro and weighted averages.
 
@@ -83,8 +97,17 @@ class ClassificationReport:
         Class labels, in row order.
     precision, recall, f1, support, correct : ndarray of shape (n_classes,)
         ``correct`` counts the correctly recognised samples per class (the
-        thesis' tables).
+        thesis' tables). ``support`` and ``correct`` are integers, or the
+        sums of the sample weights (floats) when weights are not whole.
     macro_f1, weighted_f1, accuracy : float
+        The macro averages are taken over the classes with true samples
+        (``support > 0``): a class that is only predicted, such as the
+        ``unknown`` of an open-set model, has a row of zeros but does not
+        enter the average (its errors already lower the recall of the
+        classes it took samples from), and a class named in ``labels`` that
+        the data lacks does not either. :func:`sklearn.metrics.f1_score`
+        with ``average="macro"`` averages over every label instead; both
+        agree when every predicted class has true samples.
     confusion : ndarray of shape (n_classes, n_classes)
         Rows are true classes, columns predicted classes.
     """
@@ -94,9 +117,9 @@ class ClassificationReport:
         self.precision = np.asarray(precision, dtype=float)
         self.recall = np.asarray(recall, dtype=float)
         self.f1 = np.asarray(f1, dtype=float)
-        self.support = np.asarray(support, dtype=int)
+        self.support = _counts(support)
         self.confusion = np.asarray(confusion)
-        self.correct = np.diag(self.confusion).astype(int)
+        self.correct = _counts(np.diag(self.confusion))
         total = self.support.sum()
         present = self.support > 0
         self.macro_precision = (
@@ -126,9 +149,10 @@ class ClassificationReport:
     def rows(self):
         """Table rows: one per class, then macro avg, weighted avg and accuracy."""
         out = [
-            [str(c), p, r, f, int(s), int(k)] for c, p, r, f, s, k in self._per_class()
+            [str(c), p, r, f, _count(s), _count(k)]
+            for c, p, r, f, s, k in self._per_class()
         ]
-        n = int(self.support.sum())
+        n = _count(self.support.sum())
         out.append(
             ["macro avg", self.macro_precision, self.macro_recall, self.macro_f1, n, ""]
         )
@@ -143,7 +167,7 @@ class ClassificationReport:
             ]
         )
         out.append(
-            ["accuracy", np.nan, np.nan, self.accuracy, n, int(self.correct.sum())]
+            ["accuracy", np.nan, np.nan, self.accuracy, n, _count(self.correct.sum())]
         )
         return out
 
@@ -154,8 +178,8 @@ class ClassificationReport:
                 "precision": float(p),
                 "recall": float(r),
                 "f1": float(f),
-                "support": int(s),
-                "correct": int(k),
+                "support": _count(s),
+                "correct": _count(k),
             }
             for c, p, r, f, s, k in self._per_class()
         }

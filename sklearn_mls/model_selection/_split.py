@@ -295,8 +295,10 @@ class PredefinedTargetSplit(_BaseTargetSplitter):
     Attributes
     ----------
     unique_folds : ndarray
-        The fold ids other than ``-1``, sorted; split ``i`` tests on
-        ``unique_folds[i]``.
+        The fold ids of ``test_fold`` other than ``-1``, sorted. Split ``i``
+        tests on the ``i``-th of those that a labelled target sample
+        carries (an id given only to source or unlabelled samples makes no
+        split: its test fold would be empty).
 
     Examples
     --------
@@ -360,7 +362,7 @@ class PredefinedTargetSplit(_BaseTargetSplitter):
         always, foldable = self._partition(X, y, sample_domain)
         folds = self._check_folds(_num_samples(X), foldable)
         always = np.concatenate([always, foldable[folds == -1]])
-        for f in self.unique_folds:
+        for f in _fold_ids(folds):
             test = foldable[folds == f]
             train = np.sort(
                 np.concatenate([always, foldable[(folds != f) & (folds != -1)]])
@@ -368,8 +370,21 @@ class PredefinedTargetSplit(_BaseTargetSplitter):
             yield train, test
 
     def get_n_splits(self, X=None, y=None, groups=None, sample_domain=None):
-        """Return the number of folds: fold ids other than ``-1``.
+        """Return the number of folds.
 
-        The arguments are ignored, as in :meth:`TargetKFold.get_n_splits`.
+        Without ``X``: the fold ids of ``test_fold`` other than ``-1``. With
+        ``X`` (and ``y``, ``sample_domain`` as for :meth:`split`): the ids
+        that a labelled target sample carries, the splits :meth:`split`
+        yields (an id only source samples carry is ignored, as theirs are).
         """
-        return len(self.unique_folds)
+        if X is None:
+            return len(self.unique_folds)
+        X, y = indexable(X, y)
+        _, foldable = self._partition(X, y, sample_domain)
+        return len(_fold_ids(self._check_folds(_num_samples(X), foldable)))
+
+
+def _fold_ids(folds):
+    """The sorted fold ids of the foldable samples, ``-1`` left out."""
+    ids = np.unique(folds)
+    return ids[ids != -1]
