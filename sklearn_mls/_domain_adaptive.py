@@ -66,6 +66,9 @@ class _TargetScaler(BaseEstimator):
     def transform(self, X):
         return (np.asarray(X, dtype=np.float64) - self.mean) / self.scale
 
+    def __sklearn_is_fitted__(self):
+        return self.mean is not None and self.scale is not None
+
 
 def _scaler(X):
     X = np.asarray(X, dtype=np.float64)

@@ -244,7 +244,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         -------
         routing : MetadataRouter
         """
-        router = MetadataRouter(owner=self)
+        router = MetadataRouter(owner=self).add_self_request(self)
         fit_map = MethodMapping().add(caller="fit", callee="fit")
         router.add(coarse_estimator=self._coarse_template(), method_mapping=fit_map)
         router.add(fine_estimator=self._fine_template(None), method_mapping=fit_map)

@@ -88,7 +88,9 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
     unknown_label_ : str or int
         The label given to rejected samples.
     novelty_threshold_ : float or None
-        Standardised neighbour distance above which a sample is novel.
+        Standardised neighbour distance above which a sample is novel,
+        measured among the distinct training samples (repeated ones count
+        once); ``None`` without ``novelty`` or with fewer than 3 of them.
     n_features_in_ : int
 
     Examples
@@ -187,7 +189,8 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         -------
         routing : MetadataRouter
         """
-        return MetadataRouter(owner=self).add(
+        router = MetadataRouter(owner=self).add_self_request(self)
+        return router.add(
             estimator=self._template(),
             method_mapping=MethodMapping().add(caller="fit", callee="fit"),
         )
@@ -218,8 +221,13 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         self.center_ = X.mean(axis=0)
         scale = X.std(axis=0)
         self.scale_ = np.where(scale > 0, scale, 1.0)
-        Z = (X - self.center_) / self.scale_
-        self.k_ = min(self.n_neighbors, len(X) - 1)
+        # distinct points only: a repeated sample (a duplicate object, count
+        # features) would be its own neighbour at distance 0, and a zero
+        # edge rejects every sample not exactly on a training one
+        Z = np.unique((X - self.center_) / self.scale_, axis=0)
+        if len(Z) < 3:
+            return
+        self.k_ = min(self.n_neighbors, len(Z) - 1)
         self.neighbors_ = NearestNeighbors(n_neighbors=self.k_ + 1).fit(Z)
         dist, _ = self.neighbors_.kneighbors(Z)
         # each training sample is its own first neighbour: leave it out
@@ -275,9 +283,11 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         if kind == "b":
             return object
         if kind in "iuf":
-            return np.result_type(
+            dtype = np.result_type(
                 self.classes_.dtype, np.min_scalar_type(self.unknown_label_)
             )
+            # uint64 classes and a negative label: float64 would round them
+            return object if dtype.kind == "f" and kind in "iu" else dtype
         return None
 
     def predict(self, X):

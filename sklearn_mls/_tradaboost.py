@@ -698,7 +698,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         check_is_fitted(self)
         X = self._check_X(X)
         if self.n_classes_ == 1:
-            return np.zeros_like(X, shape=(X.shape[0], 1))
+            return np.zeros((X.shape[0], 1))
         classes = self.classes_[:, np.newaxis]
         pred = sum(
             self._vote(est, w, X, classes)
@@ -752,7 +752,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         """
         check_is_fitted(self)
         if self.n_classes_ == 1:
-            return np.ones((_num_samples(X), 1))
+            return np.ones((self._check_X(X).shape[0], 1))
         return self._proba_from_decision(self.decision_function(X), self.n_classes_)
 
     def staged_predict_proba(self, X):

@@ -192,6 +192,42 @@ def test_simulate_objects_never_replaces_a_folder_with_foreign_files(tmp_path):
     assert _snapshot(tmp_path) == before
 
 
+def test_file_outputs_never_replace_a_file_of_another_kind(work, capsys):
+    """A scan output may replace a scan sklearn-mls wrote (``out.las`` of an
+    earlier predict), not another program's (a survey named by mistake);
+    a model output only a model file. Exit 2, one line, nothing changed."""
+    import laspy
+
+    root = work["root"]
+    survey = root / "survey.las"
+    las = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    las.x = las.y = las.z = np.arange(5.0)
+    las.header.generating_software = "TerraScan"
+    las.write(survey)
+    notes = root / "notes.mls"
+    notes.write_text("my notes")
+    before = _snapshot(root)
+    cases = [
+        (["predict", str(work["scan"]), "--model", str(work["model"]),
+          "-o", str(survey), "-q"], "TerraScan"),
+        (["simulate", "scene", "-o", str(survey), "--length", "4", "-q"], "TerraScan"),
+        (["train", str(work["folder"]), "-o", str(notes), *PREDICT_FAST, "-q"],
+         "not a model file"),
+        (["train", str(work["folder"]), "-o", str(survey), *PREDICT_FAST, "-q"],
+         "not a model file"),
+    ]  # fmt: skip
+    for argv, what in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and what in err and "refusing" in err, err
+        assert _snapshot(root) == before
+    # the package's own earlier outputs are replaced
+    assert _predict(work, root / "out.las") == 0
+    assert (root / "out.las").read_bytes() != before["out.las"]
+    argv = ["train", str(work["folder"]), "-o", str(work["model"]), *PREDICT_FAST]
+    assert main(argv + ["-q"]) == 0
+
+
 # ------------------------------------------------- folders and failures
 def test_predict_csv_into_a_missing_folder(work, capsys):
     root = work["root"]

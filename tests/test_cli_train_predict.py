@@ -621,6 +621,11 @@ def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):
         == 2
     )
     assert "no such model file" in capsys.readouterr().err
+    for cmd in (["info", str(tmp_path)], ["predict", str(files["scan"]), "--model",
+                str(tmp_path), "-o", str(tmp_path / "o.las")]):  # fmt: skip
+        assert main(cmd) == 2
+        err = capsys.readouterr().err.strip()
+        assert "is a folder; name a model file" in err and "Errno" not in err
     assert (
         main(
             [

@@ -12,6 +12,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn_mls import (
     UNLABELED_STR,
     DomainAdaptiveClassifier,
+    OpenSetClassifier,
     TransferLearningWarning,
     _domain_adaptive,
 )
@@ -389,3 +390,32 @@ def test_source_with_more_classes_keeps_the_choice_to_the_source():
     assert len(same.source_only_classes_) == 0
     ref = np.flatnonzero(same.cv_results_["is_reference"])[0]
     assert same.cv_results_["method"][ref] == "self_training"
+
+
+@pytest.mark.parametrize("method", ["align", "coral"])
+def test_predict_with_rule_after_a_feature_alignment(method):
+    """When the chosen candidate standardises or re-colours the features,
+    predict_with_rule works like predict (its pipeline's scaler, fitted by
+    hand, read as not fitted)."""
+    import warnings
+
+    from sklearn.linear_model import LogisticRegression
+
+    rng = np.random.RandomState(0)
+    y = np.r_[np.repeat(["car", "pole"], 30), np.repeat(["car", "pole"], 6)]
+    X = rng.normal(size=(72, 3)) + (y == "pole")[:, None] * 2
+    X[60:] += 0.5
+    sd = np.r_[np.ones(60, int), -np.ones(12, int)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        clf = DomainAdaptiveClassifier(
+            OpenSetClassifier(LogisticRegression()), methods=[method], random_state=0
+        ).fit(X, y, sample_domain=sd)
+    assert clf.best_method_ == method
+    labels, proba, rule = clf.predict_with_rule(X[60:])
+    np.testing.assert_array_equal(labels, clf.predict(X[60:]))
+    assert proba.shape == (12,) and set(rule) <= {
+        "classifier",
+        "min_probability",
+        "novelty",
+    }

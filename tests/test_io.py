@@ -683,3 +683,134 @@ def test_unit_from_geotiff_keys_without_wkt(tmp_path):
     pts = np.c_[np.zeros((3, 2)), np.arange(3.0)]
     write_las(tmp_path / "plain.las", pts)
     assert las_header(tmp_path / "plain.las")["unit"] == 1.0
+
+
+def test_a_failed_write_keeps_the_file_already_there(tmp_path):
+    """write_las and LasWriter never delete or truncate a file at their path
+    when they fail: the points go to a temporary moved in when complete (a
+    rejected input deleted the user's file before any byte was written)."""
+    from sklearn_mls.datasets import LasWriter, write_las
+
+    path = tmp_path / "survey.las"
+    write_las(path, np.zeros((3, 3)))
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match="non-finite"):
+        write_las(path, np.array([[0.0, 0.0, np.nan]]))
+    with pytest.raises(ValueError):
+        write_las(path, np.zeros((2, 3)), classification=[300, 1])
+    with pytest.raises(RuntimeError, match="stop"), LasWriter(path) as w:
+        w.write(np.ones((5, 3)))
+        raise RuntimeError("stop")  # after a chunk was written
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["survey.las"]  # no temporary
+    write_las(path, np.ones((4, 3)))  # a complete write replaces it
+    assert path.read_bytes() != before and len(list(tmp_path.iterdir())) == 1
+    with pytest.raises(FileNotFoundError, match="no_such_folder"):
+        write_las(tmp_path / "no_such_folder" / "a.las", np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_extended_records_of_the_input_are_kept(tmp_path, suffix):
+    """A LAS 1.4 input's EVLRs (here its WKT CRS, in feet, and a vendor
+    record) are in a copy written like it: they were dropped, and the copy
+    read as metres. A new ``crs=`` replaces the CRS records, EVLRs too."""
+    import laspy
+    from laspy.vlrs.known import WktCoordinateSystemVlr
+    from laspy.vlrs.vlrlist import VLRList
+
+    from sklearn_mls.datasets import carried_dimensions, read_las, write_las
+
+    wkt = (
+        'PROJCS["NAD83 / Oregon GIC Lambert (ft)",GEOGCS["NAD83",DATUM["D",'
+        'SPHEROID["GRS 1980",6378137,298.257222101]],PRIMEM["Greenwich",0],'
+        'UNIT["degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic_2SP"],'
+        'UNIT["foot",0.3048]]'
+    )
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.global_encoding.wkt = True
+    las = laspy.LasData(h)
+    las.x, las.y, las.z = np.random.default_rng(0).uniform(0, 50, (3, 50))
+    vendor = laspy.VLR("MyCo", 7, "calib", b"E" * 50)
+    las.header.evlrs = VLRList([WktCoordinateSystemVlr(wkt), vendor])
+    src = tmp_path / f"in{suffix}"
+    las.write(src)
+    scan = read_las(src, "all")
+    assert scan.header["unit"] == pytest.approx(0.3048)
+    out = tmp_path / f"out{suffix}"
+    attrs = {k: scan.attributes[k] for k in carried_dimensions(scan.header)}
+    write_las(out, scan.points, attributes=attrs, like=scan.header)
+    copy = read_las(out)
+    assert copy.header["unit"] == pytest.approx(0.3048)
+    evlrs = laspy.read(out).header.evlrs
+    assert [v.user_id for v in evlrs] == ["LASF_Projection", "MyCo"]
+    assert not any(
+        type(v).__name__ == "WktCoordinateSystemVlr"
+        for v in laspy.read(out).header.vlrs
+    )
+    np.testing.assert_allclose(copy.points, scan.points)
+    # a CRS given anew replaces the input's, wherever it was stored
+    metres = 'LOCAL_CS["m",UNIT["metre",1]]'
+    write_las(out, scan.points, like=scan.header, crs=metres)
+    header = laspy.read(out).header
+    assert [v.user_id for v in header.evlrs] == ["MyCo"]
+    assert read_las(out).header["unit"] == pytest.approx(1.0)
+
+
+def test_array_extra_dimensions_round_trip(tmp_path):
+    """An array extra dimension (LAS 1.4 '3f4', e.g. normals) is carried by a
+    copy written like its input, chunk by chunk, and can be written anew
+    (it raised 'must have shape (n,)': segment crashed on such scans)."""
+    import laspy
+
+    from sklearn_mls.datasets import (
+        LasWriter,
+        carried_dimensions,
+        iter_las_chunks,
+        read_las,
+        write_las,
+    )
+
+    rng = np.random.default_rng(0)
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.add_extra_dim(laspy.ExtraBytesParams(name="normal", type="3f4"))
+    las = laspy.LasData(h)
+    las.x, las.y, las.z = rng.uniform(0, 50, (3, 500))
+    las.normal = rng.normal(size=(500, 3)).astype("f4")
+    src = tmp_path / "normals.las"
+    las.write(src)
+    scan = read_las(src, "all")
+    assert scan.attributes["normal"].shape == (500, 3)
+    keep = carried_dimensions(scan.header)
+    out = tmp_path / "copy.laz"
+    with LasWriter(out, like=scan.header) as w:
+        for chunk in iter_las_chunks(src, 120, attributes="all"):
+            w.write(chunk.points, None, None, {k: chunk.attributes[k] for k in keep})
+    np.testing.assert_array_equal(laspy.read(out).normal, las.normal)
+    pair = np.arange(20, dtype=np.int16).reshape(10, 2)
+    write_las(tmp_path / "new.las", np.zeros((10, 3)), attributes={"pair": pair})
+    np.testing.assert_array_equal(
+        read_las(tmp_path / "new.las", "all").attributes["pair"], pair
+    )
+    with pytest.raises(
+        ValueError, match=r"attributes\['bad'\] must have shape \(10,\)"
+    ):
+        write_las(
+            tmp_path / "bad.las",
+            np.zeros((10, 3)),
+            attributes={"bad": np.zeros((10, 4))},
+        )
+
+
+def test_text_files_with_a_byte_order_mark(tmp_path):
+    """A UTF-8 byte-order mark (Excel and Windows exports) is not part of the
+    first column's name: 'Y,X,Z' read its axes swapped and a leading
+    'intensity' column was dropped."""
+    from sklearn_mls.datasets import read_scan, read_xyz
+
+    for bom in (b"", b"\xef\xbb\xbf"):
+        p = tmp_path / "pts.csv"
+        p.write_bytes(bom + b"Y,X,Z\n4000000.5,500000.25,12.0\n")
+        assert read_xyz(p).points.tolist() == [[500000.25, 4000000.5, 12.0]]
+        p = tmp_path / "scan.csv"
+        p.write_bytes(bom + b"intensity,x,y,z\n900,1,2,3\n")
+        assert read_scan(p).attributes["intensity"].tolist() == [900]

@@ -3,7 +3,9 @@ of a set of layouts (LAS and LAZ, with and without ``like=`` an input, str
 labels, class names, integer codes, extra dimensions, chunks) hash to the
 digests the writer produced before its speed-ups (the extra dimensions'
 ranges in the ExtraBytes VLR since made true: laspy's writer kept the first
-point of each chunk instead, see ``test_extra_dimension_ranges_are_true``)."""
+point of each chunk instead, see ``test_extra_dimension_ranges_are_true``;
+points without return information since written as single returns, 1 of 1,
+instead of the out-of-standard 0 of 0)."""
 
 import hashlib
 import warnings
@@ -160,18 +162,18 @@ _DIGESTS = {
     "asprs1.laz": "c982c783c8d0aef17475673efbc38dc9772705db5a696d1af9649f06a7c44998",
     "chunks.las": "dcbba079ecab854da820aec6dd5ccba3020e4faf7330c052bc28160aaadb9027",
     "chunks.laz": "c221a6c5f81a3d5c909ae715b718a8950b4f610e28c8e9a9426f0f3365454172",
-    "codes.las": "3aa7c9ee9bf18896bc22477972ad0132937307735742616a84d2d6bd4b47fd45",
-    "codes.laz": "a193d797bf90296a6ee8636fb4ef8d842c6db65a0a521871b1927595a3bda660",
+    "codes.las": "a1d862dfd4cb3c4b8edf219bb247c3ef56a17309c29a6d0aa24c7cdfcbe939c4",
+    "codes.laz": "edb2d55b78bb195382fc4fe213476d62fe5497506ae8f14a8a637b7133edc50f",
     "like1.las": "efe9d5536ed68f4f2ff790375ef07d34dd97f3ff58ba40404f565bee905f1bb6",
     "like1.laz": "b91d264840eb3bd32189e5c3898b893f4214f10b612645b750fccf00b1fd702c",
     "like3.las": "1ead7d91525fe5ce4aaaf0e0c7106f06d6225e53d1ec39e87da5b8dffd6ebf1b",
     "like3.laz": "6e4150e04db5241dbc13c88127cfc5450327f129a066c2772a6033f8666dab51",
     "like7.las": "ee5cd69616e9dc9cabd3b829c1761de89c99ac54c97108313ded52c509dc471f",
     "like7.laz": "c7d3ed9e1fff5a18c991626f3a656ed753f368907f220073ce59a817ef662b76",
-    "names.las": "7243006448b0efc1af869fe4065273005471dae40ee3d72f20425c4b407f5f81",
-    "names.laz": "595a4b289d5d7952315e6775c48573aef0fbf82a1392d74f1927989158f6ea40",
-    "plain.las": "80a81d6c5a290e2693a4d0cf247b0ce901ca398d838c3a31aea045d6ded8fa82",
-    "plain.laz": "02a952a4aaa24dac525de89970ec36039e0baa693ec42887c13f9f10d746a525",
+    "names.las": "dfc4f2f7d4574af9610ee576691ce05125ebe77fe3a7fdf649998c555b43f52c",
+    "names.laz": "506d37395c33d2efe6dde98f544d6142ec455723ed25249ba6b48c8b9b8c192d",
+    "plain.las": "5692c7f33b21534445dfb598b2dca6a871037c055d38dc894a4f4b2183fd2b0a",
+    "plain.laz": "7119366754112ffa8ea9374a19f71fb55494a73fed55a4580fc12444feb2f990",
 }
 
 
@@ -341,3 +343,27 @@ def test_extra_dimension_ranges_are_true(tmp_path, suffix, chunk):
     (s,) = laspy.read(out).header.vlrs.get("ExtraBytesVlr")[0].extra_bytes_structs
     assert s.no_data[0] == -9  # carried from the input's descriptor
     assert (s._raw_min()[0], s._raw_max()[0]) == (2, 7)
+
+
+@pytest.mark.parametrize("point_format", [1, 6])
+def test_points_without_returns_are_single_returns(tmp_path, point_format):
+    """LAS requires return numbers 1..15: a point written without return
+    information is return 1 of 1 (it was 0 of 0, which validators flag), and
+    the header counts them as first returns; given returns are kept."""
+    import laspy
+
+    from sklearn_mls.datasets import write_las
+
+    path = tmp_path / "a.las"
+    write_las(path, np.zeros((7, 3)), point_format=point_format)
+    las = laspy.read(path)
+    assert set(las.return_number) == {1} and set(las.number_of_returns) == {1}
+    assert las.header.number_of_points_by_return[0] == 7
+    returns = {
+        "return_number": np.array([1, 2, 1, 2, 3, 1, 1], np.uint8),
+        "number_of_returns": np.array([2, 2, 3, 3, 3, 1, 1], np.uint8),
+    }
+    write_las(path, np.zeros((7, 3)), point_format=point_format, attributes=returns)
+    las = laspy.read(path)
+    np.testing.assert_array_equal(las.return_number, returns["return_number"])
+    np.testing.assert_array_equal(las.number_of_returns, returns["number_of_returns"])

@@ -47,6 +47,10 @@ def _template(path, point_format):
     h.add_extra_dim(laspy.ExtraBytesParams(name="refl", type=np.float32))
     las = laspy.LasData(h, points=laspy.ScaleAwarePointRecord.zeros(1, header=h))
     las.x, las.y, las.z = np.array([510.0]), np.array([210.0]), np.array([1.0])
+    if point_format >= 6:  # LAS 1.4: extended records, which outputs keep
+        from laspy.vlrs.vlrlist import VLRList
+
+        las.header.evlrs = VLRList([laspy.VLR("MyCo", 7, "calibration", b"E" * 50)])
     las.write(path)
     return str(path)
 
@@ -100,6 +104,15 @@ def test_pieces_give_the_bytes_of_one_writer(
             group.add(encode_piece(plan, a, b, _piece_chunks(data, a, b, size)))
     assert group.n_points_ == N
     assert out.read_bytes() == expected
+    if point_format >= 6:
+        import laspy
+
+        (evlr,) = laspy.read(out).header.evlrs
+        assert (evlr.user_id, evlr.record_id, evlr.record_data) == (
+            "MyCo",
+            7,
+            b"E" * 50,
+        )
 
 
 @pytest.mark.parametrize("suffix", [".las", ".laz"])

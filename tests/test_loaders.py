@@ -153,6 +153,9 @@ def test_load_object_folder_filename_and_mapping(folder, tmp_path):
     assert ds.target.tolist() == ["vehicle", "plant"]
     mapping.write_text("car/car2.xyz;vehicle\n")  # no header, semicolons
     assert load_object_folder(root, label_from=mapping).target.tolist() == ["vehicle"]
+    # a byte-order mark (a spreadsheet's CSV export) is not part of the file name
+    mapping.write_bytes(b"\xef\xbb\xbfcar/car2.xyz,vehicle\n")
+    assert load_object_folder(root, label_from=mapping).target.tolist() == ["vehicle"]
     ds = load_object_folder(root, label_from={"car10.npy": "x"})
     assert ds.target.tolist() == ["x"]
     ds = load_object_folder(root, label_from=lambda p: p.suffix)

@@ -283,3 +283,73 @@ def test_metadata_routing_reaches_a_domain_aware_classifier():
         assert (w.predict(X) == y).mean() > 0.95
         with pytest.raises(TypeError, match="sample_domain"):
             OpenSetClassifier(random_state=0).fit(X, y, sample_domain=sd)
+
+
+@pytest.mark.parametrize("which", ["open_set", "two_step"])
+def test_pipeline_ending_in_the_estimator_scores_with_routing_on(which):
+    """With metadata routing on, a Pipeline ending in OpenSetClassifier or
+    TwoStepHierarchicalClassifier scores like any classifier (the router
+    lacked the estimator's own requests: Pipeline.score raised and
+    cross_val_score returned nan)."""
+    import sklearn
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import cross_val_score
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from sklearn_mls import TwoStepHierarchicalClassifier
+
+    rng = np.random.RandomState(0)
+    y = np.tile(["a", "b", "c"], 20)
+    X = rng.normal(size=(60, 3)) + (y == "b")[:, None] + 2 * (y == "c")[:, None]
+    if which == "open_set":
+        est = OpenSetClassifier(LogisticRegression())
+    else:
+        est = TwoStepHierarchicalClassifier(
+            groups={"ab": ["a", "b"]},
+            coarse_estimator=LogisticRegression(),
+            fine_estimator=LogisticRegression(),
+        )
+    with sklearn.config_context(enable_metadata_routing=True):
+        pipe = make_pipeline(StandardScaler(), est).fit(X, y)
+        assert 0.0 < pipe.score(X, y) <= 1.0
+        scores = cross_val_score(pipe, X, y, cv=2, error_score="raise")
+    assert np.all(np.isfinite(scores))
+
+
+def test_novelty_threshold_with_repeated_training_samples():
+    """Duplicated samples (an object exported twice, count features) do not
+    make the novelty threshold 0, which rejected every sample not exactly
+    on a training one."""
+    from sklearn.linear_model import LogisticRegression
+
+    rng = np.random.default_rng(0)
+    X = np.r_[rng.normal(0, 1, (40, 2)), rng.normal(6, 1, (40, 2))]
+    y = np.array(["car"] * 40 + ["tree"] * 40)
+    once = OpenSetClassifier(LogisticRegression(), n_neighbors=1).fit(X, y)
+    twice = OpenSetClassifier(LogisticRegression(), n_neighbors=1)
+    twice.fit(np.r_[X, X], np.r_[y, y])
+    assert twice.novelty_threshold_ == pytest.approx(once.novelty_threshold_)
+    assert twice.novelty_threshold_ > 0
+    assert twice.predict(X[:5] + 1e-3).tolist() == ["car"] * 5
+    counts = rng.integers(0, 3, size=(200, 2)).astype(float)
+    clf = OpenSetClassifier(LogisticRegression())
+    clf.fit(counts, np.where(counts[:, 0] > 0, "a", "b"))
+    assert clf.novelty_threshold_ > 0
+    assert clf.predict([[1.0, 1.01]]).tolist() == ["a"]
+    # fewer than 3 distinct samples: no novelty rule, as for 2 samples
+    few = OpenSetClassifier(LogisticRegression()).fit(
+        [[0.0], [0.0], [1.0]] * 3, [0, 0, 1] * 3
+    )
+    assert few.novelty_threshold_ is None
+
+
+def test_uint64_classes_come_back_unchanged():
+    from sklearn.linear_model import LogisticRegression
+
+    X = np.random.RandomState(0).normal(size=(20, 3))
+    y = np.where(X[:, 0] > 0, 2**60 + 1, 2**60 + 3).astype(np.uint64)
+    clf = OpenSetClassifier(LogisticRegression()).fit(X, y)
+    pred = clf.predict(X)
+    assert set(pred.tolist()) <= {2**60 + 1, 2**60 + 3}  # float64 rounded them
+    assert np.array_equal(pred.astype(np.uint64), clf.estimator_.predict(X))

@@ -629,6 +629,14 @@ def test_convert_trusted_pickle(tmp_path, capsys):
     assert code == 1 and "nothing to convert" in out
     code, _, err = _cli(capsys, "convert", old, "-o", old, "--trust-pickle")
     assert code == 2 and "refusing to overwrite an input" in err
+    # -o may replace a model file, never another file (a scan named by mistake)
+    scan = tmp_path / "survey.laz"
+    scan.write_bytes(b"LASF" + bytes(400))
+    code, _, err = _cli(capsys, "convert", old, "-o", scan, "--trust-pickle")
+    assert code == 2 and "not a model file" in err
+    assert scan.read_bytes() == b"LASF" + bytes(400)
+    code, _, _ = _cli(capsys, "convert", old, "-o", new, "--trust-pickle")
+    assert code == 0
 
 
 def test_refuses_a_newer_skops(tmp_path, monkeypatch):

@@ -484,3 +484,16 @@ def test_negative_transfer_guard_shuffled_source_labels(source_weight):
         assert clf.source_weight_share_[len(clf.estimators_) - 1] < 0.2
     noise = np.std(np.array(f_to) - np.array(f_tr)) + 0.02
     assert np.mean(f_tr) >= np.mean(f_to) - noise, (f_tr, f_to)
+
+
+def test_one_class_fit_still_validates_input():
+    """Fitted on one class, predict_proba checks X like every method (a wrong
+    number of features was accepted) and decision_function is numeric for
+    sparse input (it was an object array)."""
+    X = np.random.RandomState(0).normal(size=(20, 3))
+    clf = MultiClassTrAdaBoostClassifier(n_estimators=3).fit(X, np.zeros(20, int))
+    np.testing.assert_array_equal(clf.predict_proba(X[:2]), np.ones((2, 1)))
+    with pytest.raises(ValueError, match="features"):
+        clf.predict_proba(X[:2, :2])
+    d = clf.decision_function(sp.csr_matrix(X[:2]))
+    assert d.dtype == np.float64 and d.shape == (2, 1)

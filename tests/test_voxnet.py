@@ -339,3 +339,19 @@ def test_uint8_grids_give_the_float32_results(objects):
     assert_array_equal(a.predict_proba(g8), b.predict_proba(g32))
     assert_array_equal(a.transform(g8), b.transform(g32))
     assert_array_equal(a.predict(g32), b.predict(g8))
+
+
+def test_classes_argument_in_any_order():
+    """``classes`` need not be sorted (it raised 'y contains labels not in
+    classes_' for ['tree', 'car', 'bike']); y is encoded by position in it."""
+    rng = np.random.default_rng(0)
+    X = (rng.random((12, 1, G, G, G)) > 0.8).astype(np.float32)
+    y = np.repeat(["car", "tree"], 6)
+    net = VoxNetFeaturizer(**FAST, classes=["tree", "car", "bike"]).fit(X, y)
+    assert list(net.classes_) == ["tree", "car", "bike"]
+    np.testing.assert_array_equal(
+        net._encode_y(np.array(["car", "bike", "tree"])), [1, 2, 0]
+    )
+    assert set(net.predict(X)) <= {"tree", "car", "bike"}
+    with pytest.raises(ValueError, match="not in classes_"):
+        VoxNetFeaturizer(**FAST, classes=["tree", "bike"]).fit(X, y)

@@ -326,6 +326,8 @@ def read_model_file(reader, path):
     :class:`CLIError`."""
     from .._persist import ModelFileError
 
+    if Path(path).is_dir():
+        raise CLIError(f"{path} is a folder; name a model file (e.g. model.mls)")
     try:
         return reader(path)
     except FileNotFoundError:
@@ -466,7 +468,7 @@ class Progress:
 
 # ----------------------------------------------------------------- outputs
 @contextmanager
-def output_files(outputs, inputs=None, *, folders=()):
+def output_files(outputs, inputs=None, *, folders=(), models=()):
     """Temporary paths for a command's outputs, moved into place together.
 
     Before any work, every output is checked against every input and the
@@ -487,6 +489,9 @@ def output_files(outputs, inputs=None, *, folders=()):
         Argument name -> input file or folder; ``None`` paths are skipped.
     folders : sequence of str
         Keys of ``outputs`` that are folders.
+    models : sequence of str
+        Keys of ``outputs`` that are model files (an existing file there
+        must be a model file, :func:`replaceable_file`).
 
     Raises
     ------
@@ -507,6 +512,8 @@ def output_files(outputs, inputs=None, *, folders=()):
             raise CLIError(f"{kind} {path} is a file; the output is a folder")
         if kind not in folders and path.is_dir():
             raise CLIError(f"{kind} {path} is a folder; name the output file")
+        if kind not in folders:
+            replaceable_file(path, kind, model=kind in models)
     try:
         with OutputGroup(inputs) as group:
             yield {
@@ -517,6 +524,42 @@ def output_files(outputs, inputs=None, *, folders=()):
         raise  # standard output closed (``| head``): not an output file's fault
     except OSError as exc:
         raise CLIError(f"cannot write the outputs: {exc}") from None
+
+
+def replaceable_file(path, kind, *, model=False):
+    """Refuse to replace an existing file that this package did not write.
+
+    A LAS/LAZ output may replace a scan written by sklearn_mls (its header's
+    generating software), not another (a survey named by mistake); a model
+    output may replace a model file only. Other files (tables) are
+    replaced.
+    """
+    path = Path(path)
+    if not path.is_file():
+        return
+    keep = "refusing to replace it (choose a new name, or remove it first)"
+    if model:
+        from .._persist import MAGIC
+
+        with open(path, "rb") as fh:
+            if fh.read(len(MAGIC)) != MAGIC:
+                raise CLIError(f"{kind} {path} exists and is not a model file; {keep}")
+        return
+    if path.suffix.lower() not in (".las", ".laz"):
+        return
+    try:
+        import laspy
+
+        with laspy.open(path) as reader:
+            software = reader.header.generating_software.strip("\0 ")
+    except Exception:  # noqa: BLE001 - any unreadable file is not ours
+        software = None
+    if software != "sklearn_mls":
+        what = f"written by {software!r}" if software else "not a LAS/LAZ scan"
+        raise CLIError(
+            f"{kind} {path} exists and is a file sklearn-mls did not write "
+            f"({what}); {keep}"
+        )
 
 
 def replaceable_folder(folder, kind, owned):

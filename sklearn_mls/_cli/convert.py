@@ -19,7 +19,7 @@ from .._persist import (
 )
 from ..utils._atomic import SameFileError, check_outputs
 from . import CLIError
-from ._common import add_file_command
+from ._common import add_file_command, replaceable_file
 
 
 def add_parser(sub):
@@ -48,6 +48,7 @@ def add_parser(sub):
 def run(args):
     try:
         check_outputs({"-o": args.output}, {"OLD": args.model})
+        replaceable_file(args.output, "-o", model=True)
         header = read_model_header(args.model)
     except FileNotFoundError:
         raise CLIError(f"no such model file: {args.model}") from None

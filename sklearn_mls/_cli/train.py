@@ -100,12 +100,12 @@ def run(args):
     if args.target is None:
         if args.unlabelled is not None or args.method != "auto":
             raise CLIError("--unlabelled and --method need --target")
-        with output_files({"-o": args.output}, inputs) as tmp:
+        with output_files({"-o": args.output}, inputs, models=("-o",)) as tmp:
             X, classes, elapsed = _train(args, tmp["-o"])
         what = f"{args.features} + {args.classifier}"
     else:
         inputs.update({"--target": args.target, "--unlabelled": args.unlabelled})
-        with output_files({"-o": args.output}, inputs) as tmp:
+        with output_files({"-o": args.output}, inputs, models=("-o",)) as tmp:
             X, classes, elapsed, method = _train_transfer(args, tmp["-o"])
         what = f"{args.features} + transfer ({method})"
     print(

@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.utils import Bunch
 
+from ..utils._atomic import partial_name
 from ..utils._spatial import morton_order
 from ._errors import PointCloudFileError
 from ._las_classes import (
@@ -470,9 +471,12 @@ class LasWriter:
     attributes. With ``like=`` an input file, the output keeps its point
     format, version, scales, offsets, GPS-time encoding and VLRs (CRS
     included); see :func:`carried_dimensions` for the attributes to copy.
-    Use it as a context manager: leaving the block closes the file, and an
-    exception inside the block deletes the partial file, so a half-written
-    scan never looks complete.
+    The points go to a temporary file beside ``path`` (``.<name>.mls-partial-
+    ...``), moved to ``path`` by :meth:`close`: a file already at ``path``
+    stays as it was until the new one is complete. Use it as a context
+    manager: leaving the block closes the file, and an exception inside the
+    block deletes the temporary, so a half-written scan never looks complete
+    and never replaces one.
 
     Parameters
     ----------
@@ -663,9 +667,12 @@ class LasWriter:
         if has_seg:
             extra.append(("segment_id", np.dtype(np.int32), "segment index (-1: none)"))
         for k, v in new.items():
-            dt = np.asarray(v).dtype
+            v = np.asarray(v)
+            dt = v.dtype
             if dt.kind not in "iuf":
                 raise ValueError(f"attributes[{k!r}] must be numeric, got {dt}.")
+            if v.ndim == 2:  # an array dimension: laspy's "3f4" form
+                dt = f"{v.shape[1]}{dt.kind}{dt.itemsize}"
             extra.append((k, dt, k[:31]))
         layout = self._layout
         header = layout.header(laspy, fields, extra, scale, offset)
@@ -708,9 +715,16 @@ class LasWriter:
 
     def _open(self):
         if self._writer is None:
-            self._writer = _laspy().open(
-                self.path, mode="w", header=self._header, do_compress=self.compressed
-            )
+            self._partial = os.fspath(partial_name(self.path))
+            try:
+                self._writer = _laspy().open(
+                    self._partial,
+                    mode="w",
+                    header=self._header,
+                    do_compress=self.compressed,
+                )
+            except OSError as exc:  # name the user's file, not the temporary
+                raise type(exc)(exc.errno, exc.strerror, self.path) from None
             # the writer's statistics, grown as laspy grows them, faster
             header = self._writer.header
             header.grow = partial(_grow_header, header)
@@ -770,9 +784,12 @@ class LasWriter:
             if k in attributes:
                 raise ValueError(f"attributes may not contain {k!r}; use the argument.")
         for k, v in attributes.items():
-            if np.shape(v) != (n,):
+            shape = np.shape(v)
+            # (n,), or (n, 2) / (n, 3) for an array dimension (LAS 1.4)
+            if shape[:1] != (n,) or not (len(shape) == 1 or shape[1:] in ((2,), (3,))):
                 raise ValueError(
-                    f"attributes[{k!r}] must have shape ({n},), got {np.shape(v)}."
+                    f"attributes[{k!r}] must have shape ({n},) (or ({n}, 2), "
+                    f"({n}, 3) for an array dimension), got {shape}."
                 )
         seg = None
         if segment_id is not None:
@@ -807,8 +824,14 @@ class LasWriter:
         if n == 0:
             return None
         rec = _laspy().ScaleAwarePointRecord.zeros(n, header=self._header)
-        values = {"classification": codes, "segment_id": seg, **fields, **extra}
-        _fill_record(rec, pts, values)
+        # a point with no return information is the one return of its pulse
+        # (LAS requires return numbers 1..15: 0 is out of the standard)
+        single = {"return_number": None, "number_of_returns": None}
+        for name in single:
+            if name not in fields:
+                single[name] = np.ones(n, np.uint8)
+        values = {"classification": codes, "segment_id": seg, **single, **fields}
+        _fill_record(rec, pts, {**values, **extra})
         return rec
 
     def _check_range(self, bounds):
@@ -833,8 +856,27 @@ class LasWriter:
             self._encode(np.zeros((0, 3)), None, None, None)
         self._open()
         if not getattr(self, "_closed", False):
-            self._writer.close()
+            try:
+                evlrs = self._writer.header.evlrs
+                if evlrs:  # the template's extended records, after the points
+                    self._writer.write_evlrs(evlrs)
+                self._writer.close()
+                os.replace(self._partial, self.path)
+            except BaseException:
+                self._discard()
+                raise
             self._closed = True
+
+    def _discard(self):
+        """Close and delete the temporary (the file at ``path`` is kept)."""
+        try:
+            if self._writer is not None and not getattr(self, "_closed", False):
+                self._closed = True
+                self._writer.close()
+        finally:
+            partial = getattr(self, "_partial", None)
+            if partial is not None and os.path.exists(partial):
+                os.remove(partial)
 
     def __enter__(self):
         return self
@@ -842,14 +884,8 @@ class LasWriter:
     def __exit__(self, exc_type, exc, tb):
         if exc_type is None:
             self.close()
-            return False
-        try:
-            if self._writer is not None:
-                self._writer.close()
-                self._closed = True
-        finally:
-            if os.path.exists(self.path):
-                os.remove(self.path)
+        else:
+            self._discard()
         return False
 
 
@@ -894,7 +930,10 @@ def write_las(
     attributes : dict of {str: array-like}, default=None
         Further per-point dimensions: standard LAS ones (intensity,
         return_number, gps_time, red/green/blue, ...) are written into their
-        field; other names become extra dimensions of the array's dtype.
+        field; other names become extra dimensions of the array's dtype
+        (shape ``(n, 2)`` or ``(n, 3)``: an array dimension). Without
+        ``return_number`` and ``number_of_returns`` each point is the single
+        return of its pulse (1 of 1), as LAS requires.
     scale : float or sequence of 3 floats, default=None
         Coordinate resolution in file units (points are stored quantised);
         default ``like``'s scales, else 0.001.

@@ -158,6 +158,12 @@ class LasLayout:
                 if type(vlr).__name__ not in _REBUILT_VLRS:
                     header.vlrs.append(vlr)
             _carry_no_data(tmpl, header)
+            if tmpl.evlrs and header.version.minor >= 4:
+                from laspy.vlrs.vlrlist import VLRList
+
+                # extended records (a CRS, waveform or vendor data) after the
+                # points; LAS before 1.4 has none
+                header.evlrs = VLRList(tmpl.evlrs)
         return header
 
     @staticmethod
@@ -169,7 +175,8 @@ class LasLayout:
 
     @staticmethod
     def has_wkt(header):
-        return any(type(v).__name__ == "WktCoordinateSystemVlr" for v in header.vlrs)
+        records = [*header.vlrs, *(header.evlrs or [])]
+        return any(type(v).__name__ == "WktCoordinateSystemVlr" for v in records)
 
     def template_wkt(self):
         """The template's CRS as WKT when it has GeoTIFF keys only (pyproj)."""
@@ -181,13 +188,19 @@ class LasLayout:
 
     @staticmethod
     def drop_crs(header):
-        keep = [
-            v
-            for v in header.vlrs
-            if not (v.user_id == "LASF_Projection" and int(v.record_id) in _CRS_RECORDS)
-        ]
-        header.vlrs.clear()
-        header.vlrs.extend(keep)
+        """Remove the CRS records of ``header`` (VLRs and EVLRs)."""
+        for records in (header.vlrs, header.evlrs):
+            if not records:
+                continue
+            keep = [
+                v
+                for v in records
+                if not (
+                    v.user_id == "LASF_Projection" and int(v.record_id) in _CRS_RECORDS
+                )
+            ]
+            records.clear()
+            records.extend(keep)
 
     @staticmethod
     def drop_records(header, user_id, record_id):

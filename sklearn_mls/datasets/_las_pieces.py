@@ -33,7 +33,7 @@ from copy import deepcopy
 
 import numpy as np
 
-from ..utils._atomic import commit_or_abort
+from ..utils._atomic import commit_or_abort, partial_name
 from ._io import _laspy
 from ._las_records import grow_header
 
@@ -294,7 +294,10 @@ class LasPieces:
                 raise RuntimeError(f"lazrs makes chunks of {vlr.chunk_size()}")
             laz_vlr = vlr.record_data()
             header.vlrs.append(LasZipVlr(laz_vlr))
-        self._fh = open(writer.path, "wb")
+        # a temporary beside the output, moved to it when complete: a file
+        # already there stays as it was if anything fails
+        self._partial = os.fspath(partial_name(writer.path))
+        self._fh = open(self._partial, "wb")
         try:
             header.write_to(self._fh)
             data_offset = self._fh.tell()
@@ -305,7 +308,7 @@ class LasPieces:
             self._discard()
             raise
         self._header, self._table = header, []
-        path = os.path.abspath(writer.path)  # the same on every worker
+        path = os.path.abspath(self._partial)  # the same on every worker
         self.plan = _Plan(
             writer, self.chunk_size, header.copy(), path, data_offset, laz_vlr
         )
@@ -345,19 +348,25 @@ class LasPieces:
             lazrs.write_chunk_table(fh, table, vlr)
             fh.seek(self.plan.data_offset)
             fh.write(table_at.to_bytes(8, "little", signed=True))
+        if header.evlrs:  # after the points (and the chunk table), as laspy
+            fh.seek(0, os.SEEK_END)
+            header.number_of_evlrs = len(header.evlrs)
+            header.start_of_first_evlr = fh.tell()
+            header.evlrs.write_to(fh, as_extended=True)
         if header.point_count == 0:
             header.maxs = [0.0, 0.0, 0.0]
             header.mins = [0.0, 0.0, 0.0]
         fh.seek(0)
         header.write_to(fh, ensure_same_size=True)
         fh.close()
+        os.replace(self._partial, self.writer.path)
 
     def _discard(self):
         try:
             self._fh.close()
         finally:
-            if os.path.exists(self.writer.path):
-                os.remove(self.writer.path)
+            if os.path.exists(self._partial):
+                os.remove(self._partial)
 
     def __exit__(self, exc_type, exc, tb):
         return commit_or_abort(exc_type, self._finish, self._discard)

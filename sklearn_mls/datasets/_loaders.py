@@ -258,7 +258,7 @@ def _result(arrays, labels, filenames, attributes, descr, return_X_y, **extra):
 def _read_mapping(mapping_file):
     mapping_file = os.fspath(mapping_file)
     try:
-        with open(mapping_file, newline="", encoding="utf-8") as fh:
+        with open(mapping_file, newline="", encoding="utf-8-sig") as fh:
             sample = fh.read(4096)
             fh.seek(0)
             try:
@@ -618,7 +618,7 @@ LIDARNET_SCALE = 0.2
 
 def _first_line(path):
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             for line in fh:
                 if line.strip():
                     return line.strip()

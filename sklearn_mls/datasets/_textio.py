@@ -129,7 +129,7 @@ def read_xyz(
             comments=comments or None,
             dtype=np.float64,
             ndmin=2,
-            encoding="utf-8",
+            encoding="utf-8-sig",
         )
     except (ValueError, UnicodeDecodeError, IndexError) as exc:
         raise PointCloudFileError(path, f"unparsable point rows ({exc})") from exc
@@ -170,7 +170,7 @@ def _read_head(path, comments, n_lines=12):
     """The first non-comment lines of a text file and the lines before them."""
     head, skip = [], 0
     try:
-        with open(path, encoding="utf-8") as fh:
+        with open(path, encoding="utf-8-sig") as fh:
             for line in fh:
                 s = line.strip()
                 if not head and (not s or (comments and s.startswith(comments))):

@@ -373,15 +373,17 @@ class VoxNetFeaturizer(
         return src
 
     def _encode_y(self, y):
-        classes = self.classes_
-        idx = np.searchsorted(classes, y)
-        idx = np.clip(idx, 0, len(classes) - 1)
-        bad = classes[idx] != y
+        """Positions of ``y`` in :attr:`classes_`, in the order given (a
+        ``classes`` argument need not be sorted)."""
+        classes = np.asarray(self.classes_)
+        order = np.argsort(classes, kind="stable")
+        pos = np.clip(np.searchsorted(classes[order], y), 0, len(classes) - 1)
+        bad = classes[order][pos] != y
         if np.any(bad):
             raise ValueError(
                 f"y contains labels not in classes_: {np.unique(y[bad])[:5]!r}."
             )
-        return idx.astype(np.int64)
+        return order[pos].astype(np.int64)
 
     def initialize(self):
         """skorch's ``initialize``; the next training call re-reads the data
