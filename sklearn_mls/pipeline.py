@@ -326,8 +326,8 @@ def make_transfer_classifier(
     random_state : int, RandomState instance or None, default=0
     n_jobs : int, default=None
     n_words, epochs, device
-        As in :func:`make_segment_classifier` (``epochs`` and ``device`` are
-        CDAN's for ``"cdan"``).
+        As in :func:`make_segment_classifier`: VoxNet's with ``features=
+        "voxnet"``, CDAN's for ``"cdan"``.
 
     Returns
     -------
@@ -367,7 +367,12 @@ def make_transfer_classifier(
             CDANClassifier(max_epochs=epochs, random_state=random_state, device=device),
         )
     steps = make_feature_steps(
-        features, random_state=random_state, n_jobs=n_jobs, n_words=n_words
+        features,
+        random_state=random_state,
+        n_jobs=n_jobs,
+        n_words=n_words,
+        epochs=epochs,
+        device=device,
     )
     if method == "tradaboost":
         from ._tradaboost import MultiClassTrAdaBoostClassifier

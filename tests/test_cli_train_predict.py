@@ -425,6 +425,47 @@ def test_train_object_folder_frame_auto_and_forced(tmp_path, capsys):
     assert "--unit must be a finite number" in capsys.readouterr().err
 
 
+def test_labels_map_inside_a_lidarnet_folder(tmp_path):
+    """--labels MAP.csv kept inside DATA: the frame is detected from the
+    files the map lists (the map itself read as 'an ordinary object file'
+    mixed the frames and stopped the command)."""
+    X, y = make_street_objects(
+        3, classes=["car", "pole"], sensor="hdl64e", random_state=2
+    )
+    root = tmp_path / "flat"
+    _write_lidarnet_like(root, X, y)
+    rows = ["file,label"] + [f"{p.parent.name}/{p.name},{p.parent.name}"
+                             for p in sorted(root.rglob("*.csv"))]  # fmt: skip
+    (root / "labels.csv").write_text("\n".join(rows) + "\n")
+    np.savetxt(root / "notes.xyz", X[0][:, :3])  # not in the map: not read
+    out = tmp_path / "m.mls"
+    argv = ["train", str(root), "--labels", str(root / "labels.csv"), "-o", str(out)]
+    assert main([*argv, "--features", "shape", "-q"]) == 0
+    meta = _persist.read_model_header(out)["metadata"]
+    assert meta["layout"] == "lidarnet" and meta["unit"] == 0.2
+
+
+def test_evaluate_confusion_has_the_unknown_column(tmp_path, capsys):
+    """An object the open-set model calls unknown stays in the confusion
+    matrix (its row summed to one less than its support)."""
+    X, y = make_street_objects(
+        8, classes=["car", "pole", "tree"], sensor="hdl64e", random_state=0
+    )
+    root = tmp_path / "objs"
+    for i, (seg, label) in enumerate(zip(X, y)):
+        (root / label).mkdir(parents=True, exist_ok=True)
+        np.save(root / label / f"{label}{i}.npy", seg[:, :3])
+    np.save(root / "car" / "huge.npy", X[0][:, :3] * 30)  # far from everything
+    argv = ["evaluate", str(root), "--features", "shape", "--n-splits", "3", "-q"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    matrix = out.split("confusion matrix")[1].splitlines()
+    header = next(line for line in matrix if line.startswith("true"))
+    assert header.split()[-1] == "unknown"
+    car = next(line for line in matrix if line.startswith("car"))
+    assert sum(int(v) for v in car.split()[1:]) == 9  # every car, unknown too
+
+
 @pytest.mark.slow
 def test_train_pfh_bag_of_features(files, tmp_path):
     # the thesis' path (PFH + BoF) from a flat folder plus a file,label map
@@ -621,8 +662,10 @@ def test_user_errors_exit_2(files, tmp_path, capsys, monkeypatch):
         == 2
     )
     assert "no such model file" in capsys.readouterr().err
-    for cmd in (["info", str(tmp_path)], ["predict", str(files["scan"]), "--model",
-                str(tmp_path), "-o", str(tmp_path / "o.las")]):  # fmt: skip
+    folder = tmp_path / "models"
+    folder.mkdir()
+    for cmd in (["info", str(folder)], ["predict", str(files["scan"]), "--model",
+                str(folder), "-o", str(tmp_path / "o.las")]):  # fmt: skip
         assert main(cmd) == 2
         err = capsys.readouterr().err.strip()
         assert "is a folder; name a model file" in err and "Errno" not in err

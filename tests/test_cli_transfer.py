@@ -106,7 +106,23 @@ def test_train_unlabelled_scan_is_segmented(folders, tmp_path):
         (["--unlabelled", "x"], "need --target"),
         (["--target", "{root}/missing"], "no such file or folder"),
         (["--target", "{root}/target", "-o", "{root}/target/m.mls"], "input"),
-    ],
+        # options the transfer model does not use (they were ignored)
+        (["--target", "{root}/target", "--classifier", "et"], "--classifier: not used"),
+        (["--target", "{root}/target", "--no-open-set"], "--no-open-set: not used"),
+        (
+            [
+                "--target",
+                "{root}/target",
+                "--classifier",
+                "two-step",
+                "--groups",
+                "a=car,tree",
+            ],
+            "--classifier --groups: not used",
+        ),
+        (["--target", "{root}/target", "--method", "self-training"], "--unlabelled"),
+        (["--groups", "a=car,tree"], "--groups: for --classifier two-step only"),
+    ],  # fmt: skip
 )
 def test_train_transfer_refusals(folders, tmp_path, capsys, extra, match):
     extra = [e.format(root=folders) for e in extra]
@@ -128,3 +144,36 @@ def test_evaluate_source_target_scores_the_target_only(folders, capsys):
     both = [*args, "--source", str(folders / "source")]
     assert main(both) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_transfer_voxnet_features_take_epochs_and_device():
+    """--epochs and --device reach VoxNet in a transfer model too (it always
+    trained 8 epochs on the CPU)."""
+    from sklearn_mls.pipeline import make_transfer_classifier
+
+    model = make_transfer_classifier("pooled", "voxnet", epochs=3)
+    net = next(s for _, s in model.steps if hasattr(s, "max_epochs"))
+    assert net.max_epochs == 3
+    import torch
+
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA"):
+            make_transfer_classifier("pooled", "voxnet", device="cuda:7")
+
+
+def test_evaluate_scores_the_model_train_fits_and_shows_every_prediction(
+    folders, capsys
+):
+    """evaluate --method tradaboost cross-validates what train fits (200
+    rounds, not 50); --n-estimators and --method need a transfer run; the
+    confusion matrix has a row and a column for every predicted label."""
+    args = ["evaluate", str(folders / "source"), "--target", str(folders / "target")]
+    assert main([*args, "--method", "tradaboost", "--n-splits", "2", "-q",
+                 "--features", "shape"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "multiclass TrAdaBoost (200 rounds)" in out
+    assert main([*args, "--method", "pooled", "--n-estimators", "5", "-q"]) == 2
+    assert "--n-estimators: for --method tradaboost only" in capsys.readouterr().err
+    plain = ["evaluate", str(folders / "target"), "--n-estimators", "5", "-q"]
+    assert main(plain) == 2
+    assert "for a transfer evaluation only" in capsys.readouterr().err

@@ -267,7 +267,9 @@ def test_las_writer_errors(tmp_path):
     with pytest.raises(RuntimeError, match="stop"), LasWriter(p) as w:
         w.write(np.zeros((2, 3)))
         raise RuntimeError("stop")
-    assert not p.exists()  # no half-written file left behind
+    # no half-written file left behind: the complete one before stays
+    assert read_las(p).attributes["classification"].tolist() == [64, 64]
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["w.las"]
     with LasWriter(tmp_path / "empty.laz"):
         pass
     assert read_las(tmp_path / "empty.laz").points.shape == (0, 3)

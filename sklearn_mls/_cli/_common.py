@@ -433,6 +433,45 @@ def add_training_args(p):
     # what only a scan input uses: refused when every input is a folder
     dests = [*SEGMENTATION_OPTIONS, "min_purity"]
     p.set_defaults(scan_only={d: p.get_default(d) for d in dests})
+    p.set_defaults(option_defaults={d: p.get_default(d) for d in _OPTION_FLAGS})
+
+
+#: dest -> the option as typed, for the options some modes do not use
+_OPTION_FLAGS = {
+    "classifier": "--classifier",
+    "groups": "--groups",
+    "open_set": "--no-open-set",
+    "labels": "--labels",
+}
+
+
+def options_given(args, dests):
+    """The options among ``dests`` given with another value than their
+    default (as typed: ``--no-open-set``)."""
+    defaults = getattr(args, "option_defaults", {})
+    return [
+        _OPTION_FLAGS[d]
+        for d in dests
+        if d in defaults and getattr(args, d, defaults[d]) != defaults[d]
+    ]
+
+
+def refuse_unused_options(args, transfer):
+    """Refuse the model options that a run does not use: ``--groups`` without
+    the two-step classifier; ``--classifier``, ``--groups`` and
+    ``--no-open-set`` in a transfer run (its classifier is the transfer
+    model's own: an open-set random forest under the chosen method)."""
+    if transfer:
+        given = options_given(args, ("classifier", "groups", "open_set"))
+        if given:
+            raise CLIError(
+                f"{' '.join(given)}: not used in a transfer run (the transfer "
+                "model has its own classifier: an open-set random forest)"
+            )
+    elif getattr(args, "classifier", None) != "two-step" and options_given(
+        args, ("groups",)
+    ):
+        raise CLIError("--groups: for --classifier two-step only")
 
 
 # ---------------------------------------------------------------- progress
@@ -692,7 +731,7 @@ def read_object_folder(path, args, progress, label_from="parent"):
     layout = "generic"
     if up_axis in (None, "auto") or unit is None:
         try:
-            frame = detect_object_frame(path)
+            frame = detect_object_frame(path, label_from=label_from)
         except ValueError as exc:
             raise CLIError(str(exc)) from None
         layout = frame.layout
@@ -731,6 +770,11 @@ def load_labelled(path, args, progress, n_jobs=None):
     path = Path(path)
     if not path.exists():
         raise CLIError(f"no such file or folder: {path}")
+    if not path.is_dir() and getattr(args, "labels", None):
+        raise CLIError(
+            f"--labels: for an object folder only ({path} is a scan: its "
+            "points' classes label it)"
+        )
     if path.is_dir():
         label_from = "parent"
         if getattr(args, "labels", None):

@@ -29,6 +29,7 @@ from ._common import (
     load_labelled,
     output_files,
     refuse_scan_options_for_folders,
+    refuse_unused_options,
 )
 
 
@@ -71,8 +72,9 @@ def add_parser(sub):
     p.add_argument(
         "--n-estimators",
         type=int,
-        default=50,
-        help="TrAdaBoost boosting rounds (with --source)",
+        default=None,
+        help="TrAdaBoost boosting rounds (with --method tradaboost; default: "
+        "those of the model train fits, 200)",
     )
     p.add_argument(
         "-o",
@@ -127,6 +129,23 @@ def run(args):
             **{**vars(args), "data": args.target, "source": args.data, "target": None}
         )
     refuse_scan_options_for_folders(args, {"DATA": args.data, "--source": args.source})
+    refuse_unused_options(args, transfer=args.source is not None)
+    if args.source is None:
+        given = [
+            opt
+            for opt, used in (
+                ("--method", args.method != "auto"),
+                ("--n-estimators", args.n_estimators is not None),
+            )
+            if used
+        ]
+        if given:
+            raise CLIError(
+                f"{' '.join(given)}: for a transfer evaluation only (--source "
+                "SOURCE or --target TARGET)"
+            )
+    elif args.n_estimators is not None and args.method != "tradaboost":
+        raise CLIError("--n-estimators: for --method tradaboost only")
     inputs = {"DATA": args.data, "--source": args.source, "--labels": args.labels}
     with output_files({"-o": args.output}, inputs) as tmp:
         return _evaluate(args, tmp.get("-o"))
@@ -151,7 +170,6 @@ def _evaluate(args, tmp_output):
     if n_splits < args.n_splits:
         prog.say(f"      smallest class has {counts.min()} samples: {n_splits} folds")
     if transfer:
-        from .. import MultiClassTrAdaBoostClassifier
         from ..model_selection import StratifiedTargetKFold
 
         prog.step(f"reading labelled source data {args.source}")
@@ -175,11 +193,13 @@ def _evaluate(args, tmp_output):
         y = np.concatenate([ys, yt])
         sd = np.r_[np.ones(len(ys), np.int64), -np.ones(len(yt), np.int64)]
         if args.method == "tradaboost":
-            final = MultiClassTrAdaBoostClassifier(
-                n_estimators=args.n_estimators, random_state=args.random_state
-            )
-            model = build_model(args, classes, final=final)
-            what = f"multiclass TrAdaBoost ({args.n_estimators} rounds)"
+            model = build_transfer_model(args)
+            if args.n_estimators is not None:
+                model.set_params(
+                    **{f"{model.steps[-1][0]}__n_estimators": args.n_estimators}
+                )
+            rounds = model.steps[-1][1].n_estimators
+            what = f"multiclass TrAdaBoost ({rounds} rounds)"
         else:
             model = build_transfer_model(args)
             what = f"transfer method {args.method}"
@@ -231,22 +251,24 @@ def _evaluate(args, tmp_output):
                 cv=cv,
                 params=params,
                 split_params=split_params,
-                labels=classes,
                 verbose=0,
             )
     except ValueError as exc:
         raise CLIError(f"evaluation failed: {exc}") from None
     prog.done()
     prog.step("report")
-    print(_report_text(rep, y, classes, "text", title))
+    # the tested classes and whatever was predicted (an 'unknown', a class of
+    # the source only): every tested segment is in the confusion matrix
+    labels = rep.report.labels
+    print(_report_text(rep, y, labels, "text", title))
     if args.output is not None:
         path = Path(args.output)
         if path.suffix.lower() == ".csv":
             text = rep.report.to_string("csv")
         elif path.suffix.lower() == ".md":
-            text = _report_text(rep, y, classes, "markdown", title)
+            text = _report_text(rep, y, labels, "markdown", title)
         else:
-            text = _report_text(rep, y, classes, "text", title)
+            text = _report_text(rep, y, labels, "text", title)
         Path(tmp_output).write_text(text, encoding="utf-8", errors="surrogateescape")
         prog.say(f"      report written to {path}")
     prog.done(f" (total {prog.elapsed:.1f} s)")

@@ -34,6 +34,7 @@ from ._common import (
     load_unlabelled,
     output_files,
     refuse_scan_options_for_folders,
+    refuse_unused_options,
 )
 
 
@@ -96,6 +97,12 @@ def run(args):
         args,
         {"DATA": args.data, "--target": args.target, "--unlabelled": args.unlabelled},
     )
+    refuse_unused_options(args, transfer=args.target is not None)
+    if args.method == "self-training" and args.unlabelled is None:
+        raise CLIError(
+            "--method self-training learns from unlabelled target data: give "
+            "--unlabelled SCAN_OR_FOLDER"
+        )
     inputs = {"DATA": args.data, "--labels": args.labels}
     if args.target is None:
         if args.unlabelled is not None or args.method != "auto":

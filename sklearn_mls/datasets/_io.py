@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.utils import Bunch
 
-from ..utils._atomic import partial_name
+from ..utils._atomic import final_name, partial_name
 from ..utils._spatial import morton_order
 from ._errors import PointCloudFileError
 from ._las_classes import (
@@ -463,6 +463,16 @@ _RGB = ("red", "green", "blue")
 _RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
 
 
+def _temporary_for(path):
+    """The file a writer of ``path`` writes first: a new temporary beside it,
+    or ``path`` itself when it is one already (the temporary of a
+    command's output group, moved into place by the group)."""
+    path = os.fspath(path)
+    if os.fspath(final_name(path)) != path:
+        return path
+    return os.fspath(partial_name(path))
+
+
 class LasWriter:
     """Write a LAS/LAZ file chunk by chunk (scans larger than memory).
 
@@ -715,7 +725,7 @@ class LasWriter:
 
     def _open(self):
         if self._writer is None:
-            self._partial = os.fspath(partial_name(self.path))
+            self._partial = _temporary_for(self.path)
             try:
                 self._writer = _laspy().open(
                     self._partial,
@@ -861,7 +871,8 @@ class LasWriter:
                 if evlrs:  # the template's extended records, after the points
                     self._writer.write_evlrs(evlrs)
                 self._writer.close()
-                os.replace(self._partial, self.path)
+                if self._partial != self.path:
+                    os.replace(self._partial, self.path)
             except BaseException:
                 self._discard()
                 raise

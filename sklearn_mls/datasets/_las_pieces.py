@@ -33,8 +33,8 @@ from copy import deepcopy
 
 import numpy as np
 
-from ..utils._atomic import commit_or_abort, partial_name
-from ._io import _laspy
+from ..utils._atomic import commit_or_abort
+from ._io import _laspy, _temporary_for
 from ._las_records import grow_header
 
 __all__ = ["LasPieces", "encode_piece", "piece_ranges", "piece_reads"]
@@ -296,7 +296,7 @@ class LasPieces:
             header.vlrs.append(LasZipVlr(laz_vlr))
         # a temporary beside the output, moved to it when complete: a file
         # already there stays as it was if anything fails
-        self._partial = os.fspath(partial_name(writer.path))
+        self._partial = _temporary_for(writer.path)
         self._fh = open(self._partial, "wb")
         try:
             header.write_to(self._fh)
@@ -359,7 +359,8 @@ class LasPieces:
         fh.seek(0)
         header.write_to(fh, ensure_same_size=True)
         fh.close()
-        os.replace(self._partial, self.writer.path)
+        if self._partial != self.writer.path:
+            os.replace(self._partial, self.writer.path)
 
     def _discard(self):
         try:

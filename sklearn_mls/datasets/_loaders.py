@@ -632,7 +632,7 @@ def _is_lidarnet_file(path):
     return tuple(cols) == LIDARNET_COLUMNS
 
 
-def detect_object_frame(path, *, max_files=None):
+def detect_object_frame(path, *, max_files=None, label_from=None):
     """Guess the vertical axis and unit of object files from their layout.
 
     Known layouts: the LiDARNet v1 CSV (header :data:`LIDARNET_COLUMNS`,
@@ -651,6 +651,11 @@ def detect_object_frame(path, *, max_files=None):
         Object files of a folder that are looked at (in natural order; the
         first line of each text file is read); ``None`` looks at all. The
         folder is LiDARNet when all those files are LiDARNet CSVs.
+    label_from : str, dict, path-like or callable, default=None
+        As for :func:`load_object_folder`: only the files it would read are
+        looked at (a mapping's files, not the mapping file itself nor the
+        files it does not list; with ``"parent"`` not the files lying
+        directly in the folder). ``None`` looks at every object file.
 
     Returns
     -------
@@ -692,6 +697,8 @@ def detect_object_frame(path, *, max_files=None):
             ),
             key=lambda q: _natural_key(q.relative_to(p).as_posix()),
         )
+        if label_from is not None:
+            files = _files_to_read(p, files, label_from)
         if max_files is not None:
             files = files[: max(1, int(max_files))]
     elif p.is_file():
@@ -712,6 +719,28 @@ def detect_object_frame(path, *, max_files=None):
             )
     layout, up_axis, scale = frames[0]
     return Bunch(layout=layout, up_axis=up_axis, scale=scale)
+
+
+def _files_to_read(root, files, label_from):
+    """The ``files`` under ``root`` that ``load_object_folder(root,
+    label_from=label_from)`` reads, in their order (all of them when the
+    labels are not usable: the loader names the problem)."""
+    try:
+        label_fn, mapping_file = _label_fn(label_from, root, None)
+    except (ValueError, OSError):
+        return files
+    if mapping_file is not None:
+        files = [q for q in files if q.resolve() != Path(mapping_file).resolve()]
+    if isinstance(label_fn, dict):
+        rel = {q: q.relative_to(root).as_posix() for q in files}
+        try:
+            listed = set(_mapped_files(label_fn, files, rel, root, mapping_file)[0])
+        except (ValueError, OSError):
+            return files
+        return [q for q in files if q in listed]
+    if isinstance(label_from, str) and label_from == "parent":
+        return [q for q in files if q.parent != root]
+    return files
 
 
 def _frame_of(path):

@@ -116,7 +116,10 @@ def cross_val_report(
     split_params : dict, default=None
         Passed to ``cv.split`` (e.g. ``sample_domain``).
     labels : array-like, default=None
-        Classes to report.
+        Classes to report, in order (the confusion matrix has these rows and
+        columns only). ``None``: the classes of the tested samples and every
+        predicted label, so that an open-set model's ``unknown`` and a class
+        only the training folds hold have their row and column.
     n_jobs : int, default=None
         Folds in parallel through joblib.
     verbose : int, default=0
@@ -149,18 +152,32 @@ def cross_val_report(
         delayed(_fit_predict)(estimator, X, y, train, test, params)
         for train, test in progress(splits, verbose=verbose, desc="folds", unit="fold")
     )
-    if labels is None:
-        labels = np.unique(y)
     y_pred = np.empty(len(y), dtype=object)
     test_mask = np.zeros(len(y), dtype=bool)
-    folds = []
     for (_, test), pred in zip(splits, preds):
-        folds.append(classification_report(y[test], pred, labels=labels))
         y_pred[test] = pred
         test_mask[test] = True
     # the predictions keep their own type: cast to ``y``'s, a '<U4' of
     # "car" / "pole" would cut "unknown" to "unkn"
-    pooled = classification_report(
-        y[test_mask], np.asarray(list(y_pred[test_mask])), labels=labels
-    )
+    pooled_pred = np.asarray(list(y_pred[test_mask]))
+    if labels is None:
+        labels = _tested_labels(y[test_mask], pooled_pred, y)
+    folds = [
+        classification_report(y[test], pred, labels=labels)
+        for (_, test), pred in zip(splits, preds)
+    ]
+    pooled = classification_report(y[test_mask], pooled_pred, labels=labels)
     return CrossValReport(folds, pooled, y_pred, test_mask)
+
+
+def _tested_labels(y_true, y_pred, y):
+    """The classes of the tested samples and every predicted label (an
+    ``unknown`` of an open-set model, a class only the training folds
+    have), sorted; the classes of ``y`` when the two kinds do not sort
+    together (numbers and strings)."""
+    from sklearn.utils.multiclass import unique_labels
+
+    try:
+        return unique_labels(y_true, y_pred)
+    except (TypeError, ValueError):
+        return np.unique(y)
