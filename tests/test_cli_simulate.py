@@ -17,6 +17,9 @@ def test_simulate_scene_writes_classified_las(tmp_path, capsys):
     assert (codes == 2).any() or (codes == 11).any(), "ground/road classes missing"
     assert (seg >= 0).any() and (seg == -1).any()
     assert "points" in capsys.readouterr().out
+    # the pulses' intensity and time are written too (they were all 0)
+    pulses = read_las(out, attributes=["intensity", "gps_time"]).attributes
+    assert pulses["intensity"].min() > 0 and np.ptp(pulses["gps_time"]) > 0
 
 
 def test_simulate_objects_folder_is_loadable(tmp_path):
@@ -34,7 +37,15 @@ def test_simulate_objects_folder_is_loadable(tmp_path):
         (["scene", "-o", "x.txt"], "las or .laz"),
         (["objects", "-o", "o", "--classes", "unicorn"], "unicorn"),
         (["objects", "-o", "o", "--n-per-class", "0"], "at least 1"),
-    ],
+        (
+            ["objects", "-o", "o", "--classes", "car", "--n-other", "3"],
+            "--n-other: the classes (car) have no 'other'",
+        ),
+        (
+            ["objects", "-o", "o", "--classes", "car,other", "--no-clutter"],
+            "without --no-clutter",
+        ),
+    ],  # fmt: skip
 )
 def test_simulate_user_errors(tmp_path, capsys, monkeypatch, args, match):
     monkeypatch.chdir(tmp_path)

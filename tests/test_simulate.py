@@ -137,6 +137,10 @@ def test_attributes_and_metadata():
         (dict(attributes=("colour",)), "unknown attribute"),
         (dict(distance=(5, 1)), "distance"),
         (dict(distance=(5, float("inf"))), "distance must be finite"),
+        (dict(distance=5), "distance must be finite"),
+        (dict(distance=(200, 300)), "beyond the range"),
+        (dict(occlusion=True), "occlusion"),
+        (dict(attributes=("range", "range")), "more than once"),
         (dict(random_state=-3), "random_state"),
     ],
 )
@@ -154,6 +158,12 @@ def test_invalid_scene_arguments():
         make_street_scene(length=5, sensor="nope")
     with pytest.raises(ValueError, match="road_width"):
         make_street_scene(length=5, road_width=1.0)
+    # too narrow for a lane between the parking strips (the scanner drove
+    # through the parked vehicles at 6 m)
+    with pytest.raises(ValueError, match="road_width must be a finite number >= 7.5"):
+        make_street_scene(length=5, road_width=6.0)
+    with pytest.raises(ValueError, match="pedestrians"):
+        make_street_scene(length=5, pedestrians=True)
     # NaN, inf and negative values are named, not an empty scene
     for kw in [
         dict(margin=-5.0),
@@ -164,6 +174,18 @@ def test_invalid_scene_arguments():
     ]:
         with pytest.raises(ValueError, match=f"{next(iter(kw))} must be a finite"):
             make_street_scene(length=5, **kw)
+
+
+def test_the_narrowest_road_leaves_the_drive_clear():
+    """At the least road width the sensor's path keeps clear of the parked
+    vehicles on both sides, in the right-hand lane (y < 0)."""
+    scene = make_street_scene(length=60.0, road_width=7.5, random_state=0)
+    lane = float(scene.trajectory.y.iloc[0])
+    assert lane < 0
+    along = scene.sensor.speed * scene.time
+    near = np.hypot(scene.points[:, 0] - along, scene.points[:, 1] - lane) < 1.0
+    vehicles = np.isin(scene.labels, ["car", "van", "truck", "bus", "ute", "4wd"])
+    assert vehicles.any() and not (near & vehicles).any()
 
 
 def test_sensor_profiles():

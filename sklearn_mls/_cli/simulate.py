@@ -149,7 +149,11 @@ def _scene(args, progress):
     progress.step(f"writing {out}")
     with output_files({"-o": out}) as tmp:
         labels = np.asarray(scene.labels, dtype=str)
-        write_las(tmp["-o"], scene.points, labels, scene.instance)
+        pulses = {
+            "intensity": np.rint(scene.intensity).astype(np.uint16),
+            "gps_time": scene.time,  # seconds of the drive
+        }
+        write_las(tmp["-o"], scene.points, labels, scene.instance, attributes=pulses)
     progress.done()
     print(f"{out}: {len(scene.points):,} points, {len(scene.objects)} objects")
 
@@ -162,11 +166,21 @@ def _objects(args, progress):
         None if args.classes is None else [c.strip() for c in args.classes.split(",")]
     )
     sensor = args.sensor or "hdl64e"
+    if classes is not None and OTHER in classes and not args.clutter:
+        raise CLIError(
+            f"--classes {OTHER}: the background clutter is drawn only without "
+            "--no-clutter"
+        )
     if classes is None:
         classes = list(CLASSES) + ([OTHER] if args.clutter else [])
     counts = {c: args.n_per_class for c in classes}
     if OTHER in counts:
         counts[OTHER] = 5 * args.n_per_class if args.n_other is None else args.n_other
+    elif args.n_other is not None:
+        raise CLIError(
+            f"--n-other: the classes ({', '.join(classes)}) have no {OTHER!r}"
+            + ("" if args.clutter else " (--no-clutter leaves it out)")
+        )
     progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
     X, y = _simulate(make_street_objects, args, counts, sensor=sensor)
     progress.done(f": {len(X)} objects, {X.n_points:,} points")

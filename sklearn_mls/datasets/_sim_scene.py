@@ -383,11 +383,15 @@ def _scene_sensor(
         prof = get_sensor(prof, speed=float(speed))
     check_flag("clutter", clutter)
     _finite("object_density", object_density, 0.0)
-    for name, val, lo in zip(("road_width", "sidewalk_width"), widths, (6.0, 0.5)):
+    # a lane and a strip of parked vehicles (up to a bus's 2.5 m) on each
+    # side: narrower, the sensor would drive through the parked vehicles
+    for name, val, lo in zip(("road_width", "sidewalk_width"), widths, (7.5, 0.5)):
         if val is not None:
             _finite(name, val, lo, unit=" m")
     if pedestrians is not None and (
-        not isinstance(pedestrians, numbers.Integral) or pedestrians < 0
+        isinstance(pedestrians, bool)
+        or not isinstance(pedestrians, numbers.Integral)
+        or pedestrians < 0
     ):
         raise ValueError(f"pedestrians must be an int >= 0, got {pedestrians!r}.")
     return prof
@@ -599,7 +603,8 @@ def make_street_scene(
         Seed; equal seeds give identical scenes.
     road_width, sidewalk_width : float, default=None
         ``None`` draws 8-11 m (two lanes plus a parking strip on each side;
-        at least 6 m) and 2-4 m.
+        at least 7.5 m, where one lane between the two parking strips is
+        left) and 2-4 m.
     object_density : float, default=1.0
         Scales how densely vehicles and street furniture line the street.
     pedestrians : int, default=None

@@ -88,7 +88,9 @@ class SensorProfile:
     object_distance : (float, float)
         :func:`make_street_objects`: range of the horizontal distance between
         the sensor (spinning) or the trajectory (profile) and the object's
-        centre, metres; sampled log-uniformly.
+        centre, metres; sampled by the ``distance_law`` of
+        :func:`make_street_objects` (by default as the ground area at each
+        distance grows for a spinning sensor, uniformly for a profile one).
     extra : dict
         Free metadata for the user; not used by the simulator.
 

@@ -560,22 +560,29 @@ def _resolve_attributes(attributes):
         raise ValueError(
             f"unknown attribute(s) {bad}; valid ones are {list(_ATTRIBUTES)}."
         )
+    twice = sorted({a for a in attributes if attributes.count(a) > 1})
+    if twice:
+        raise ValueError(f"attributes names {twice} more than once; name each once.")
     return attributes
 
 
 def _resolve_distance(distance, sensor):
     if distance is None:
         distance = sensor.object_distance
-    distance = tuple(float(v) for v in distance)
-    if (
-        len(distance) != 2
-        or not np.isfinite(distance).all()
-        or not 0 < distance[0] <= distance[1]
-    ):
+    try:
+        pair = tuple(float(v) for v in distance)
+    except (TypeError, ValueError):
+        pair = ()
+    if len(pair) != 2 or not np.isfinite(pair).all() or not 0 < pair[0] <= pair[1]:
         raise ValueError(
             f"distance must be finite (lo, hi) with 0 < lo <= hi, got {distance!r}."
         )
-    return distance
+    if pair[0] >= sensor.max_range:
+        raise ValueError(
+            f"distance {distance!r} lies beyond the range of the {sensor.name} "
+            f"sensor ({sensor.max_range:g} m): no object there returns a point."
+        )
+    return pair
 
 
 def _simulate_all(run, max_attempts, verbose):
@@ -668,7 +675,11 @@ def _validated_run(
     sensor = get_sensor(sensor)
     effects = _resolve_effects(sensor, **effects)
     _check_count("min_points", min_points)
-    if not isinstance(occlusion, numbers.Real) or not 0 <= occlusion <= 1:
+    if (
+        isinstance(occlusion, bool)
+        or not isinstance(occlusion, numbers.Real)
+        or not 0 <= occlusion <= 1
+    ):
         raise ValueError(f"occlusion must be a float in [0, 1], got {occlusion!r}.")
     attributes = _resolve_attributes(attributes)
     distance = _resolve_distance(distance, sensor)
