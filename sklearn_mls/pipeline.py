@@ -366,14 +366,8 @@ def make_transfer_classifier(
             VoxelGridTransformer(grid_size=32, resolution=0.2, n_jobs=n_jobs),
             CDANClassifier(max_epochs=epochs, random_state=random_state, device=device),
         )
-    steps = make_feature_steps(
-        features,
-        random_state=random_state,
-        n_jobs=n_jobs,
-        n_words=n_words,
-        epochs=epochs,
-        device=device,
-    )
+    shared = {"random_state": random_state, "n_jobs": n_jobs, "n_words": n_words}
+    steps = make_feature_steps(features, epochs=epochs, device=device, **shared)
     if method == "tradaboost":
         from ._tradaboost import MultiClassTrAdaBoostClassifier
 

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 from sklearn.utils import Bunch
 
-from ..utils._atomic import final_name, partial_name
+from ..utils._atomic import temporary_for
 from ..utils._spatial import morton_order
 from ._errors import PointCloudFileError
 from ._las_classes import (
@@ -65,7 +65,13 @@ from ._las_classes import (
     _factorize_labels,
     class_codes,
 )
-from ._las_layout import LasLayout, carried_dimensions, linear_unit, template_header
+from ._las_layout import (
+    LasLayout,
+    carried_dimensions,
+    geokey_unit,
+    linear_unit,
+    template_header,
+)
 from ._las_records import KERNEL_POINTS as _KERNEL_POINTS
 from ._las_records import dimension_arrays
 from ._las_records import fill_record as _fill_record
@@ -117,22 +123,6 @@ def _wrap(path, exc, what="not a readable LAS/LAZ file"):
     return PointCloudFileError(path, f"{what} ({type(exc).__name__}: {exc})")
 
 
-#: EPSG linear units of GeoTIFF's ProjLinearUnitsGeoKey -> metres
-_GEOKEY_UNITS = {9001: 1.0, 9002: 0.3048, 9003: 1200 / 3937}
-
-
-def _geokey_unit(header):
-    """Metres per unit from the GeoTIFF keys (``ProjLinearUnitsGeoKey``,
-    3076) of a LAS file that has no WKT: read directly, so a CRS in feet
-    is not taken for metres when pyproj cannot parse the keys. 1.0 when
-    the keys say nothing."""
-    for vlr in header.vlrs:
-        for key in getattr(vlr, "geo_keys", None) or ():
-            if key.id == 3076 and key.tiff_tag_location == 0:
-                return _GEOKEY_UNITS.get(int(key.value_offset), 1.0)
-    return 1.0
-
-
 def _header_info(header, path):
     crs = None
     for vlr in list(header.vlrs) + list(getattr(header, "evlrs", None) or []):
@@ -147,7 +137,7 @@ def _header_info(header, path):
             crs = parsed.to_wkt() if parsed is not None else None
         except Exception:  # noqa: BLE001 - pyproj missing or keys unparsable
             crs = None
-    unit = linear_unit(crs) if crs else _geokey_unit(header)
+    unit = linear_unit(crs) if crs else geokey_unit(header)
     class_map = {}
     for vlr in header.vlrs:
         if (
@@ -463,16 +453,6 @@ _RGB = ("red", "green", "blue")
 _RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
 
 
-def _temporary_for(path):
-    """The file a writer of ``path`` writes first: a new temporary beside it,
-    or ``path`` itself when it is one already (the temporary of a
-    command's output group, moved into place by the group)."""
-    path = os.fspath(path)
-    if os.fspath(final_name(path)) != path:
-        return path
-    return os.fspath(partial_name(path))
-
-
 class LasWriter:
     """Write a LAS/LAZ file chunk by chunk (scans larger than memory).
 
@@ -725,7 +705,7 @@ class LasWriter:
 
     def _open(self):
         if self._writer is None:
-            self._partial = _temporary_for(self.path)
+            self._partial = os.fspath(temporary_for(self.path))
             try:
                 self._writer = _laspy().open(
                     self._partial,

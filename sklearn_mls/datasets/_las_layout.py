@@ -261,6 +261,22 @@ def _scan_angle(attributes, own):
 _UNIT_RE = re.compile(r'UNIT\["([^"]*)",\s*([0-9.eE+-]+)')
 
 
+#: EPSG linear units of GeoTIFF's ProjLinearUnitsGeoKey -> metres
+_GEOKEY_UNITS = {9001: 1.0, 9002: 0.3048, 9003: 1200 / 3937}
+
+
+def geokey_unit(header):
+    """Metres per unit from the GeoTIFF keys (``ProjLinearUnitsGeoKey``,
+    3076) of a LAS file that has no WKT: read directly, so a CRS in feet
+    is not taken for metres when pyproj cannot parse the keys. 1.0 when
+    the keys say nothing."""
+    for vlr in header.vlrs:
+        for key in getattr(vlr, "geo_keys", None) or ():
+            if key.id == 3076 and key.tiff_tag_location == 0:
+                return _GEOKEY_UNITS.get(int(key.value_offset), 1.0)
+    return 1.0
+
+
 def linear_unit(crs_wkt):
     """Metres per unit of a projected CRS given as WKT (1.0 when unknown).
 

@@ -33,8 +33,8 @@ from copy import deepcopy
 
 import numpy as np
 
-from ..utils._atomic import commit_or_abort
-from ._io import _laspy, _temporary_for
+from ..utils._atomic import commit_or_abort, temporary_for
+from ._io import _laspy
 from ._las_records import grow_header
 
 __all__ = ["LasPieces", "encode_piece", "piece_ranges", "piece_reads"]
@@ -296,7 +296,7 @@ class LasPieces:
             header.vlrs.append(LasZipVlr(laz_vlr))
         # a temporary beside the output, moved to it when complete: a file
         # already there stays as it was if anything fails
-        self._partial = _temporary_for(writer.path)
+        self._partial = os.fspath(temporary_for(writer.path))
         self._fh = open(self._partial, "wb")
         try:
             header.write_to(self._fh)

@@ -33,6 +33,7 @@ __all__ = [
     "final_name",
     "partial_name",
     "remove_stale_partials",
+    "temporary_for",
 ]
 
 _MARK = ".mls-partial-"
@@ -123,6 +124,23 @@ def partial_name(path):
     path = Path(path)
     token = secrets.token_hex(4)
     return path.with_name(f".{path.name}{_MARK}{os.getpid()}-{token}{path.suffix}")
+
+
+def temporary_for(path):
+    """The file a writer of ``path`` writes first: a new temporary beside it
+    (:func:`partial_name`), or ``path`` itself when it is one already (the
+    temporary of an :class:`OutputGroup`, moved into place by the group).
+
+    Examples
+    --------
+    >>> temporary_for("out/scan.laz").name.startswith(".scan.laz.mls-partial-")
+    True
+    >>> p = partial_name("out/scan.laz")
+    >>> temporary_for(p) == p
+    True
+    """
+    path = Path(path)
+    return path if final_name(path) != path else partial_name(path)
 
 
 def final_name(path):
