@@ -125,6 +125,13 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
         """
         X = validate_scan_points(self, X)
         n = X.shape[0]
+        seg = (
+            ConnectedComponentSegmenter()
+            if self.segmenter is None
+            else clone(self.segmenter)
+        )
+        if hasattr(seg, "_validate_params"):
+            seg._validate_params()  # a bad parameter stops before the ground filter
         t0 = time.perf_counter()
         if isinstance(self.ground_filter, str):
             self.ground_filter_ = None
@@ -138,11 +145,6 @@ class SceneSegmenter(ClusterMixin, BaseEstimator):
             ground = np.asarray(gf.fit_predict(X)) == 1
             self.ground_filter_ = gf
         t1 = time.perf_counter()
-        seg = (
-            ConnectedComponentSegmenter()
-            if self.segmenter is None
-            else clone(self.segmenter)
-        )
         rest = np.flatnonzero(~ground)
         labels = np.full(n, -1, dtype=np.int64)
         if rest.size:

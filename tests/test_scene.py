@@ -658,3 +658,17 @@ def test_make_scene_segmenter_presets_and_overrides():
         make_scene_segmenter()
     with pytest.raises(ValueError, match="preset must be"):
         make_scene_segmenter("satellite")
+
+
+def test_scene_segmenter_refuses_a_bad_segmenter_before_the_ground_filter(monkeypatch):
+    """A bad segmenter parameter is refused at once, not after the ground
+    filter ran (minutes on a large scan)."""
+    from sklearn_mls import GroundFilter, SceneSegmenter
+
+    def never(self, X, y=None):
+        raise AssertionError("the ground filter ran")
+
+    monkeypatch.setattr(GroundFilter, "fit_predict", never)
+    scene = SceneSegmenter(GroundFilter(), ConnectedComponentSegmenter(min_points=0))
+    with pytest.raises(ValueError, match="'min_points' parameter"):
+        scene.fit(np.random.default_rng(0).uniform(0, 10, (50, 3)))

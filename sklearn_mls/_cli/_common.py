@@ -10,6 +10,7 @@ classified LAS/LAZ scan, and the model pipelines the command line builds.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import time
 from contextlib import contextmanager
@@ -702,8 +703,17 @@ def segment_scan(args, xyz_m, progress, n_jobs=None):
     try:
         segments, index = scene.segment(xyz_m)
     except ValueError as exc:
-        raise CLIError(f"segmentation failed: {exc}") from None
+        raise CLIError(f"segmentation failed: {_with_option(exc, args)}") from None
     return segments, index, scene.ground_, scene, preset
+
+
+def _with_option(exc, args):
+    """An estimator's parameter error prefixed with the option that set the
+    parameter (``--min-points: The 'min_points' parameter of ...``)."""
+    m = re.search(r"'(\w+)' parameter of", str(exc))
+    if m and hasattr(args, m.group(1)):
+        return f"--{m.group(1).replace('_', '-')}: {exc}"
+    return str(exc)
 
 
 # -------------------------------------------------------- labelled data
