@@ -167,12 +167,13 @@ def _occupancy(xyz, zmin, height, offsets, cell):
 def _even_subsample(seg, max_points):
     """Every ``m``-th point of each segment larger than ``max_points``.
 
-    Points are taken in the order of their height, then of their horizontal
-    distance from the segment's centroid, with the stride ``m = ceil(n /
+    Points are taken in their ``(u, v, z)`` lexicographic order, ``u`` and
+    ``v`` the coordinates along the segment's principal horizontal axes
+    (:func:`_principal_frame`), with the stride ``m = ceil(n /
     max_points)``: the choice depends on the points, not on their order in
     the input nor on a rotation about z or a translation of the segment,
     and keeps between ``max_points / 2`` and ``max_points`` of them (evenly
-    over the height). Smaller segments are kept whole.
+    along the segment). Smaller segments are kept whole.
     """
     off = np.asarray(seg.offsets, dtype=np.int64)
     lens = np.diff(off)
@@ -184,15 +185,30 @@ def _even_subsample(seg, max_points):
     counts = lens.copy()
     for i in big:  # only the large segments are sorted, each on its own
         a, b = off[i], off[i + 1]
-        p = xyz[a:b, :3]
-        r = np.hypot(*(p[:, :2] - p[:, :2].mean(axis=0)).T)
-        order = np.lexsort((r, p[:, 2]))
+        u, v = _principal_frame(xyz[a:b, :2])
+        order = np.lexsort((xyz[a:b, 2], v, u))
         taken = order[:: -(-(b - a) // max_points)]  # stride: ceil
         keep[a:b] = False
         keep[a + taken] = True
         counts[i] = taken.size
     new_off = np.concatenate(([0], np.cumsum(counts)))
     return SegmentArray(xyz[np.flatnonzero(keep)], new_off, seg.columns)
+
+
+def _principal_frame(xy):
+    """Coordinates ``(u, v)`` of the points ``xy`` along their principal
+    horizontal axes, from their centroid; each axis points to the side its
+    coordinates are skewed to (a rotation about z or a translation of the
+    points gives the same ``u, v`` up to round-off)."""
+    c = xy - xy.mean(axis=0)
+    cov = c.T @ c
+    angle = 0.5 * np.arctan2(2 * cov[0, 1], cov[0, 0] - cov[1, 1])
+    ca, sa = np.cos(angle), np.sin(angle)
+    u = c[:, 0] * ca + c[:, 1] * sa
+    v = -c[:, 0] * sa + c[:, 1] * ca
+    u = -u if np.sum(u**3) < 0 else u
+    v = -v if np.sum(v**3) < 0 else v
+    return u, v
 
 
 def _surface_features(seg, k, max_points, n_jobs):

@@ -201,21 +201,28 @@ def test_surface_part_of_large_segments_uses_an_even_subsample():
     np.testing.assert_allclose(full.transform(X)[1], est.transform(X)[1])
 
 
-def test_even_subsample_is_every_mth_point_by_height_then_radius():
+def test_even_subsample_is_every_mth_point_in_the_principal_frame():
     from sklearn_mls._segment_features import _even_subsample
 
     rng = np.random.default_rng(5)
-    # coarse coordinates: ties in z, in (z, radius) and whole duplicate points
+    # coarse coordinates: ties and whole duplicate points
     parts = [np.round(rng.normal(size=(n, 3)), 1) for n in (3000, 40, 2049, 700)]
     X = SegmentArray.from_list(parts)
     sub = _even_subsample(X, 700)
-    # the rule over all points at once: by height, then by the horizontal
-    # distance from the segment's centroid, within each segment
+    # the rule over all points at once: (u, v, z) order within each segment,
+    # u and v along the principal horizontal axes, each pointing to the
+    # side its coordinates are skewed to
     off = X.offsets
     ids = np.repeat(np.arange(len(parts)), np.diff(off))
-    centre = np.array([p[:, :2].mean(axis=0) for p in parts])
-    r = np.hypot(*(X.points[:, :2] - centre[ids]).T)
-    order = np.lexsort((r, X.points[:, 2], ids))
+    u, v = np.empty(len(ids)), np.empty(len(ids))
+    for i, p in enumerate(parts):
+        c = p[:, :2] - p[:, :2].mean(axis=0)
+        w, vec = np.linalg.eigh(c.T @ c)
+        axes = vec[:, ::-1].T  # major first
+        proj = c @ axes.T
+        proj *= np.where(np.sum(proj**3, axis=0) < 0, -1.0, 1.0)
+        u[off[i] : off[i + 1]], v[off[i] : off[i + 1]] = proj.T
+    order = np.lexsort((X.points[:, 2], np.round(v, 9), np.round(u, 9), ids))
     rank = np.arange(len(order)) - off[:-1][ids[order]]
     stride = -(-np.diff(off) // 700)
     keep = np.sort(order[rank % stride[ids[order]] == 0])
