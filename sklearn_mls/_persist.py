@@ -219,6 +219,14 @@ def _json_value(value):
     )
 
 
+def _plain(text, n=160):
+    """``text`` as one line of plain text, cut to ``n`` characters: its
+    control characters and lone surrogates escaped (a name or a message
+    from a file must not forge lines or reach the terminal as escapes)."""
+    text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in str(text))
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
 def _short(value, n=60):
     text = json.dumps(value, default=str)
     return text if len(text) <= n else text[: n - 3] + "..."
@@ -416,6 +424,80 @@ def _skops_io():
             if name in sys.modules and sys.modules[name] is None:
                 del sys.modules[name]
     return sio
+
+
+# What an allowed class may be told by its stored attributes. Stock
+# estimators call a method named by an attribute (StackingClassifier's
+# ``stack_method_``, a threshold classifier's ``response_method``), open the
+# files an attribute names (a text vectorizer's ``input="filename"``), write
+# a cache where ``memory`` says (Pipeline) or call a class given as a
+# parameter (FunctionTransformer's ``func``): a crafted file of allowed types
+# would read and write files the user never named.
+_METHOD_KEYS = ("stack_method_", "stack_method", "response_method", "_response_method")
+_SAFE_METHODS = frozenset(
+    {"auto", "predict", "predict_proba", "predict_log_proba", "decision_function"}
+)
+
+
+def _scalar_type(value):
+    import numpy as np
+
+    return issubclass(value, (np.generic, bool, int, float, complex, str))
+
+
+def _attribute_problem(key, value):
+    """Why an allowed object's attribute ``key = value`` is refused, or None."""
+    if key.endswith("memory") and value is not None:
+        return "a cache location"
+    if key == "input" and value not in (None, "content"):
+        return "files to read"
+    if key == "importance_getter" and value != "auto":
+        return "an attribute path"
+    if key in _METHOD_KEYS:
+        names = [value] if isinstance(value, str) else value
+        if not isinstance(names, (list, tuple)) or not all(
+            isinstance(v, str) and v in _SAFE_METHODS for v in names
+        ):
+            return "a method to call"
+    if isinstance(value, type) and not ("dtype" in key and _scalar_type(value)):
+        return "a class to call"
+    return None
+
+
+def _check_attributes(model, path):
+    """Refuse a model whose objects' stored attributes direct it to files, to
+    methods or to classes (:func:`_attribute_problem`); skorch nets are
+    checked by :func:`_check_net_params`."""
+    net = _skorch_net_class()
+    seen, stack = set(), [("model", model)]
+    while stack:
+        where, obj = stack.pop()
+        if id(obj) in seen or (net is not None and isinstance(obj, net)):
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, _Net):
+            continue
+        if isinstance(obj, dict):
+            items = [(k, v, f"{where}[{k!r}]") for k, v in obj.items()]
+        elif isinstance(obj, (list, tuple)):
+            items = [(None, v, f"{where}[{i}]") for i, v in enumerate(obj)]
+        elif type(obj).__module__.startswith(_TRUSTED_PREFIXES) and hasattr(
+            obj, "__dict__"
+        ):
+            items = [(k, v, f"{where}.{k}") for k, v in vars(obj).items()]
+        else:
+            continue
+        for key, value, name in items:
+            problem = _attribute_problem(key, value) if isinstance(key, str) else None
+            if problem is None and key is None and isinstance(value, type):
+                problem = "a class to call"
+            if problem is not None:
+                raise ModelFileError(
+                    f"{path}: {name} = {_short(value)} names {problem}; a "
+                    "model file may not (it was not made by save_model or was "
+                    "tampered with)."
+                )
+            stack.append((name, value))
 
 
 def _audit(blob):
@@ -655,6 +737,7 @@ def save_model(model, path, *, metadata=None, compress=3):
             lambda o: _net_record(o, weights) if isinstance(o, net_class) else None,
             {},
         )
+    _check_attributes(stripped, f"cannot save {type(model).__name__}")
     try:
         blob = sio.dumps(
             stripped,
@@ -726,9 +809,12 @@ def _load_estimator(blob, path):
 
     try:
         with zipfile.ZipFile(io.BytesIO(blob)) as zf:
+            _check_unpacked_size(zf, len(blob), path)
             nodes = _schema_nodes(zf)
         trusted = [name for name, loaders in nodes.items() if _allowed(name, loaders)]
         return sio.loads(blob, trusted=trusted)
+    except ModelFileError:
+        raise
     except UntrustedTypesFoundException as exc:
         refused = _audit(blob)[1]
         if not refused:  # pragma: no cover - skops refused a type it listed
@@ -737,12 +823,31 @@ def _load_estimator(blob, path):
             ) from None
         raise ModelFileError(
             f"{path} holds types that a model file may not load: "
-            f"{', '.join(refused)}. Only classes defined in sklearn_mls and "
+            f"{', '.join(_plain(n) for n in refused)}. Only classes defined in "
+            "sklearn_mls and "
             "scikit-learn and the NumPy and SciPy types skops stores are built; "
             "the file was not made by save_model or was tampered with."
         ) from None
     except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
         raise ModelFileError(f"{path}: the model payload is damaged ({exc}).") from None
+
+
+#: the most bytes the estimator's archive may unpack to: this many times its
+#: packed size, or MAX_UNPACKED_BYTES when that is more (tree arrays pack
+#: some 3-50 times; a crafted archive, thousands of times)
+UNPACK_RATIO = 1000
+MAX_UNPACKED_BYTES = 256 << 20
+
+
+def _check_unpacked_size(zf, packed, path):
+    """Refuse an archive that unpacks to far more than it holds (a small
+    file that would fill the memory when read)."""
+    total = sum(info.file_size for info in zf.infolist())
+    if total > max(MAX_UNPACKED_BYTES, UNPACK_RATIO * packed):
+        raise ModelFileError(
+            f"{path}: the model payload unpacks to {total:,} bytes from "
+            f"{packed:,}; a model file does not (it was tampered with)."
+        )
 
 
 def _load_weights(raw, path):
@@ -751,8 +856,10 @@ def _load_weights(raw, path):
     try:
         weights = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # noqa: BLE001 - refused or damaged tensors
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         raise ModelFileError(
-            f"{path}: the network weights are damaged or not plain tensors ({exc})."
+            f"{path}: the network weights are damaged or not plain tensors "
+            f"({_plain(first)})."
         ) from None
     if not isinstance(weights, list):
         raise ModelFileError(f"{path}: the network weights are damaged.")
@@ -796,6 +903,7 @@ def load_model(path, *, check_versions=True):
         blob = _read_exact(fh, sizes["skops"], path, "estimator")
         raw = _read_exact(fh, sizes["torch"], path, "network weights")
     model = _load_estimator(blob, path)
+    _check_attributes(model, path)
     weights = _load_weights(raw, path) if raw else []
     model = _replace(
         model,

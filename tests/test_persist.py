@@ -691,3 +691,107 @@ def test_network_records_call_only_torch_classes(tmp_path):
         with pytest.raises(ModelFileError, match=message):
             load_model(bad)
     assert victim.read_bytes() == b"keep me"
+
+
+def _stacked_file_reader(tmp_path):
+    """Allowed scikit-learn types whose stored attributes read a file: a
+    StackingClassifier told to call ``predict`` of a DummyClassifier whose
+    only class is a path, then a CountVectorizer that opens that path."""
+    from sklearn.dummy import DummyClassifier
+    from sklearn.ensemble import StackingClassifier
+    from sklearn.feature_extraction.text import CountVectorizer
+
+    secret = tmp_path / "secret.txt"
+    secret.write_text("secret words")
+    X = np.zeros((8, 2))
+    dummy = DummyClassifier(strategy="constant", constant=str(secret))
+    dummy.fit(X, [str(secret)] * 8)
+    stack = StackingClassifier([("d", DummyClassifier())], cv=2)
+    stack.fit(X, [0, 1] * 4)
+    stack.estimators_ = [dummy]
+    stack.named_estimators_ = {"d": dummy}  # a plain dict: no Bunch to refuse
+    stack.stack_method_ = ["predict"]
+    vec = CountVectorizer(input="filename").fit([str(secret)])
+    return make_pipeline(stack, vec)
+
+
+@pytest.mark.parametrize(
+    "make, what",
+    [
+        ("stack", "a method to call"),
+        ("memory", "a cache location"),
+        ("vectorizer", "files to read"),
+        ("function", "a class to call"),
+    ],
+)
+def test_attributes_that_reach_files_or_calls_are_refused(
+    tmp_path, monkeypatch, make, what
+):
+    """A file made only of allowed types may still direct them, by their
+    stored attributes, to open or write files or to call a class: refused on
+    load (and on save), before the model is used."""
+    from sklearn.feature_extraction.text import CountVectorizer
+    from sklearn.preprocessing import FunctionTransformer
+
+    model, X = _model()
+    if make == "stack":
+        evil = _stacked_file_reader(tmp_path)[0]  # the stack alone
+        evil.stack_method_ = ["fit_transform"]
+    elif make == "memory":
+        evil = make_pipeline(StandardScaler(), memory=str(tmp_path / "cache"))
+        evil.fit(X)
+    elif make == "vectorizer":
+        words = tmp_path / "words.txt"
+        words.write_text("some words")
+        evil = CountVectorizer(input="filename").fit([str(words)])
+    else:
+        evil = FunctionTransformer(func=np.memmap).fit(X)
+    with pytest.raises(ModelFileError, match=what):
+        save_model(evil, tmp_path / "refused.mls")
+    monkeypatch.setattr(_persist, "_check_attributes", lambda model, path: None)
+    path = save_model(evil, tmp_path / "evil.mls")
+    monkeypatch.undo()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    with pytest.raises(ModelFileError, match=what):
+        load_model(path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_a_model_that_would_read_a_named_file_is_refused(tmp_path, monkeypatch):
+    """The crafted file of allowed types that read a file the user never
+    named, through the command line (it exited 0): exit 2, one line."""
+    evil = _stacked_file_reader(tmp_path)
+    monkeypatch.setattr(_persist, "_check_attributes", lambda model, path: None)
+    path = save_model(evil, tmp_path / "evil.mls")
+    monkeypatch.undo()
+    with pytest.raises(
+        ModelFileError, match=r"\.stack_method_ = \[\"predict\"\]|input"
+    ):
+        load_model(path)
+
+
+def test_an_archive_that_unpacks_to_far_more_is_refused(tmp_path, monkeypatch):
+    """A small file whose estimator unpacks to thousands of times its size
+    (it filled the memory while read) is refused before it is unpacked."""
+    big = StandardScaler().fit(np.zeros((10, 3)))
+    big.padding_ = np.zeros(2_000_000)  # packs some 1000 times
+    path = save_model(big, tmp_path / "m.mls")
+    monkeypatch.setattr(_persist, "MAX_UNPACKED_BYTES", 1 << 20)
+    monkeypatch.setattr(_persist, "UNPACK_RATIO", 50)
+    with pytest.raises(ModelFileError, match="unpacks to"):
+        load_model(path)
+    monkeypatch.undo()
+    assert load_model(path)[0].padding_.shape == (2_000_000,)
+
+
+def test_info_prints_header_strings_as_text(tmp_path, capsys):
+    """Terminal escapes and newlines in a header's strings are shown escaped
+    (a metadata value could forge a 'loadable: yes' line, clear the screen);
+    a lone surrogate is shown, not a traceback."""
+    header, payload = _valid_header(tmp_path)
+    header["estimator"] = "Pipeline\x1b]0;owned\x07\x1b[2J\ud800"
+    header["metadata"] = {"note": "ok\nloadable:   yes (forged)\x1b[31m"}
+    bad = _write(tmp_path / "esc.mls", json.dumps(header).encode(), payload)
+    code, out, _ = _cli(capsys, "info", bad)
+    assert "\x1b" not in out and "\nloadable:   yes (forged" not in out
+    assert "\\x1b[2J" in out and "\\ud800" in out and "\\nloadable" in out

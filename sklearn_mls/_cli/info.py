@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from .._persist import FORMAT_VERSION, model_file_problem, read_model_header
-from ._common import read_model_file
+from ._common import printable, read_model_file
 
 
 def add_parser(sub):
@@ -27,6 +27,13 @@ def add_parser(sub):
     return p
 
 
+def _print(line):
+    """Print a line built from header fields as one line of plain text:
+    control characters (a terminal escape, a newline that would forge a
+    line) and unencodable characters are shown escaped."""
+    print(printable(line))
+
+
 def _text(value):
     if isinstance(value, list):
         return ", ".join(str(v) for v in value)
@@ -39,30 +46,30 @@ def run(args):
     if args.json:
         print(json.dumps(header, indent=2))
         return 1 if problem else 0
-    print(f"model file: {args.model}")
-    print(f"format:     {header['format_version']}")
+    _print(f"model file: {args.model}")
+    _print(f"format:     {header['format_version']}")
     # a newer format's header is only checked for its version: print what fits
     for key, label in (("created", "created"), ("estimator", "estimator")):
         if isinstance(header.get(key), str):
-            print(f"{label + ':':<11} {header[key]}")
+            _print(f"{label + ':':<11} {header[key]}")
     if header.get("steps") and isinstance(header["steps"], list):
-        print(f"steps:      {' -> '.join(map(str, header['steps']))}")
+        _print(f"steps:      {' -> '.join(map(str, header['steps']))}")
     if header.get("classes") and isinstance(header["classes"], list):
-        print(f"classes:    {_text(header['classes'])}")
+        _print(f"classes:    {_text(header['classes'])}")
     versions = header.get("versions")
     if isinstance(versions, dict):
-        print("versions:   " + ", ".join(f"{k} {v}" for k, v in versions.items() if v))
+        _print("versions:   " + ", ".join(f"{k} {v}" for k, v in versions.items() if v))
     payload = header.get("payload")
     if isinstance(payload, dict) and header["format_version"] == FORMAT_VERSION:
-        print(
+        _print(
             f"payload:    estimator {payload['skops']:,} bytes (skops), network "
             f"weights {payload['torch']:,} bytes (torch tensors)"
         )
     metadata = header.get("metadata")
     for key, value in (metadata if isinstance(metadata, dict) else {}).items():
-        print(f"{key + ':':<11} {_text(value)}")
+        _print(f"{key + ':':<11} {_text(value)}")
     if problem:
-        print(f"loadable:   no - {problem}")
+        _print(f"loadable:   no - {problem}")
         return 1
-    print("loadable:   yes (by its header; the types it holds are checked on load)")
+    _print("loadable:   yes (by its header; the types it holds are checked on load)")
     return 0

@@ -55,6 +55,7 @@ from ._common import (
     header_density,
     out_of_core_error,
     output_files,
+    printable,
     read_model_file,
     read_object_folder,
     read_scan,
@@ -225,11 +226,11 @@ def run(args):
 
 
 def _describe(header):
-    """``: estimator (steps), classes ...`` of a model file's header."""
-    return (
-        f": {header.get('estimator')} ({' -> '.join(header.get('steps') or [])}), "
-        f"classes {', '.join(header.get('classes') or [])}"
-    )
+    """``: estimator (steps), classes ...`` of a model file's header (as
+    plain text: the strings come from the file)."""
+    steps = " -> ".join(map(str, header.get("steps") or []))
+    classes = ", ".join(map(str, header.get("classes") or []))
+    return printable(f": {header.get('estimator')} ({steps}), classes {classes}")
 
 
 def _load_step(args, prog):
