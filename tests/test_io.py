@@ -816,3 +816,48 @@ def test_text_files_with_a_byte_order_mark(tmp_path):
         p = tmp_path / "scan.csv"
         p.write_bytes(bom + b"intensity,x,y,z\n900,1,2,3\n")
         assert read_scan(p).attributes["intensity"].tolist() == [900]
+
+
+def test_header_inference_keeps_data_rows_with_text(tmp_path):
+    """A first row whose non-numeric tokens are data (a trailing delimiter,
+    an empty field, a class-name column) is read as a point, not taken for
+    a header; a file mixing spaces and tabs is whitespace-separated."""
+    from sklearn_mls.datasets import read_xyz
+
+    cases = {
+        "trailing.csv": "1,2,3,\n4,5,6,\n7,8,9,\n",
+        "empty.csv": "1,2,3,,5\n4,5,6,7,8\n7,8,9,1,2\n",
+        "label.xyz": "1 2 3 car\n4 5 6 tree\n7 8 9 car\n",
+        "mixed.xyz": "1 2 3\n4\t5\t6\n7\t8\t9\n",
+    }
+    for name, text in cases.items():
+        (tmp_path / name).write_text(text)
+        cloud = read_xyz(tmp_path / name)
+        assert cloud.points.tolist() == [[1, 2, 3], [4, 5, 6], [7, 8, 9]], name
+        assert not cloud.header["has_header"], name
+    (tmp_path / "named.csv").write_text("x,y,z,label\n1,2,3,car\n4,5,6,tree\n")
+    assert read_xyz(tmp_path / "named.csv").header["has_header"]
+
+
+def test_write_xyz_refuses_a_column_name_twice(tmp_path):
+    from sklearn_mls.datasets import write_xyz
+
+    with pytest.raises(ValueError, match="c3"):
+        write_xyz(tmp_path / "a.csv", np.zeros((2, 4)), attributes={"c3": [1, 2]})
+
+
+def test_truncated_kitti_files_are_refused(tmp_path):
+    from sklearn_mls.datasets import read_kitti_bin
+    from sklearn_mls.datasets._errors import PointCloudFileError
+
+    path = tmp_path / "scan.bin"
+    path.write_bytes(np.ones((2, 4), np.float32).tobytes() + b"xyz")  # 35 bytes
+    with pytest.raises(PointCloudFileError, match="35 bytes"):
+        read_kitti_bin(path)
+    np.ones((2, 4), np.float32).tofile(path)
+    labels = tmp_path / "scan.label"
+    labels.write_bytes(np.zeros(2, "<u4").tobytes() + b"x")  # 9 bytes
+    from sklearn_mls.datasets import load_semantickitti_frame
+
+    with pytest.raises(PointCloudFileError, match="9 bytes"):
+        load_semantickitti_frame(path, labels)

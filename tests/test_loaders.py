@@ -686,3 +686,21 @@ def test_load_object_folder_rejects_bad_frame(tmp_path):
         load_object_folder(tmp_path, up_axis="w")
     with pytest.raises(ValueError, match="scale"):
         load_object_folder(tmp_path, scale=0)
+
+
+def test_load_lidarnet_skips_hidden_files(tmp_path):
+    """macOS '._name.csv' files and hidden folders are not objects (they
+    made the whole load fail as binary content)."""
+    from sklearn_mls.datasets import load_lidarnet
+
+    head = (
+        "origin_x,origin_y,origin_z,relative_x,relative_y,relative_z,object,complexity"
+    )
+    (tmp_path / "car").mkdir()
+    rows = "\n".join(f"{i},0,0,{i},0,0,car,1" for i in range(5))
+    (tmp_path / "car" / "car1.csv").write_text(head + "\n" + rows + "\n")
+    (tmp_path / "car" / "._car1.csv").write_bytes(b"\x00\x05\x16\x07binary")
+    (tmp_path / ".hidden").mkdir()
+    (tmp_path / ".hidden" / "x.csv").write_text(head + "\n" + rows + "\n")
+    data = load_lidarnet(tmp_path)
+    assert data.target.tolist() == ["car"]

@@ -577,6 +577,15 @@ def test_cli_segment(tmp_path, capsys):
     assert segs.columns[:4] == ("x", "y", "z", "intensity")
     assert len(segs) == seg_id.max() + 1
     assert len(list((out / "segments").glob("*.xyz"))) == len(segs)
+    # one LAS per segment carries the scan's dimensions (intensity was 0)
+    out_las = tmp_path / "out_las"
+    argv = ["segment", str(scan), "-o", str(out_las), "--min-points", "50"]
+    assert main([*argv, "--per-segment", "las", "-q"]) == 0
+    first = laspy.read(out_las / "segments" / "segment_000000.las")
+    np.testing.assert_array_equal(first.intensity, segs[0][:, 3])
+    np.testing.assert_allclose(
+        np.c_[first.x, first.y, first.z], segs[0][:, :3], atol=1e-3
+    )
 
 
 def test_cli_segment_errors(tmp_path, capsys):

@@ -339,16 +339,19 @@ def _run_memory(args, scan, work, copy, estimators):
         ):
             name = folder / f"segment_{i:06d}.{args.per_segment}"
             if args.per_segment == "xyz":
+                # coordinates to 0.1 mm, the attributes exactly (GPS time)
+                fmt = ["%.4f"] * 3 + ["%.17g"] * len(extra)
                 np.savetxt(
-                    name, segments[i], fmt="%.4f", header=" ".join(columns), comments=""
+                    name, segments[i], fmt=fmt, header=" ".join(columns), comments=""
                 )
             else:
+                rows = point_index[segments.offsets[i] : segments.offsets[i + 1]]
                 _write(
                     name,
-                    segments[i][:, :3],
-                    np.zeros(len(segments[i]), bool),
-                    np.full(len(segments[i]), i),
-                    {},
+                    points[rows],
+                    np.zeros(len(rows), bool),
+                    np.full(len(rows), i),
+                    {k: np.asarray(v)[rows] for k, v in attrs.items()},
                     header,
                 )
     bar.update()

@@ -826,7 +826,11 @@ def load_lidarnet(
     if rot is None:
         rot = np.eye(3)
     root = _resolve_root(root, "lidarnet-v1")
-    dirs = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d)))
+    dirs = sorted(
+        d
+        for d in os.listdir(root)
+        if os.path.isdir(os.path.join(root, d)) and not d.startswith(".")
+    )
     if classes is not None:
         classes = [str(c) for c in classes]
         missing = [c for c in classes if c not in dirs]
@@ -839,7 +843,7 @@ def load_lidarnet(
             (
                 f
                 for f in os.listdir(os.path.join(root, d))
-                if f.lower().endswith(".csv")
+                if f.lower().endswith(".csv") and not f.startswith(".")
             ),
             key=_natural_key,
         )

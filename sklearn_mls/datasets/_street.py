@@ -33,6 +33,7 @@ array([[0., 1., 2., 3.],
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -187,13 +188,14 @@ def read_kitti_bin(path):
     (3, 4)
     """
     path = _existing(path, "KITTI scan")
-    raw = np.fromfile(path, dtype="<f4")
-    if raw.size % 4:
+    size = os.path.getsize(path)
+    if size % 16:
         raise PointCloudFileError(
             path,
-            f"{raw.size * 4} bytes is not a whole number of 16-byte "
+            f"{size} bytes is not a whole number of 16-byte "
             "(x, y, z, reflectance) float32 records",
         )
+    raw = np.fromfile(path, dtype="<f4")
     pts = raw.reshape(-1, 4)
     bad = np.flatnonzero(~np.isfinite(pts[:, :3]).all(axis=1))
     if bad.size:  # as the text readers: a corrupt record is named
@@ -249,6 +251,11 @@ def load_semantickitti_frame(bin_path, label_path=None):
         raw = np.zeros(n, dtype=np.uint32)
     else:
         label_path = _existing(label_path, "SemanticKITTI label file")
+        size = os.path.getsize(label_path)
+        if size % 4:
+            raise PointCloudFileError(
+                label_path, f"{size} bytes is not a whole number of 4-byte labels"
+            )
         raw = np.fromfile(label_path, dtype="<u4")
         if raw.size != n:
             raise PointCloudFileError(

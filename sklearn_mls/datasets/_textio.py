@@ -41,6 +41,10 @@ def _sniff(path, lines, delimiter):
     for d in _DELIMS:
         counts = {len(_split(ln, d)) for ln in lines}
         if len(counts) == 1 and counts.pop() > 1:
+            if d == "\t" and {len(_split(ln, None)) for ln in lines} == {
+                len(_split(lines[0], d))
+            }:
+                return None  # tabs that whitespace splits alike (spaces too)
             return d
     counts = {len(_split(ln, None)) for ln in lines}
     if len(counts) == 1:
@@ -196,7 +200,22 @@ def _columns(path, head, delimiter, header, columns):
     first = head[0]
     if header == "infer":
         d0 = _sniff(path, head[1:] or head, delimiter)
-        has_header = not all(_is_float(t) for t in _split(first, d0))
+        row1 = _split(first, d0)
+        row2 = _split(head[1], d0) if len(head) > 1 else []
+        if len(head) > 1 and len(row1) != len(row2):
+            try:  # one delimiter for every line: row 1 is data of that shape
+                d0 = _sniff(path, head, delimiter)
+                row1, row2 = _split(first, d0), _split(head[1], d0)
+            except PointCloudFileError:
+                pass
+        # a header names the columns where the rows hold numbers; a token
+        # that is not a number in every row (a class name, a trailing
+        # delimiter's empty field) is data
+        text = [t != "" and not _is_float(t) for t in row1]
+        if row2 and len(row2) == len(row1):
+            has_header = any(t and _is_float(u) for t, u in zip(text, row2))
+        else:
+            has_header = any(text)
     else:
         has_header = bool(header)
     data_lines = head[1:] if has_header else head
@@ -293,6 +312,11 @@ def write_xyz(
         if v.shape != (pts.shape[0],):
             raise ValueError(
                 f"attributes[{k!r}] must have shape ({pts.shape[0]},), got {v.shape}."
+            )
+        if str(k) in names:
+            raise ValueError(
+                f"attributes[{k!r}]: a column of that name is written already "
+                f"({', '.join(names)}); a file read back would lose one of them."
             )
         names.append(str(k))
         cols.append(v)
