@@ -861,3 +861,21 @@ def test_truncated_kitti_files_are_refused(tmp_path):
 
     with pytest.raises(PointCloudFileError, match="9 bytes"):
         load_semantickitti_frame(path, labels)
+
+
+def test_bad_rows_are_named_by_their_line(tmp_path):
+    """A short row, text in a number column and a NaN coordinate are named by
+    their line in the file (comments and blank lines counted), one way."""
+    from sklearn_mls.datasets import read_xyz
+    from sklearn_mls.datasets._errors import PointCloudFileError
+
+    good = "\n".join(f"{i} {i} {i} 5" for i in range(20))
+    for bad, message in [
+        ("1 2", "line 24 has 2 columns, fewer than 4"),
+        ("1 abc 3 5", "line 24, column 2: 'abc' is not a number"),
+        ("1 nan 3 5", "non-finite coordinates on line 24"),
+    ]:
+        path = tmp_path / "cloud.xyz"
+        path.write_text("# scan\nx y z i\n\n" + good + "\n" + bad + "\n")
+        with pytest.raises(PointCloudFileError, match=message):
+            read_xyz(path)

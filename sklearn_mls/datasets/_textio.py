@@ -136,7 +136,11 @@ def read_xyz(
             encoding="utf-8-sig",
         )
     except (ValueError, UnicodeDecodeError, IndexError) as exc:
-        raise PointCloudFileError(path, f"unparsable point rows ({exc})") from exc
+        first = skip + int(has_header)
+        where = _first_bad_line(path, comments, first, delim, numeric)
+        raise PointCloudFileError(
+            path, where or f"unparsable point rows ({exc})"
+        ) from exc
     if arr.shape[0] == 0:
         raise PointCloudFileError(path, "contains no points")
     if expected is not None and arr.shape[0] != expected:
@@ -148,7 +152,8 @@ def read_xyz(
     pts = np.ascontiguousarray(arr[:, xyz_idx])
     if not np.all(np.isfinite(pts)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
-        raise PointCloudFileError(path, f"non-finite coordinates in data row {bad}")
+        line = _data_lines(path, comments, skip + int(has_header))[bad]
+        raise PointCloudFileError(path, f"non-finite coordinates on line {line}")
     attrs = {
         num_names[j]: np.ascontiguousarray(arr[:, j])
         for j in range(len(num_names))
@@ -168,6 +173,38 @@ def read_xyz(
         },
         filename=path,
     )
+
+
+def _data_lines(path, comments, first):
+    """``(line number, text)`` of the data lines from line ``first`` on (0
+    based; blank and comment lines left out, as the reader leaves them);
+    read only to name a bad row."""
+    out = []
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        for k, line in enumerate(fh):
+            s = line.strip()
+            if k < first or not s or (comments and s.startswith(comments)):
+                continue
+            out.append(k + 1)
+    return out
+
+
+def _first_bad_line(path, comments, first, delim, numeric):
+    """``"line N: ..."`` for the first data line that lacks a column or
+    holds text where a number is read, else None."""
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        for k, line in enumerate(fh):
+            s = line.strip()
+            if k < first or not s or (comments and s.startswith(comments)):
+                continue
+            toks = _split(s, delim)
+            if len(toks) <= max(numeric, default=-1):
+                need = max(numeric) + 1
+                return f"line {k + 1} has {len(toks)} columns, fewer than {need}"
+            for i in numeric:
+                if not _is_float(toks[i]):
+                    return f"line {k + 1}, column {i + 1}: {toks[i]!r} is not a number"
+    return None
 
 
 def _read_head(path, comments, n_lines=12):
