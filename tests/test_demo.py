@@ -65,6 +65,21 @@ def test_cli_errors(tmp_path, capsys):
     assert main(["demo", "--n-per-class", "3", "-o", str(tmp_path / "keep")]) == 2
     assert "is a folder" in capsys.readouterr().err
     assert (tmp_path / "keep" / "mine.txt").read_text() == "mine"
+    # another program's scan as -o: refused before any work, the scan kept
+    import laspy
+
+    survey = tmp_path / "survey.las"
+    las = laspy.LasData(laspy.LasHeader(point_format=6, version="1.4"))
+    las.x = las.y = las.z = np.arange(3.0)
+    las.header.generating_software = "TerraScan"
+    las.write(survey)
+    before = survey.read_bytes()
+    assert main(["demo", "--n-per-class", "3", "-o", str(survey)]) == 2
+    assert "TerraScan" in capsys.readouterr().err
+    assert survey.read_bytes() == before
+    with pytest.raises(SystemExit):  # argparse: exit 2, one line
+        main(["demo", "--n-jobs", "0"])
+    assert "--n-jobs: must be an integer >= 1, or -1" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -148,6 +148,27 @@ def test_plots_write_pngs(tmp_path):
     plt.close("all")
 
 
+def test_per_class_bars_are_matched_by_class():
+    """Each report's bars sit at its own classes (a report built with other
+    label order drew car's recall at tree); a class one report lacks (an
+    open-set 'unknown') gets a bar of 0 instead of a crash."""
+    import matplotlib.pyplot as plt
+
+    from sklearn_mls.metrics import plot_per_class_bars
+
+    yt = ["car", "car", "tree", "tree"]
+    a = classification_report(yt, ["car", "car", "car", "car"])
+    b = classification_report(yt, ["car", "car", "car", "car"], labels=["tree", "car"])
+    c = classification_report(yt, ["car", "unknown", "tree", "tree"])
+    ax = plot_per_class_bars({"a": a, "b": b, "c": c}, metric="recall")
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks == ["car", "tree", "unknown"]
+    heights = [[p.get_height() for p in bars] for bars in ax.containers]
+    assert heights[0] == [1.0, 0.0, 0.0] and heights[1] == [1.0, 0.0, 0.0]
+    assert heights[2] == [0.5, 1.0, 0.0]
+    plt.close("all")
+
+
 def test_report_keeps_fractional_sample_weights():
     """Weighted support and correct counts are sums of weights, not rounded
     down: with every weight 0.5 the accuracy is scikit-learn's 2/3, not 0."""

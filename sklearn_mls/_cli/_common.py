@@ -99,7 +99,7 @@ def add_common_args(p, *, n_jobs=True, random_state=True):
     if n_jobs:
         p.add_argument(
             "--n-jobs",
-            type=int,
+            type=n_jobs_arg,
             default=None,
             metavar="N",
             help="parallel jobs or threads (-1 = all cores); default: each stage's own",
@@ -231,6 +231,20 @@ def _bucket_size(text):
     if not (np.isfinite(value) and value >= MIN_BUCKET_SIZE):
         raise argparse.ArgumentTypeError(
             f"must be a finite number >= {MIN_BUCKET_SIZE} (metres), got {text!r}"
+        )
+    return value
+
+
+def n_jobs_arg(text):
+    """``--n-jobs``: a number of jobs >= 1, or -1 (and below) for all cores
+    (joblib's rule; 0 means nothing)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value == 0:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer >= 1, or -1 for all cores, got {text!r}"
         )
     return value
 

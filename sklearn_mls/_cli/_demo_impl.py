@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from . import CLIError
+from ._common import replaceable_file
 
 __all__ = [
     "DEMO_CLASSES",
@@ -87,8 +88,7 @@ def run_demo(
     random_state : int, default=0
         Seeds the simulation, the folds and every estimator.
     n_jobs : int, default=None
-        Parallel jobs of the feature extraction (and the cross-validation
-        folds when given).
+        Parallel jobs of the feature extraction and of the random forest.
     output : str or path-like, default=None
         Write the report: ``.csv`` (the per-class table), ``.md`` (markdown
         tables: per class, per fold, confusion matrix), else plain text.
@@ -112,6 +112,7 @@ def run_demo(
             raise CLIError(f"cannot write {output}: folder {out_dir} does not exist.")
         if os.path.isdir(os.fspath(output)):
             raise CLIError(f"-o {output} is a folder; name the output file")
+        replaceable_file(output, "-o")  # never another program's scan
     n_splits = min(5, n)
     t_all = time.perf_counter()
 
@@ -162,9 +163,10 @@ def run_demo(
     _say(confusion_matrix_report(y, y_pred, labels=labels), stream)
     if output is not None:
         path = os.fspath(output)
-        if path.endswith(".csv"):
+        suffix = os.path.splitext(path)[1].lower()
+        if suffix == ".csv":
             text = pooled.to_string("csv")
-        elif path.endswith(".md"):
+        elif suffix == ".md":
             text = (
                 f"# sklearn-mls demo: {n} simulated Lynx-like objects per class, "
                 f"{what}, {name}, {n_splits}-fold CV\n\n"

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import time
 
+from ._common import n_jobs_arg
+
 
 def add_parser(sub):
     p = sub.add_parser(
@@ -15,9 +17,21 @@ def add_parser(sub):
             "classifier with cross-validation and print the per-class report."
         ),
     )
-    p.add_argument("--n-per-class", type=int, default=None, help="objects per class")
-    p.add_argument("--random-state", type=int, default=0)
-    p.add_argument("--n-jobs", type=int, default=None)
+    p.add_argument(
+        "--n-per-class",
+        type=int,
+        default=None,
+        help="objects per class (default 24; at least 2)",
+    )
+    p.add_argument(
+        "--random-state", type=int, default=0, help="seed of everything (default 0)"
+    )
+    p.add_argument(
+        "--n-jobs",
+        type=n_jobs_arg,
+        default=None,
+        help="parallel jobs of the features and the forest (-1 = all cores)",
+    )
     p.add_argument(
         "-o", "--output", default=None, help="write the report (.csv/.md) here"
     )

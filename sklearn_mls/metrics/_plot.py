@@ -95,17 +95,25 @@ def plot_per_class_bars(reports, *, metric="recall", ax=None):
     Parameters
     ----------
     reports : dict of name -> ClassificationReport
+        Bars are matched by class name; a class a report lacks has a bar of
+        0 for it.
     metric : {"recall", "precision", "f1"}
     """
     if metric not in ("recall", "precision", "f1"):
         raise ValueError(f"metric must be recall, precision or f1, got {metric!r}")
     names = list(reports)
-    labels = [str(lab) for lab in reports[names[0]].labels]
+    # the classes of every report, in the first one's order then the others'
+    # (an open-set model's 'unknown'); each bar is matched by its class name
+    labels = []
+    for name in names:
+        labels += [str(lab) for lab in reports[name].labels if str(lab) not in labels]
     ax = _axes(ax, figsize=(1.5 + 0.9 * len(labels), 4))
     width = 0.8 / len(names)
     x = np.arange(len(labels))
     for k, name in enumerate(names):
-        values = getattr(reports[name], metric)
+        rep = reports[name]
+        by_label = dict(zip(map(str, rep.labels), getattr(rep, metric)))
+        values = [by_label.get(lab, 0.0) for lab in labels]
         ax.bar(x + (k - (len(names) - 1) / 2) * width, values, width, label=name)
     ax.set_xticks(x, labels, rotation=30, ha="right")
     ax.set_ylim(0, 1.05)
