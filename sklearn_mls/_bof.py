@@ -15,7 +15,7 @@ from sklearn.utils.validation import check_is_fitted
 from ._segments import RaggedArray, _first_bad_row, _from_blocks
 from .base import SegmentInputMixin
 from .utils._progress import progress
-from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 
 __all__ = ["BagOfFeaturesEncoder"]
 
@@ -217,7 +217,7 @@ class BagOfFeaturesEncoder(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "n_init": [Interval(numbers.Integral, 1, None, closed="left")],
         "max_iter": [Interval(numbers.Integral, 1, None, closed="left")],
         "random_state": ["random_state"],
-        "n_jobs": [numbers.Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

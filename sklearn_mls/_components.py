@@ -56,7 +56,7 @@ from sklearn.base import BaseEstimator, ClusterMixin
 from ._jit import njit, parallel_kernel
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
-from .utils._sklearn import Interval, _fit_context
+from .utils._sklearn import N_JOBS, Interval, _fit_context
 from .utils._spatial import validate_scan_points
 
 __all__ = [
@@ -734,7 +734,7 @@ class ConnectedComponentSegmenter(ClusterMixin, BaseEstimator):
         "max_points": [Interval(Integral, 1, None, closed="left"), None],
         "unit": [Interval(Real, 0, None, closed="neither")],
         "tile_size": [Interval(Real, 0, None, closed="neither"), None],
-        "n_jobs": [Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

@@ -32,7 +32,7 @@ from ._domain import (
 )
 from ._tradaboost import MultiClassTrAdaBoostClassifier
 from .model_selection import StratifiedTargetKFold, TargetKFold
-from .utils._sklearn import HasMethods, Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, HasMethods, Interval, StrOptions, _fit_context
 
 __all__ = ["DomainAdaptiveClassifier"]
 
@@ -433,7 +433,7 @@ class DomainAdaptiveClassifier(
         "reference": [StrOptions({"auto", "target_only", "self_training"})],
         "min_gain_std_errors": [Interval(Real, 0, None, closed="left")],
         "random_state": ["random_state"],
-        "n_jobs": [Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import copy
 import warnings
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -30,7 +30,7 @@ from ._jit import njit, parallel_kernel
 from .utils._dask import local_map
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
-from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 from .utils._spatial import validate_scan_points
 
 __all__ = [
@@ -558,7 +558,7 @@ class GroundFilter(BaseEstimator):
             StrOptions({"auto"}),
             None,
         ],
-        "n_jobs": [Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

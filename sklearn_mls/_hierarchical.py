@@ -24,6 +24,7 @@ from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .utils._sklearn import (
+    N_JOBS,
     HasMethods,
     Interval,
     _check_sample_weight,
@@ -183,7 +184,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         "cv": ["cv_object"],
         "confusion_threshold": [Interval(numbers.Real, 0, 1, closed="both")],
         "random_state": ["random_state"],
-        "n_jobs": [numbers.Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

@@ -80,6 +80,13 @@ class _SortedBlock:
         # points of other segments are at least reach + 1 away
         self.bound = reach + 0.5
 
+    def _k_eff(self, k):
+        """``k``, or the largest segment's size when that is smaller: the
+        neighbours come from the query's own segment only (a ``k`` beyond
+        every segment would size the arrays by ``k`` alone)."""
+        longest = int(np.diff(self.offsets).max(initial=1))
+        return max(1, min(int(k), longest))
+
     def search(self, k=None, radius=None, method="grid"):
         """CSR neighbourhoods: the ``k`` nearest (query included) or a ball.
 
@@ -91,7 +98,7 @@ class _SortedBlock:
             self.layout(radius)
         n = self.n
         if radius is None and method == "grid":
-            k_eff = int(k)
+            k_eff = self._k_eff(k)
             levels = _k.grid_levels(self.keys, self.offsets, 1.5 * k_eff + 2.0)
             start, t_seg, t_pre, t_cell = _k.build_cells(
                 self.keys, self.offsets, self.seg, levels
@@ -115,7 +122,7 @@ class _SortedBlock:
             return self.nbr, self.ptr
         tree = cKDTree(self.shifted, balanced_tree=False, compact_nodes=False)
         if radius is None:
-            k_eff = int(k)
+            k_eff = self._k_eff(k)
             nbr = np.empty(n * k_eff, dtype=np.int64)
             for c in range(0, n, _QUERY_CHUNK):
                 stop = min(n, c + _QUERY_CHUNK)

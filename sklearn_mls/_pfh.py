@@ -14,7 +14,7 @@ from ._segments import RaggedArray
 from .base import SegmentInputMixin
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
-from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 from .utils._spatial import n_threads, numba_threads
 from .utils._spatial_kernels import voxel_keypoints
 
@@ -185,7 +185,7 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "viewpoint": ["array-like", None],
         "dtype": [StrOptions({"float32", "float64"}), type],
         "chunk_size": [Interval(numbers.Integral, 1, None, closed="left"), None],
-        "n_jobs": [numbers.Integral, None],
+        "n_jobs": N_JOBS,
         "verbose": ["verbose"],
     }
 

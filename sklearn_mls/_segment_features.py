@@ -17,7 +17,7 @@ from ._segments import SegmentArray
 from ._shape import _FEATURES as _SHAPE_FEATURES
 from ._shape import _shape_features
 from .base import SegmentInputMixin
-from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 
 __all__ = ["SegmentFeatures"]
 
@@ -398,7 +398,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "assignment": [StrOptions({"hard", "soft"})],
         "max_descriptors": [Interval(numbers.Integral, 1, None, closed="left")],
         "random_state": ["random_state"],
-        "n_jobs": [numbers.Integral, None],
+        "n_jobs": N_JOBS,
     }
 
     def __init__(

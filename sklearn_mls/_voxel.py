@@ -31,7 +31,7 @@ from sklearn.utils.validation import check_is_fitted
 from . import _voxel_kernels as _k
 from ._segments import array_indices, integer_index, sample_key
 from .base import SegmentInputMixin
-from .utils._sklearn import Interval, StrOptions, _fit_context
+from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 from .utils._spatial import n_threads, numba_threads
 
 __all__ = [
@@ -433,7 +433,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         "out_of_grid": [StrOptions({"drop", "clip"})],
         "n_rotations": [Interval(numbers.Integral, 1, None, closed="left")],
         "output": [StrOptions({"auto", "dense", "sparse", "lazy"})],
-        "n_jobs": [numbers.Integral, None],
+        "n_jobs": N_JOBS,
         "dtype": [StrOptions({"uint8", "float32"})],
     }
 

@@ -419,3 +419,22 @@ def test_predict_with_rule_after_a_feature_alignment(method):
         "min_probability",
         "novelty",
     }
+
+
+@pytest.mark.parametrize("n_jobs", [0, 1.5])
+def test_n_jobs_zero_is_refused_by_name(n_jobs):
+    """n_jobs=0 means nothing: refused at fit naming the parameter and the
+    estimator (it failed inside joblib without either)."""
+    from sklearn.linear_model import LogisticRegression
+
+    from sklearn_mls import TwoStepHierarchicalClassifier
+
+    X, y = np.random.default_rng(0).random((20, 3)), np.array(["a", "b"] * 10)
+    for est in (
+        TwoStepHierarchicalClassifier(n_jobs=n_jobs),
+        DomainAdaptiveClassifier(LogisticRegression(), n_jobs=n_jobs),
+    ):
+        with pytest.raises(
+            ValueError, match=f"'n_jobs' parameter of {type(est).__name__}"
+        ):
+            est.fit(X, y)

@@ -168,3 +168,14 @@ def test_grid_knn_matches_kdtree():
             == np.broadcast_to(seg_of[:, None], grid.shape)[ok]
         )
         assert np.all(grid[:, 0][X.lengths[seg_of] > 0] >= 0)
+
+
+def test_k_beyond_every_segment_is_the_whole_segment():
+    """A k larger than every segment gives the normals of the whole segment
+    (the neighbours come from the segment only) without sizing the arrays by
+    k: k = 10**9 raised MemoryError for 1.99 TiB on 111 points."""
+    rng = np.random.default_rng(0)
+    X = SegmentArray.from_list([rng.normal(size=(n, 3)) for n in (40, 7, 111)])
+    whole = estimate_normals(X, k=111)
+    np.testing.assert_allclose(estimate_normals(X, k=10**9), whole)
+    np.testing.assert_allclose(estimate_normals(X, k=500), whole)

@@ -336,7 +336,7 @@ def scan_header(path):
 
 
 def printable(text):
-    """``text`` with every character that does not print as itself (control
+    r"""``text`` with every character that does not print as itself (control
     characters such as ESC or a newline, lone surrogates) escaped as in
     Python's ``ascii``: a string from a file reaches the terminal as text.
 

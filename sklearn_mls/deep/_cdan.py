@@ -592,7 +592,12 @@ class CDANClassifier(DomainAwareMixin, TransformerMixin, NeuralNetClassifier):
     def get_iterator(self, dataset, training=False):
         is_target = _is_target_of(dataset) if training else None
         if is_target is None:
-            return super().get_iterator(dataset, training=training)
+            loader = super().get_iterator(dataset, training=training)
+            if not training and getattr(loader, "generator", None) is None:
+                # a loader seeds its iteration from torch's global generator
+                # unless it has its own: inference leaves the global one be
+                loader.generator = torch.Generator().manual_seed(0)
+            return loader
         kwargs = self.get_params_for("iterator_train")
         batch_size = kwargs.pop("batch_size", self.batch_size)
         seed = self._seed(4)

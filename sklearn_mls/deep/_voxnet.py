@@ -479,6 +479,14 @@ class VoxNetFeaturizer(
             torch.set_num_threads(old)
             self._threads_before_ = None
 
+    def fit_loop(self, X, y=None, epochs=None, **fit_params):
+        """skorch's training loop; torch's thread setting is restored also
+        when training raises (skorch then skips ``on_train_end``)."""
+        try:
+            return super().fit_loop(X, y, epochs=epochs, **fit_params)
+        finally:
+            self.on_train_end(self)
+
     def get_dataset(self, X, y=None):
         """A :class:`~sklearn_mls.deep._data.VoxelDataset` over ``X``."""
         if is_dataset(X):

@@ -4,6 +4,8 @@ Everything else in the package imports these names from here, so a change in
 scikit-learn's internals is mended in one place.
 """
 
+import numbers
+
 from sklearn.base import _fit_context
 from sklearn.utils._indexing import _safe_indexing
 from sklearn.utils._param_validation import (
@@ -17,6 +19,7 @@ from sklearn.utils.metadata_routing import _routing_enabled
 from sklearn.utils.validation import _check_sample_weight, _num_samples
 
 __all__ = [
+    "N_JOBS",
     "HasMethods",
     "Interval",
     "Options",
@@ -27,6 +30,14 @@ __all__ = [
     "_routing_enabled",
     "_safe_indexing",
     "validate_params",
+]
+
+#: the ``n_jobs`` constraint of every estimator: None, >= 1, or <= -1 (all
+#: cores, joblib's rule); 0 means nothing and is refused by name at ``fit``
+N_JOBS = [
+    None,
+    Interval(numbers.Integral, 1, None, closed="left"),
+    Interval(numbers.Integral, None, -1, closed="right"),
 ]
 
 # --- model selection: scorer protocol and metadata helpers; the scorer's
