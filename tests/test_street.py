@@ -76,6 +76,10 @@ def test_kitti_calib_and_labels(tmp_path):
     c = read_kitti_calib(cal)
     assert c["P2"].shape == (3, 4) and c["R0_rect"].shape == (3, 3)
     assert np.array_equal(c["Tr_velo_to_cam"], _TR)
+    # raw KITTI's calib_cam_to_cam.txt starts with the calibration's date
+    raw = tmp_path / "calib_cam_to_cam.txt"
+    raw.write_text("calib_time: 15-Mar-2012 11:37:16\nR_rect_00: 1 0 0 0 1 0 0 0 1\n")
+    assert sorted(read_kitti_calib(raw)) == ["R_rect_00"]
     lab = tmp_path / "l.txt"
     lab.write_text(
         "Car 0.00 0 1.85 387 181 423 203 1.67 1.87 3.69 -16.53 2.39 58.49 1.57\n"

@@ -45,6 +45,7 @@ from ._common import (
     add_stream_args,
     add_unit_arg,
     header_density,
+    n_jobs_arg,
     out_of_core_error,
     output_files,
     read_scan,
@@ -83,10 +84,24 @@ def add_parser(sub):
     )
     add_unit_arg(p)
     g = p.add_argument_group("ground filter (metres)")
-    g.add_argument("--cell-size", type=float, default=0.5)
-    g.add_argument("--max-window", type=float, default=16.0)
-    g.add_argument("--slope", type=float, default=0.15)
-    g.add_argument("--ground-threshold", type=float, default=0.2)
+    g.add_argument(
+        "--cell-size", type=float, default=0.5, help="ground raster cell (0.5)"
+    )
+    g.add_argument(
+        "--max-window",
+        type=float,
+        default=16.0,
+        help="largest ground opening radius (16)",
+    )
+    g.add_argument(
+        "--slope", type=float, default=0.15, help="terrain slope tolerated (0.15)"
+    )
+    g.add_argument(
+        "--ground-threshold",
+        type=float,
+        default=0.2,
+        help="ground height tolerance (0.2)",
+    )
     g.add_argument(
         "--ground-tile-size",
         type=float,
@@ -106,15 +121,42 @@ def add_parser(sub):
     s.add_argument("--preset", choices=("auto", *SEGMENTATION_PRESETS), default="auto")
     s.add_argument("--max-distance", type=float, default=None, help="link distance")
     s.add_argument("--min-points", type=int, default=None, help="smallest segment")
-    s.add_argument("--no-refine", action="store_true")
-    s.add_argument("--refine-distance", type=float, default=0.15)
-    s.add_argument("--refine-min-points", type=int, default=100)
-    s.add_argument("--refine-extent", type=float, default=8.0)
+    s.add_argument(
+        "--no-refine", action="store_true", help="do not split oversized segments"
+    )
+    s.add_argument(
+        "--refine-distance",
+        type=float,
+        default=0.15,
+        help="link distance that splits oversized segments (0.15)",
+    )
+    s.add_argument(
+        "--refine-min-points",
+        type=int,
+        default=100,
+        help="smallest part the split keeps (100)",
+    )
+    s.add_argument(
+        "--refine-extent",
+        type=float,
+        default=8.0,
+        help="segments wider than this are split (8)",
+    )
     s.add_argument(
         "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
     )
-    s.add_argument("--tile-size", type=float, default=None)
-    s.add_argument("--n-jobs", type=int, default=None)
+    s.add_argument(
+        "--tile-size",
+        type=float,
+        default=None,
+        help="segment in square tiles of this size, stitched (same segments)",
+    )
+    s.add_argument(
+        "--n-jobs",
+        type=n_jobs_arg,
+        default=None,
+        help="parallel jobs or threads (-1 = all cores)",
+    )
     p.add_argument(
         "--per-segment",
         choices=("none", "las", "xyz"),

@@ -299,6 +299,8 @@ def read_kitti_calib(path):
         if ":" not in line:
             continue
         name, _, values = line.partition(":")
+        if name.strip() == "calib_time":
+            continue  # raw KITTI: the date of the calibration, no matrix
         try:
             v = np.array([float(t) for t in values.split()])
         except ValueError:
