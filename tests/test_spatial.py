@@ -42,7 +42,8 @@ def test_n_jobs_rule():
     ],
 )
 def test_every_threaded_estimator_refuses_n_jobs_zero(run):
+    # estimators refuse it at fit by name, the functions when they run
     rng = np.random.default_rng(1)
     X = [rng.normal(size=(30, 3)), rng.normal(size=(20, 3))]
-    with pytest.raises(ValueError, match="n_jobs == 0"):
+    with pytest.raises(ValueError, match="n_jobs == 0|'n_jobs' parameter of"):
         run(X)
