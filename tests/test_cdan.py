@@ -475,3 +475,20 @@ def test_uint8_grids_give_the_float32_results():
     assert_array_equal(a.transform(X8), b.transform(X))
     assert_array_equal(a.domain_proba(X8), b.domain_proba(X))
     assert X8.dtype == np.uint8  # the input is not converted in place
+
+
+def test_predict_leaves_torch_global_generator_untouched():
+    """Inference draws nothing from torch's global generator (its loaders
+    seeded their iteration from it), as the docstring promises."""
+    rng = np.random.RandomState(0)
+    X = rng.normal(size=(40, 4)).astype(np.float32)
+    y = np.repeat(["a", "b"], 20)
+    clf = CDANClassifier(
+        module="mlp", module__hidden=(8,), max_epochs=1, random_state=0
+    )
+    clf.fit(X, y)
+    torch.manual_seed(123)
+    before = torch.random.get_rng_state().clone()
+    clf.predict(X)
+    clf.predict_proba(X)
+    assert torch.equal(before, torch.random.get_rng_state())

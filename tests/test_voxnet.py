@@ -355,3 +355,26 @@ def test_classes_argument_in_any_order():
     assert set(net.predict(X)) <= {"tree", "car", "bike"}
     with pytest.raises(ValueError, match="not in classes_"):
         VoxNetFeaturizer(**FAST, classes=["tree", "bike"]).fit(X, y)
+
+
+def test_torch_threads_restored_when_training_raises():
+    """n_threads is torch's global setting for the fit only, also when the
+    fit raises (skorch skips on_train_end then: it stayed at 1)."""
+    import torch
+    from skorch.callbacks import Callback
+
+    class Boom(Callback):
+        def on_epoch_end(self, net, **kw):
+            raise RuntimeError("boom")
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)  # a setting the fit's n_threads=1 changes
+    try:
+        rng = np.random.default_rng(0)
+        X = (rng.random((8, 1, G, G, G)) > 0.8).astype(np.float32)
+        net = VoxNetFeaturizer(**{**FAST, "n_threads": 1, "callbacks": [Boom()]})
+        with pytest.raises(RuntimeError, match="boom"):
+            net.fit(X, np.repeat(["car", "tree"], 4))
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
