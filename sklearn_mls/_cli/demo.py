@@ -17,12 +17,7 @@ def add_parser(sub):
             "classifier with cross-validation and print the per-class report."
         ),
     )
-    p.add_argument(
-        "--n-per-class",
-        type=int,
-        default=None,
-        help="objects per class (default 24; at least 2)",
-    )
+    p.add_argument("--n-per-class", type=int, help="objects per class (24; >= 2)")
     p.add_argument(
         "--random-state", type=int, default=0, help="seed of everything (default 0)"
     )

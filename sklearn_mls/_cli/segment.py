@@ -84,24 +84,13 @@ def add_parser(sub):
     )
     add_unit_arg(p)
     g = p.add_argument_group("ground filter (metres)")
-    g.add_argument(
-        "--cell-size", type=float, default=0.5, help="ground raster cell (0.5)"
-    )
-    g.add_argument(
-        "--max-window",
-        type=float,
-        default=16.0,
-        help="largest ground opening radius (16)",
-    )
-    g.add_argument(
-        "--slope", type=float, default=0.15, help="terrain slope tolerated (0.15)"
-    )
-    g.add_argument(
-        "--ground-threshold",
-        type=float,
-        default=0.2,
-        help="ground height tolerance (0.2)",
-    )
+    for flag, default, what in (
+        ("--cell-size", 0.5, "ground raster cell"),
+        ("--max-window", 16.0, "largest ground opening radius"),
+        ("--slope", 0.15, "terrain slope tolerated"),
+        ("--ground-threshold", 0.2, "ground height tolerance"),
+    ):
+        g.add_argument(flag, type=float, default=default, help=f"{what} ({default:g})")
     g.add_argument(
         "--ground-tile-size",
         type=float,
@@ -124,24 +113,13 @@ def add_parser(sub):
     s.add_argument(
         "--no-refine", action="store_true", help="do not split oversized segments"
     )
-    s.add_argument(
-        "--refine-distance",
-        type=float,
-        default=0.15,
-        help="link distance that splits oversized segments (0.15)",
-    )
-    s.add_argument(
-        "--refine-min-points",
-        type=int,
-        default=100,
-        help="smallest part the split keeps (100)",
-    )
-    s.add_argument(
-        "--refine-extent",
-        type=float,
-        default=8.0,
-        help="segments wider than this are split (8)",
-    )
+    for flag, default, what in (
+        ("--refine-distance", 0.15, "link distance that splits oversized segments"),
+        ("--refine-min-points", 100, "smallest part the split keeps"),
+        ("--refine-extent", 8.0, "segments wider than this are split"),
+    ):
+        kind = type(default)
+        s.add_argument(flag, type=kind, default=default, help=f"{what} ({default:g})")
     s.add_argument(
         "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
     )
