@@ -219,12 +219,22 @@ def _json_value(value):
     )
 
 
-def _plain(text, n=160):
-    """``text`` as one line of plain text, cut to ``n`` characters: its
-    control characters and lone surrogates escaped (a name or a message
-    from a file must not forge lines or reach the terminal as escapes)."""
-    text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in str(text))
-    return text if len(text) <= n else text[: n - 3] + "..."
+def plain_text(text, n=None):
+    r"""``text`` as one line of plain text: every character that does not
+    print as itself (control characters such as ESC or a newline, lone
+    surrogates) escaped as in Python's ``ascii`` (a string from a file must
+    not forge lines or reach the terminal as escapes); cut to ``n``
+    characters when given.
+
+    Examples
+    --------
+    >>> plain_text("car\x1b[2J\nloadable: yes")
+    'car\\x1b[2J\\nloadable: yes'
+    """
+    text = str(text)
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+    return text if n is None or len(text) <= n else text[: n - 3] + "..."
 
 
 def _short(value, n=60):
@@ -488,9 +498,8 @@ def _check_attributes(model, path):
         else:
             continue
         for key, value, name in items:
-            problem = _attribute_problem(key, value) if isinstance(key, str) else None
-            if problem is None and key is None and isinstance(value, type):
-                problem = "a class to call"
+            # a list item or a dict entry under a non-str key has no name
+            problem = _attribute_problem(key if isinstance(key, str) else "", value)
             if problem is not None:
                 raise ModelFileError(
                     f"{path}: {name} = {_short(value)} names {problem}; a "
@@ -823,9 +832,9 @@ def _load_estimator(blob, path):
             ) from None
         raise ModelFileError(
             f"{path} holds types that a model file may not load: "
-            f"{', '.join(_plain(n) for n in refused)}. Only classes defined in "
-            "sklearn_mls and "
-            "scikit-learn and the NumPy and SciPy types skops stores are built; "
+            f"{', '.join(plain_text(n, 160) for n in refused)}. Only classes "
+            "defined in sklearn_mls and scikit-learn and the NumPy and SciPy "
+            "types skops stores are built; "
             "the file was not made by save_model or was tampered with."
         ) from None
     except Exception as exc:  # noqa: BLE001 - a damaged payload can raise anything
@@ -859,7 +868,7 @@ def _load_weights(raw, path):
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         raise ModelFileError(
             f"{path}: the network weights are damaged or not plain tensors "
-            f"({_plain(first)})."
+            f"({plain_text(first, 160)})."
         ) from None
     if not isinstance(weights, list):
         raise ModelFileError(f"{path}: the network weights are damaged.")

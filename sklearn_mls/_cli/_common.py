@@ -335,22 +335,6 @@ def scan_header(path):
         raise CLIError(str(exc)) from None
 
 
-def printable(text):
-    r"""``text`` with every character that does not print as itself (control
-    characters such as ESC or a newline, lone surrogates) escaped as in
-    Python's ``ascii``: a string from a file reaches the terminal as text.
-
-    Examples
-    --------
-    >>> printable("car\x1b[2J\nloadable: yes")
-    'car\\x1b[2J\\nloadable: yes'
-    """
-    text = str(text)
-    if text.isprintable():
-        return text
-    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
-
-
 def read_model_file(reader, path):
     """``reader(path)`` (``load_model``, ``read_model_header``), a missing or
     unreadable file, or one that is no loadable model file, raised as
@@ -472,7 +456,6 @@ _OPTION_FLAGS = {
     "classifier": "--classifier",
     "groups": "--groups",
     "open_set": "--no-open-set",
-    "labels": "--labels",
 }
 
 

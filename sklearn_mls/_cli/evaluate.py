@@ -192,8 +192,8 @@ def _evaluate(args, tmp_output):
         )
         y = np.concatenate([ys, yt])
         sd = np.r_[np.ones(len(ys), np.int64), -np.ones(len(yt), np.int64)]
+        model = build_transfer_model(args)
         if args.method == "tradaboost":
-            model = build_transfer_model(args)
             if args.n_estimators is not None:
                 model.set_params(
                     **{f"{model.steps[-1][0]}__n_estimators": args.n_estimators}
@@ -201,7 +201,6 @@ def _evaluate(args, tmp_output):
             rounds = model.steps[-1][1].n_estimators
             what = f"multiclass TrAdaBoost ({rounds} rounds)"
         else:
-            model = build_transfer_model(args)
             what = f"transfer method {args.method}"
         cv = StratifiedTargetKFold(
             n_splits, shuffle=True, random_state=args.random_state

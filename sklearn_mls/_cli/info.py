@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import json
 
-from .._persist import FORMAT_VERSION, model_file_problem, read_model_header
-from ._common import printable, read_model_file
+from .._persist import (
+    FORMAT_VERSION,
+    model_file_problem,
+    plain_text,
+    read_model_header,
+)
+from ._common import read_model_file
 
 
 def add_parser(sub):
@@ -31,7 +36,7 @@ def _print(line):
     """Print a line built from header fields as one line of plain text:
     control characters (a terminal escape, a newline that would forge a
     line) and unencodable characters are shown escaped."""
-    print(printable(line))
+    print(plain_text(line))
 
 
 def _text(value):

@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._persist import plain_text
 from .._segments import segment_geometry
 from . import CLIError
 from ._common import (
@@ -55,7 +56,6 @@ from ._common import (
     header_density,
     out_of_core_error,
     output_files,
-    printable,
     read_model_file,
     read_object_folder,
     read_scan,
@@ -230,7 +230,7 @@ def _describe(header):
     plain text: the strings come from the file)."""
     steps = " -> ".join(map(str, header.get("steps") or []))
     classes = ", ".join(map(str, header.get("classes") or []))
-    return printable(f": {header.get('estimator')} ({steps}), classes {classes}")
+    return plain_text(f": {header.get('estimator')} ({steps}), classes {classes}")
 
 
 def _load_step(args, prog):

@@ -816,10 +816,11 @@ class LasWriter:
         rec = _laspy().ScaleAwarePointRecord.zeros(n, header=self._header)
         # a point with no return information is the one return of its pulse
         # (LAS requires return numbers 1..15: 0 is out of the standard)
-        single = {"return_number": None, "number_of_returns": None}
-        for name in single:
-            if name not in fields:
-                single[name] = np.ones(n, np.uint8)
+        single = {
+            name: np.ones(n, np.uint8)
+            for name in ("return_number", "number_of_returns")
+            if name not in fields
+        }
         values = {"classification": codes, "segment_id": seg, **single, **fields}
         _fill_record(rec, pts, {**values, **extra})
         return rec

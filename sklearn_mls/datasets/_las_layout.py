@@ -308,17 +308,19 @@ def linear_unit(crs_wkt):
     return value
 
 
-def _extra_structs(header):
+def extra_structs(header):
+    """The extra-bytes descriptors of a laspy header, in order."""
     vlrs = header.vlrs.get("ExtraBytesVlr")
-    return {s.format_name(): s for s in vlrs[0].extra_bytes_structs} if vlrs else {}
+    return vlrs[0].extra_bytes_structs if vlrs else []
 
 
 def _carry_no_data(template, header):
     """Give ``header``'s extra dimensions carried from ``template`` the
     template's ``no_data`` values (laspy rebuilds the ExtraBytes VLR from
     the point format, which does not keep them)."""
-    old = _extra_structs(template)
-    for name, struct in _extra_structs(header).items():
+    old = {s.format_name(): s for s in extra_structs(template)}
+    for struct in extra_structs(header):
+        name = struct.format_name()
         source = old.get(name)
         if source is None or source.no_data is None or not struct.data_type:
             continue

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..utils._atomic import commit_or_abort, temporary_for
 from ._io import _laspy
+from ._las_layout import extra_structs
 from ._las_records import grow_header
 
 __all__ = ["LasPieces", "encode_piece", "piece_ranges", "piece_reads"]
@@ -98,18 +99,13 @@ class _Plan:
         self.path, self.data_offset, self.laz_vlr = path, data_offset, laz_vlr
 
 
-def _extra_structs(header):
-    vlrs = header.vlrs.get("ExtraBytesVlr")
-    return vlrs[0].extra_bytes_structs if vlrs else []
-
-
 def _statistics(header):
     """The statistics :func:`~._las_records.grow_header` keeps, from a header that
     grew over a piece's records (the extra dimensions' raw ranges through
     laspy's own buffers)."""
     ranges = [
         (s._raw_min(), s._raw_max())  # noqa: SLF001 - laspy keeps no public copy
-        for s in _extra_structs(header)
+        for s in extra_structs(header)
     ]
     ranges = [tuple(None if r is None else r.copy() for r in pair) for pair in ranges]
     return {
@@ -132,7 +128,7 @@ def _merge(header, stats):
     header.max_gps_time = max(header.max_gps_time, stats["gps"][1])
     header.number_of_points_by_return += stats["by_return"]
     header.point_count += stats["count"]
-    for struct, (lo, hi) in zip(_extra_structs(header), stats["extra"]):
+    for struct, (lo, hi) in zip(extra_structs(header), stats["extra"]):
         if lo is not None:
             raw = struct._raw_min()  # noqa: SLF001
             raw[:] = np.min([raw, lo], axis=0).astype(raw.dtype)

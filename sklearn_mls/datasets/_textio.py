@@ -5,6 +5,7 @@ See :mod:`sklearn_mls.datasets._io` for the common reader conventions.
 
 from __future__ import annotations
 
+import itertools
 import os
 from pathlib import Path
 
@@ -152,7 +153,8 @@ def read_xyz(
     pts = np.ascontiguousarray(arr[:, xyz_idx])
     if not np.all(np.isfinite(pts)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(pts), axis=1))[0])
-        line = _data_lines(path, comments, skip + int(has_header))[bad]
+        lines = _data_lines(path, comments, skip + int(has_header))
+        line = next(itertools.islice(lines, bad, None))[0]
         raise PointCloudFileError(path, f"non-finite coordinates on line {line}")
     attrs = {
         num_names[j]: np.ascontiguousarray(arr[:, j])
@@ -179,31 +181,24 @@ def _data_lines(path, comments, first):
     """``(line number, text)`` of the data lines from line ``first`` on (0
     based; blank and comment lines left out, as the reader leaves them);
     read only to name a bad row."""
-    out = []
     with open(path, encoding="utf-8-sig", errors="replace") as fh:
         for k, line in enumerate(fh):
             s = line.strip()
-            if k < first or not s or (comments and s.startswith(comments)):
-                continue
-            out.append(k + 1)
-    return out
+            if k >= first and s and not (comments and s.startswith(comments)):
+                yield k + 1, s
 
 
 def _first_bad_line(path, comments, first, delim, numeric):
     """``"line N: ..."`` for the first data line that lacks a column or
     holds text where a number is read, else None."""
-    with open(path, encoding="utf-8-sig", errors="replace") as fh:
-        for k, line in enumerate(fh):
-            s = line.strip()
-            if k < first or not s or (comments and s.startswith(comments)):
-                continue
-            toks = _split(s, delim)
-            if len(toks) <= max(numeric, default=-1):
-                need = max(numeric) + 1
-                return f"line {k + 1} has {len(toks)} columns, fewer than {need}"
-            for i in numeric:
-                if not _is_float(toks[i]):
-                    return f"line {k + 1}, column {i + 1}: {toks[i]!r} is not a number"
+    need = max(numeric, default=-1) + 1
+    for line, s in _data_lines(path, comments, first):
+        toks = _split(s, delim)
+        if len(toks) < need:
+            return f"line {line} has {len(toks)} columns, fewer than {need}"
+        for i in numeric:
+            if not _is_float(toks[i]):
+                return f"line {line}, column {i + 1}: {toks[i]!r} is not a number"
     return None
 
 
