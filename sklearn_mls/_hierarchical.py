@@ -125,8 +125,8 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
     classes_ : ndarray of shape (n_classes,)
         The fine class labels.
     groups_ : dict
-        ``{coarse_label: [fine labels]}`` of the groups used (two or more
-        members present in the training data).
+        ``{coarse_label: [fine labels]}`` of the groups used; a group of one
+        class needs no second step (it has no entry in ``fine_estimators_``).
     coarse_classes_ : ndarray of shape (n_coarse,), dtype=object
         The coarse labels: group names and pass-through classes.
     coarse_estimator_ : classifier or None
@@ -273,6 +273,22 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         return {name: dict(sw) for name in names}
 
     # ------------------------------------------------------------ groups
+    def _check_overrides(self, code_groups):
+        unused = [g for g in self.fine_estimators or {} if g not in code_groups]
+        if not unused:
+            return
+        msg = (
+            f"fine_estimators names {', '.join(map(repr, unused))}, which "
+            f"{'is' if len(unused) == 1 else 'are'} not a group (groups: "
+            f"{', '.join(map(repr, code_groups)) or 'none'})"
+        )
+        if self.groups is not None:
+            raise ValueError(msg + ".")
+        # learned groups: a name the data did not form is not the user's error
+        warnings.warn(
+            msg + "; the learned groups use fine_estimator.", UserWarning, stacklevel=3
+        )
+
     def _check_groups(self, classes):
         groups = self.groups
         if isinstance(groups, (list, tuple)):
@@ -412,6 +428,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         else:
             self.confusion_ = None
             code_groups = self._check_groups(self.classes_)
+        self._check_overrides(code_groups)
 
         # coarse labels: groups first (in the given order), then pass-through
         grouped = {i for members in code_groups.values() for i in members}

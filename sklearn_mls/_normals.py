@@ -172,10 +172,16 @@ class _SortedBlock:
                 vp = np.broadcast_to(vp, (self.n_seg, 3))
             ref = np.ascontiguousarray(vp - self.segmin)
             mode = _k.ORIENT_VIEWPOINT
+            tie = ref
         else:
             mode = _ORIENT[orient]
             ref = np.add.reduceat(self.xyz, self.offsets[:-1], axis=0)
             ref /= np.diff(self.offsets)[:, None]
+            tie = (
+                ref
+                if mode == _k.ORIENT_NONE
+                else _segment_normals(self.xyz, self.offsets, ref)
+            )
         _k.pca_normals(
             self.xyz,
             self.nbr,
@@ -185,10 +191,29 @@ class _SortedBlock:
             self.offsets,
             mode,
             ref,
+            tie,
             nrm,
             curv,
         )
         return nrm, curv
+
+
+def _segment_normals(xyz, offsets, centroids):
+    """Smallest principal axis of each whole segment, signed so that its
+    largest component is positive: the orientation's last tie-break, one
+    direction per segment (so a flat segment's normals agree)."""
+    d = xyz - np.repeat(centroids, np.diff(offsets), axis=0)
+    cov = np.empty((len(centroids), 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            cov[:, a, b] = cov[:, b, a] = np.add.reduceat(
+                d[:, a] * d[:, b], offsets[:-1]
+            )
+    _, vec = np.linalg.eigh(cov)
+    axis = vec[:, :, 0]
+    big = np.abs(axis).argmax(axis=1)
+    axis *= np.where(axis[np.arange(len(axis)), big] < 0, -1.0, 1.0)[:, None]
+    return np.ascontiguousarray(axis)
 
 
 def _iter_blocks(offsets, chunk_size):

@@ -56,7 +56,7 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
     ----------
     estimator : classifier, default=None
         A classifier with ``predict_proba``; ``None`` means
-        ``RandomForestClassifier(n_estimators=200, random_state=0)``.
+        ``RandomForestClassifier(n_estimators=200, random_state=random_state)``.
     min_probability : float in [0, 1], default=0.0
         Samples whose highest class probability is below this are rejected.
     novelty : {"knn", None}, default="knn"
@@ -77,6 +77,10 @@ class OpenSetClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         ``-1``, or one below the smallest class when ``-1`` is a class.
         :meth:`predict` returns a type that holds it beside every class
         (``int16`` for ``uint8`` classes, objects for booleans).
+    random_state : int, RandomState instance or None, default=None
+        Seed of the default forest (``estimator=None``): an int gives the
+        same model on every fit, ``None`` a different one. A given
+        ``estimator`` keeps its own seed.
 
     Attributes
     ----------

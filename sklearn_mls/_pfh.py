@@ -10,7 +10,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from . import _pfh_kernels as _k
 from ._normals import NORMAL_COLUMNS, _check_viewpoint, _iter_blocks, _SortedBlock
-from ._segments import RaggedArray
+from ._segments import RaggedArray, check_finite_columns
 from .base import SegmentInputMixin
 from .utils._precision import warn_if_float32_too_coarse
 from .utils._progress import progress
@@ -267,7 +267,9 @@ class PFHExtractor(SegmentInputMixin, TransformerMixin, BaseEstimator):
             )
         if self.normals == "estimate" or not have:
             return None
-        return [cols.index(c) for c in NORMAL_COLUMNS]
+        idx = [cols.index(c) for c in NORMAL_COLUMNS]
+        check_finite_columns(X, idx, "normals", estimator=self)
+        return idx
 
     # ----------------------------------------------------------- transform
     def transform(self, X):

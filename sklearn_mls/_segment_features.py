@@ -254,6 +254,14 @@ def _surface_features(seg, k, max_points, n_jobs):
 
 
 # -------------------------------------------------------------- estimator
+def _encode(bof, desc, seg):
+    """Bag-of-features words of each segment; 0 for a segment under 3 points
+    (its descriptors are placeholders of 0, not a surface)."""
+    words = bof.transform(desc)
+    words[seg.lengths < 3] = 0.0
+    return words
+
+
 class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
     """Describe each segment by global shape, profiles and local descriptors.
 
@@ -479,9 +487,17 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
                 f"got {self.surface_k}."
             )
         radii = self._check_radii()
-        parts = [self._global(seg)] if return_features else []
-        self.local_extractors_ = []
         names = self._global_names()
+        if not names and self.local == "none":
+            raise ValueError(
+                "SegmentFeatures: every part is switched off; enable at least one "
+                "of shape, surface_k, height_quantiles, height_bins, n_slices, "
+                "occupancy, local."
+            )
+        parts = [self._global(seg)] if return_features else []
+        # built aside and assigned with the names below: a fit that raises
+        # leaves the estimator as it was
+        extractors = []
         if self.local != "none":
             rs = check_random_state(self.random_state)
             for r in radii:
@@ -500,16 +516,11 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
                     max_descriptors=self.max_descriptors,
                     random_state=rs.randint(2**31 - 1),
                 ).fit(desc)
-                self.local_extractors_.append((pfh, bof))
+                extractors.append((pfh, bof))
                 names += [f"{self.local}_r{r:g}_word_{j}" for j in range(self.n_words)]
                 if return_features:
-                    parts.append(bof.transform(desc))
-        if not names:
-            raise ValueError(
-                "SegmentFeatures: every part is switched off; enable at least one "
-                "of shape, surface_k, height_quantiles, height_bins, n_slices, "
-                "occupancy, local."
-            )
+                    parts.append(_encode(bof, desc, seg))
+        self.local_extractors_ = extractors
         self.feature_names_out_ = np.asarray(names, dtype=object)
         self.n_features_out_ = len(names)
         if return_features:
@@ -543,7 +554,7 @@ class SegmentFeatures(SegmentInputMixin, TransformerMixin, BaseEstimator):
         seg = self._validate_segments(X)
         parts = [self._global(seg)]
         for pfh, bof in self.local_extractors_:
-            parts.append(bof.transform(pfh.transform(seg)))
+            parts.append(_encode(bof, pfh.transform(seg), seg))
         return np.hstack(parts)
 
     def _global(self, seg):

@@ -542,6 +542,26 @@ def _bad_segment_error(input_name, i, problem, estimator):
     return ValueError(f"{input_name}: segment {i} {problem}{where}.")
 
 
+def check_finite_columns(seg, columns, what, *, estimator=None, input_name="X"):
+    """Raise, naming the first segment and point, where one of ``columns``
+    (column indices of ``seg``, a SegmentArray) holds NaN or infinity.
+
+    :func:`check_segments` checks ``x, y, z``; a stage that reads further
+    columns (given normals, sensor positions) checks them with this.
+    """
+    cols = np.asarray(columns, dtype=np.int64)
+    if cols.size == 0 or not len(seg):
+        return
+    vals = seg.points[:, cols]
+    if np.isfinite(vals).all():
+        return
+    i, row = _first_bad_row(seg, np.isfinite(vals).all(axis=1))
+    names = [seg.columns[c] for c in cols]
+    raise _bad_segment_error(
+        input_name, i, f"has non-finite {what} {names} (point {row})", estimator
+    )
+
+
 def check_segments(
     X,
     *,

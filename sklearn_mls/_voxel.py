@@ -29,7 +29,12 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils.validation import check_is_fitted
 
 from . import _voxel_kernels as _k
-from ._segments import array_indices, integer_index, sample_key
+from ._segments import (
+    array_indices,
+    check_finite_columns,
+    integer_index,
+    sample_key,
+)
 from .base import SegmentInputMixin
 from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
 from .utils._spatial import n_threads, numba_threads
@@ -346,8 +351,10 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
     resolution : float or "fit", default=0.2
         Voxel edge, in the units of the points (0.2 m in the thesis, a
         6.4 m cube). ``"fit"`` scales each segment so that its largest
-        bounding-box edge spans the grid (``r = edge / (G - 1)``): shapes
-        become scale invariant, absolute size is lost.
+        bounding-box edge spans the grid (``r = edge / (G - 1)``; about a
+        centroid, twice the largest reach from it over ``G - 1``, so no
+        point falls outside): shapes become scale invariant, absolute size
+        is lost.
     centering : {"bottom", "centroid", "bbox"}, default="bottom"
         Grid centre: ``"bottom"`` = bounding-box centre in x, y and the
         lowest point in z (the object stands on layer 0, so heights stay
@@ -462,6 +469,27 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         self.n_jobs = n_jobs
         self.dtype = dtype
 
+    def _validate_segments(self, X, *, dtype=None, input_name="X"):
+        seg = super()._validate_segments(X, dtype=dtype, input_name=input_name)
+        if seg.dtype not in (np.float32, np.float64):  # the kernels' two types
+            seg = seg.astype(np.float32 if seg.dtype == np.float16 else np.float64)
+        return seg
+
+    def _fitted_segments(self, X):
+        """Validate ``X`` against the fit: its columns and sensor positions."""
+        check_is_fitted(self)
+        seg = self._validate_segments(X)
+        if seg.n_columns != self.n_columns_in_:
+            raise ValueError(
+                f"X has {seg.n_columns} point columns, but VoxelGridTransformer "
+                f"was fitted with {self.n_columns_in_}."
+            )
+        if self.spec_.sensor_columns is not None:
+            check_finite_columns(
+                seg, self.spec_.sensor_columns, "sensor positions", estimator=self
+            )
+        return seg
+
     def _resolve_sensor_columns(self, seg):
         cols = self.sensor_position_columns
         if self.occupancy != "free_space":
@@ -488,6 +516,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
                         f"segments with {seg.n_columns} columns."
                     )
                 out.append(c)
+        check_finite_columns(seg, out, "sensor positions", estimator=self)
         return tuple(out)
 
     @_fit_context(prefer_skip_nested_validation=True)
@@ -547,13 +576,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         grids : ndarray of ``dtype`` (n, 1, G, G, G), SparseVoxelGrids or
             LazyVoxelGrids (see ``output``).
         """
-        check_is_fitted(self)
-        seg = self._validate_segments(X)
-        if seg.n_columns != self.n_columns_in_:
-            raise ValueError(
-                f"X has {seg.n_columns} point columns, but VoxelGridTransformer "
-                f"was fitted with {self.n_columns_in_}."
-            )
+        seg = self._fitted_segments(X)
         spec = self.spec_
         output = self.output
         if output == "auto":
@@ -589,8 +612,7 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
     def voxelize(self, X, rotation=0):
         """Dense grids of all segments at one rotation index (a helper for
         users who want the rotated copies materialised)."""
-        check_is_fitted(self)
-        seg = self._validate_segments(X)
+        seg = self._fitted_segments(X)
         return self.spec_.voxelize(seg, rotations=rotation)
 
     def __sklearn_tags__(self):

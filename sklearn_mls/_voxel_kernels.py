@@ -111,7 +111,12 @@ def _task_frame(points, lo, hi, c, s, centering, fit, resolution, grid_size):
         cx = 0.5 * (mnx + mxx)
         cy = 0.5 * (mny + mxy)
         cz = 0.5 * (mnz + mxz) if centering == BBOX else mnz
-    if fit:
+    if fit and centering == CENTROID:
+        # about a centroid the reach on one side can pass half the edge
+        reach = max(max(cx - mnx, mxx - cx), max(cy - mny, mxy - cy))
+        reach = max(reach, max(cz - mnz, mxz - cz))
+        r = 2.0 * reach / (grid_size - 1) if reach > 0 else 1.0
+    elif fit:
         ext = max(mxx - mnx, max(mxy - mny, mxz - mnz))
         r = ext / (grid_size - 1) if ext > 0 else 1.0
     else:

@@ -339,3 +339,16 @@ def test_metadata_routing_sample_weight_and_domain():
                 coarse_estimator=_Recorder("x"),
                 fine_estimator=fine,
             ).fit(X, y, sample_domain=sd)
+
+
+def test_an_override_for_no_group_is_refused_or_warned():
+    X, y = _data()
+    with pytest.raises(ValueError, match=r"fine_estimators names 'p_p'.*'pp'"):
+        _clf(groups={"pp": ["lamp", "sign"]}, fine_estimators={"p_p": LR()}).fit(X, y)
+    # learned groups: the data decide which form, so only a warning
+    with pytest.warns(UserWarning, match="fine_estimators names 'p_p'"):
+        _clf(fine_estimators={"p_p": LR()}, cv=3, random_state=0).fit(X, y)
+    # a one-class group is kept in groups_ and needs no second step
+    clf = _clf(groups={"solo": ["tree"], "pp": ["lamp", "sign"]}).fit(X, y)
+    assert clf.groups_ == {"solo": ["tree"], "pp": ["lamp", "sign"]}
+    assert set(clf.fine_estimators_) == {"pp"}

@@ -879,3 +879,23 @@ def test_bad_rows_are_named_by_their_line(tmp_path):
         path.write_text("# scan\nx y z i\n\n" + good + "\n" + bad + "\n")
         with pytest.raises(PointCloudFileError, match=message):
             read_xyz(path)
+
+
+def test_crs_that_is_not_wkt_is_refused_without_pyproj(tmp_path):
+    pytest.importorskip("laspy")
+    import importlib.util
+
+    pts = np.random.default_rng(0).uniform(0, 10, (50, 3))
+    path = tmp_path / "out.las"
+    path.write_bytes(b"keep")
+    if importlib.util.find_spec("pyproj") is None:
+        with pytest.raises(ValueError, match=r"crs='EPSG:2994' is not OGC WKT"):
+            write_las(path, pts, crs="EPSG:2994")
+        assert path.read_bytes() == b"keep"  # the file already there is kept
+    else:
+        write_las(path, pts, crs="EPSG:2994")
+        assert read_las(path).header["unit"] == pytest.approx(0.3048, rel=1e-3)
+    # WKT text is stored as given, leading blanks aside
+    wkt = 'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],UNIT["foot",0.3048]]'
+    write_las(path, pts, crs="  " + wkt)
+    assert read_las(path).header["crs"] == wkt

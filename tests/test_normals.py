@@ -104,6 +104,28 @@ def test_invariance_order_and_rotation():
     np.testing.assert_allclose(rot, n @ q.T, atol=1e-8)
 
 
+@pytest.mark.parametrize("orient", ["outward", "up"])
+def test_flat_segments_get_one_normal_side_wherever_they_stand(orient):
+    # an exactly planar wall (and a 3-point segment): every neighbourhood is
+    # level with the centroid, so the outward product is round-off; the
+    # normals still agree, and translation or a turn about z keeps them
+    rng = np.random.default_rng(0)
+    u, h = rng.uniform(0, 4, 200), rng.uniform(0, 3, 200)
+    a = np.pi / 4
+    wall = np.column_stack([u * np.cos(a), u * np.sin(a), h])
+    tri = rng.normal(size=(3, 3))
+    for pts in (wall, tri):
+        n = estimate_normals([pts], k=10, orient=orient)
+        assert np.allclose(n, n[0], atol=1e-8)
+        moved = estimate_normals([pts + [1e4, -3e3, 50]], k=10, orient=orient)
+        np.testing.assert_allclose(moved, n, atol=1e-6)
+    c, s = np.cos(0.3), np.sin(0.3)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    n = estimate_normals([wall], k=10, orient=orient)
+    turned = estimate_normals([wall @ rz.T], k=10, orient=orient)
+    np.testing.assert_allclose(turned, n @ rz.T, atol=1e-6)
+
+
 def test_small_segments_columns_and_errors():
     rng = np.random.default_rng(4)
     segs = [

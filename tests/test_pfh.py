@@ -407,6 +407,17 @@ def test_normals_parameters():
     assert given.equals(auto) and not given.equals(est)
     with pytest.raises(ValueError, match="nx"):
         PFHExtractor(normals="given").fit([seg])
+    # a NaN among the given normals is refused by name, in fit and transform
+    bad = nrm.copy()
+    bad[5, 1] = np.nan
+    Xbad = _with_normals([seg, seg], [nrm, bad])
+    for normals in ("given", "auto"):
+        with pytest.raises(
+            ValueError, match=r"segment 1 has non-finite normals.*point 5"
+        ):
+            PFHExtractor(normals=normals).fit(Xbad)
+        with pytest.raises(ValueError, match=r"segment 1 has non-finite normals"):
+            PFHExtractor(normals=normals).fit(X).transform(Xbad)
     # a separate normal neighbourhood and a viewpoint change the descriptors
     a = PFHExtractor(normal_k=12).fit([seg]).transform([seg])
     b = PFHExtractor(viewpoint=[0, 0, -10]).fit([seg]).transform([seg])

@@ -681,3 +681,16 @@ def test_scene_segmenter_refuses_a_bad_segmenter_before_the_ground_filter(monkey
     scene = SceneSegmenter(GroundFilter(), ConnectedComponentSegmenter(min_points=0))
     with pytest.raises(ValueError, match="'min_points' parameter"):
         scene.fit(np.random.default_rng(0).uniform(0, 10, (50, 3)))
+
+
+@pytest.mark.parametrize(
+    "make", [GroundFilter, ConnectedComponentSegmenter, SceneSegmenter]
+)
+def test_scan_estimators_check_the_coordinates_only_and_name_the_row(make):
+    rng = np.random.default_rng(0)
+    X = np.column_stack([rng.uniform(0, 20, (3000, 2)), rng.uniform(0, 2, 3000)])
+    X = np.column_stack([X, np.full(len(X), np.nan)])  # intensity: ignored
+    make().fit(X)
+    X[1234, 2] = np.nan
+    with pytest.raises(ValueError, match=r"X has NaN or infinity .* point 1234"):
+        make().fit(X)

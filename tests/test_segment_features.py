@@ -396,3 +396,50 @@ def test_eigenvalue_features_are_zero_under_three_points():
     F = est.transform(X)
     np.testing.assert_array_equal(F[:2, eig], 0.0)
     assert F[2, eig[0]] > 0.9 and F[2, eig[3]] > 0.9  # 3 points: a vertical line
+
+
+def test_a_fit_that_raises_leaves_the_estimator_as_it_was():
+    from sklearn.exceptions import NotFittedError
+
+    rng = np.random.default_rng(0)
+    segs = [rng.normal(size=(60, 3)) * [0.5, 0.5, 2] for _ in range(4)]
+    est = SegmentFeatures(local="fpfh", n_words=10_000)
+    with pytest.raises(ValueError, match="n_words=10000"):
+        est.fit(segs)
+    with pytest.raises(NotFittedError):
+        est.transform(segs)
+    # a refit that raises keeps the first fit whole: output, count and names agree
+    est = SegmentFeatures(local="fpfh", n_words=3, random_state=0).fit(segs)
+    before = est.transform(segs)
+    est.set_params(n_words=10_000)
+    with pytest.raises(ValueError, match="n_words=10000"):
+        est.fit(segs)
+    after = est.transform(segs)
+    np.testing.assert_array_equal(after, before)
+    assert after.shape[1] == est.n_features_out_ == len(est.get_feature_names_out())
+
+
+def test_local_words_are_zero_under_three_points():
+    rng = np.random.default_rng(1)
+    segs = [rng.normal(size=(80, 3)) for _ in range(3)] + [
+        rng.normal(size=(1, 3)),
+        rng.normal(size=(2, 3)),
+    ]
+    for assignment in ("soft", "hard"):
+        est = SegmentFeatures(
+            shape=False,
+            surface_k=0,
+            height_quantiles=False,
+            height_bins=0,
+            n_slices=0,
+            occupancy=False,
+            local="fpfh",
+            radii=(0.5,),
+            n_words=4,
+            assignment=assignment,
+            random_state=0,
+        )
+        F = est.fit_transform(segs)
+        np.testing.assert_array_equal(F[3:], 0.0)
+        np.testing.assert_array_equal(est.transform(segs[3:]), 0.0)
+        assert (F[:3].sum(axis=1) > 0).all()

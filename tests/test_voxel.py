@@ -151,6 +151,36 @@ def test_free_space_needs_sensor_columns():
         ).fit(_random_segments(2))
 
 
+def test_free_space_refuses_non_finite_sensor_positions():
+    good = np.array([[0.0, 0.0, 0.0, -10.0, 0.0, 0.0], [0.1, 0, 0, -10, 0, 0]])
+    bad = good.copy()
+    bad[1, 3] = np.nan
+    vt = VoxelGridTransformer(
+        16,
+        0.2,
+        occupancy="free_space",
+        sensor_position_columns=[3, 4, 5],
+        dtype="float32",
+    )
+    with pytest.raises(ValueError, match=r"segment 1 has non-finite sensor.*point 1"):
+        vt.fit([good, bad])
+    vt.fit([good])
+    with pytest.raises(ValueError, match=r"segment 0 has non-finite sensor"):
+        vt.transform([bad])
+    with pytest.raises(ValueError, match=r"segment 0 has non-finite sensor"):
+        vt.voxelize([bad])
+
+
+def test_half_precision_points_give_the_float32_grids():
+    segs = _random_segments(3, seed=4)
+    half = [s.astype(np.float16) for s in segs]
+    same = [s.astype(np.float32) for s in half]
+    vt = VoxelGridTransformer(8, "fit")
+    np.testing.assert_array_equal(
+        vt.fit(half).transform(half), vt.fit(same).transform(same)
+    )
+
+
 def test_rotations_need_lazy_output():
     with pytest.raises(ValueError, match="lazy"):
         VoxelGridTransformer(n_rotations=3, output="dense").fit(_random_segments(2))
@@ -268,3 +298,15 @@ def test_dtype_uint8_default_and_float32():
     np.testing.assert_array_equal(sparse.toarray(), g32)
     with pytest.raises(ValueError, match="dtype='float32'"):
         VoxelGridTransformer(8, 0.2, occupancy="density").fit(segs)
+
+
+@pytest.mark.parametrize("centering", ["bottom", "bbox", "centroid"])
+def test_fit_resolution_keeps_every_point_whatever_the_centre(centering):
+    # skewed segments: their centroids sit far from the bounding-box centres
+    rng = np.random.default_rng(0)
+    segs = [rng.exponential(size=(300, 3)) for _ in range(20)]
+    segs.append(np.vstack([np.zeros((9, 3)), [[1.0, 1.0, 1.0]]]))
+    kw = dict(grid_size=16, resolution="fit", centering=centering)
+    dropped = VoxelGridTransformer(**kw, out_of_grid="drop").fit_transform(segs)
+    clipped = VoxelGridTransformer(**kw, out_of_grid="clip").fit_transform(segs)
+    np.testing.assert_array_equal(dropped, clipped)  # no point outside the grid

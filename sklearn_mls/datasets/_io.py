@@ -453,6 +453,40 @@ _RGB = ("red", "green", "blue")
 _RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
 
 
+#: first keywords of OGC WKT (1 and 2) coordinate systems
+_WKT_KEYWORDS = (
+    "PROJCS", "GEOGCS", "GEOCCS", "COMPD_CS", "VERT_CS", "LOCAL_CS", "FITTED_CS",
+    "PROJCRS", "GEOGCRS", "GEODCRS", "GEOCCRS", "COMPOUNDCRS", "VERTCRS",
+    "VERTICALCRS", "ENGCRS", "ENGINEERINGCRS", "BOUNDCRS", "DERIVEDPROJCRS",
+    "PROJECTEDCRS", "GEOGRAPHICCRS",
+)  # fmt: skip
+
+
+def _crs_wkt(crs):
+    """OGC WKT of ``crs`` (WKT text, anything pyproj reads, or a pyproj CRS).
+
+    A file's CRS record must hold WKT: a bare code such as ``"EPSG:2994"``
+    stored as text reads back as no CRS (and metres), so it is converted
+    with pyproj, or refused when pyproj is not installed.
+    """
+    if not isinstance(crs, str):
+        return crs.to_wkt()
+    text = crs.strip()
+    if text.upper().startswith(_WKT_KEYWORDS):
+        return text
+    try:
+        import pyproj
+    except ImportError:
+        raise ValueError(
+            f"crs={crs!r} is not OGC WKT; pass the WKT text or a pyproj.CRS "
+            "(install pyproj to give an authority code such as 'EPSG:2994')."
+        ) from None
+    try:
+        return pyproj.CRS.from_user_input(text).to_wkt()
+    except pyproj.exceptions.CRSError as exc:
+        raise ValueError(f"crs={crs!r} is not a coordinate system: {exc}") from None
+
+
 class LasWriter:
     """Write a LAS/LAZ file chunk by chunk (scans larger than memory).
 
@@ -683,7 +717,7 @@ class LasWriter:
         wkt = None
         if self.crs is not None:
             layout.drop_crs(header)
-            wkt = self.crs if isinstance(self.crs, str) else self.crs.to_wkt()
+            wkt = _crs_wkt(self.crs)
         elif self._template is not None and not layout.has_wkt(header):
             wkt = layout.template_wkt() if layout.point_format >= 6 else None
         if wkt is not None:

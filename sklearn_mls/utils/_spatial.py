@@ -177,13 +177,24 @@ def validate_scan_points(estimator, X, *, reset=True):
     ``sklearn.utils.validation.validate_data`` to a float array of
     :data:`POINT_DTYPES` (``reset`` as there: ``True`` in ``fit``, ``False``
     after), refusing one-column input: a scan is x, y (, z, ...) per row.
+    Only the coordinates (the first three columns) must be finite, as the
+    estimators ignore the others; the error names the first bad row.
     """
-    X = validate_data(estimator, X, dtype=POINT_DTYPES, reset=reset)
+    X = validate_data(
+        estimator, X, dtype=POINT_DTYPES, reset=reset, ensure_all_finite=False
+    )
     if X.shape[1] < 2:
         raise ValueError(
             f"{type(estimator).__name__}: X has 1 column (1 feature(s)); points "
             "need x, y, z columns (two columns: x-y points, or a profile for "
             "GroundFilter)."
+        )
+    xyz = X[:, :3]
+    if not np.isfinite(xyz).all():  # fast global test; locate only on failure
+        row = int(np.flatnonzero(~np.isfinite(xyz).all(axis=1))[0])
+        raise ValueError(
+            f"{type(estimator).__name__}: X has NaN or infinity in its "
+            f"coordinates at point {row} ({X[row, :3].tolist()})."
         )
     return X
 

@@ -44,6 +44,9 @@ ORIENT_OUTWARD = 1
 ORIENT_UP = 2
 ORIENT_NONE = 3
 
+# relative size below which an orientation product counts as a tie
+_TIE = 1e-9
+
 _MORTON_BITS = 21
 _TOP_F = float((1 << _MORTON_BITS) - 1)
 
@@ -213,15 +216,18 @@ def _jacobi_smallest(a, v):
 
 
 @_parallel
-def pca_normals(xyz, nbr, ptr, kmax, seg, offsets, mode, ref, normals, curvature):
+def pca_normals(xyz, nbr, ptr, kmax, seg, offsets, mode, ref, tie, normals, curvature):
     """PCA normal (smallest covariance eigenvector) of each row's neighbourhood.
 
     ``mode``: ORIENT_VIEWPOINT flips ``n`` so that ``n . (ref[seg] - p) >= 0``
     (PCL's ``flipNormalTowardsViewpoint``); ORIENT_OUTWARD so that
-    ``n . (p - ref[seg]) >= 0`` (``ref`` = segment centroid), exact ties
-    upward; ORIENT_UP so that ``n_z >= 0``, exact ties outward; ORIENT_NONE
-    keeps the eigensolver's sign. Neighbourhoods of fewer than 3 points give
-    NaN normals and curvature.
+    ``n . (p - ref[seg]) >= 0`` (``ref`` = segment centroid), ties upward;
+    ORIENT_UP so that ``n_z >= 0``, ties outward; ORIENT_NONE keeps the
+    eigensolver's sign. A tie is a product below ``_TIE`` of the lengths (a
+    planar neighbourhood level with the centroid: its sign is round-off);
+    the last tie-break is ``n . tie[seg] >= 0`` (one direction per segment),
+    so the normals of a flat segment agree. Neighbourhoods of fewer than 3
+    points give NaN normals and curvature.
     """
     n = xyz.shape[0]
     n_blocks = (n + _BLOCK - 1) // _BLOCK
@@ -282,10 +288,18 @@ def pca_normals(xyz, nbr, ptr, kmax, seg, offsets, mode, ref, normals, curvature
                 dot = nx * ox + ny * oy + nz * oz
                 if mode == ORIENT_VIEWPOINT:
                     flip = dot > 0.0  # (ref - p) . n < 0
-                elif mode == ORIENT_OUTWARD:
-                    flip = dot < 0.0 or (dot == 0.0 and nz < 0.0)
                 else:
-                    flip = nz < 0.0 or (nz == 0.0 and dot < 0.0)
+                    tol = _TIE * math.sqrt(ox * ox + oy * oy + oz * oz)
+                    so = 0 if abs(dot) <= tol else (1 if dot > 0.0 else -1)
+                    sz = 0 if abs(nz) <= _TIE else (1 if nz > 0.0 else -1)
+                    first, second = (so, sz) if mode == ORIENT_OUTWARD else (sz, so)
+                    if first != 0:
+                        flip = first < 0
+                    elif second != 0:
+                        flip = second < 0
+                    else:
+                        t = tie[s, 0] * nx + tie[s, 1] * ny + tie[s, 2] * nz
+                        flip = t < 0.0
             if flip:
                 nx = -nx
                 ny = -ny
