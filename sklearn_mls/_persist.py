@@ -47,7 +47,7 @@ from importlib import metadata
 from pathlib import Path
 
 from ._version import __version__
-from .utils._atomic import OutputGroup
+from .utils._atomic import OutputGroup, temporary_for
 
 __all__ = [
     "ModelFileError",
@@ -787,12 +787,20 @@ def save_model(model, path, *, metadata=None, compress=3):
             f"cannot save: the header ({len(text)} bytes, mostly metadata) is "
             f"larger than {MAX_HEADER_BYTES} bytes."
         )
-    with OutputGroup() as out, open(out.path(path, kind="model file"), "wb") as fh:
+
+    def write(fh):
         fh.write(MAGIC)
         fh.write(struct.pack("<Q", len(text)))
         fh.write(text)
         fh.write(blob)
         fh.write(tensors)
+
+    if temporary_for(path) == Path(path):  # a caller's temporary already
+        with open(path, "wb") as fh:
+            write(fh)
+        return path
+    with OutputGroup() as out, open(out.path(path, kind="model file"), "wb") as fh:
+        write(fh)
     return path
 
 

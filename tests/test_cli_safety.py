@@ -239,7 +239,8 @@ def test_predict_csv_into_a_missing_folder(work, capsys):
     before = _snapshot(root)
     bad = root / "afile" / "objects.csv"
     assert _predict(work, root / "other.las", "--csv", str(bad)) == 2
-    assert "cannot write the outputs" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert f"cannot write --csv {bad}: File exists" in err
     assert _snapshot(root) == before and not _partials(root)
 
 
@@ -418,3 +419,86 @@ def test_kill_during_segment_keeps_the_earlier_folder(work, tmp_path_factory):
     assert main(argv) == 0
     assert not _partials(root)
     assert _snapshot(root).keys() == before.keys()
+
+
+# ------------------------------------------------ pipes, devices, odd names
+def test_pipes_are_refused_as_inputs_and_never_replaced_as_outputs(work, capsys):
+    root = work["root"]
+    fifo = root / "pipe"
+    os.mkfifo(fifo)
+    for argv in (
+        ["info", str(fifo)],
+        ["predict", str(work["scan"]), "--model", str(fifo), "-o", "x.las"],
+        ["segment", str(fifo), "-o", str(root / "seg")],
+        ["train", str(fifo), "-o", str(root / "m.skmls")],
+    ):
+        assert main([*argv, "-q"] if argv[0] != "info" else argv) == 2  # no block
+        assert "is not a regular file" in capsys.readouterr().err
+    # as an output: refused before the work, the pipe stays a pipe
+    assert _predict(work, root / "new.las", "--csv", str(fifo)) == 2
+    assert "--csv" in capsys.readouterr().err
+    assert fifo.is_fifo() and not (root / "new.las").exists()
+
+
+def test_the_current_folder_is_no_output_name(work, capsys, monkeypatch):
+    here = work["root"] / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    before = _snapshot(work["root"])
+    assert main(["segment", str(work["scan"]), "-o", ".", "-q"]) == 2
+    assert "name a new folder, not '.'" in capsys.readouterr().err
+    assert main(["simulate", "objects", "--n-per-class", "2", "-o", "./", "-q"]) == 2
+    assert "not '.'" in capsys.readouterr().err
+    assert _snapshot(work["root"]) == before
+
+
+def test_laz_without_a_codec_is_refused_before_the_work(work, capsys, monkeypatch):
+    import importlib.util
+
+    import laspy
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda n, *a: None if n == "lazrs" else real(n, *a)
+    )
+    monkeypatch.setattr(laspy.LazBackend, "detect_available", staticmethod(lambda: ()))
+    root = work["root"]
+    for argv in (
+        ["simulate", "scene", "--length", "5", "-o", str(root / "s.laz")],
+        ["predict", str(work["scan"]), "--model", str(work["model"]),
+         "-o", str(root / "p.laz")],
+    ):  # fmt: skip
+        assert main([*argv, "-q"]) == 2
+        err = capsys.readouterr().err
+        assert "needs lazrs: pip install 'sklearn-mls[laz]'" in err
+        assert err.count("\n") == 1
+    assert not list(root.glob("*.laz"))
+
+
+def test_write_errors_name_the_option_and_the_users_path(tmp_path):
+    from sklearn_mls._cli._common import _output_error
+    from sklearn_mls.utils._atomic import partial_name
+
+    out = tmp_path / "m.skmls"
+    exc = OSError(errno.EACCES, "Permission denied", str(partial_name(out)))
+    assert (
+        _output_error(exc, {"-o": out}) == f"cannot write -o {out}: Permission denied"
+    )
+    exc = OSError(errno.ENOSPC, "No space left on device")
+    assert _output_error(exc, {"-o": out}) == (
+        f"cannot write -o {out}: No space left on device"
+    )
+
+
+def test_save_model_into_a_temporary_makes_no_second_one(tmp_path, monkeypatch):
+    from sklearn.dummy import DummyClassifier
+
+    from sklearn_mls import load_model, save_model
+    from sklearn_mls.utils import _atomic
+
+    tmp = _atomic.partial_name(tmp_path / "m.skmls")
+    made = []
+    real = _atomic.partial_name
+    monkeypatch.setattr(_atomic, "partial_name", lambda p: made.append(p) or real(p))
+    save_model(DummyClassifier().fit([[0], [1]], [0, 1]), tmp)
+    assert made == [] and load_model(tmp)[0].classes_.tolist() == [0, 1]

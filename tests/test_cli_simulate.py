@@ -94,3 +94,15 @@ def test_bad_numbers_are_argument_errors(argv, option, capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert f"argument {option}: must be" in err or f"argument {option}: needs" in err
+
+
+def test_scene_object_count_without_pandas(tmp_path, capsys, monkeypatch):
+    import sys
+
+    argv = ["simulate", "scene", "--length", "12", "--random-state", "1"]
+    assert main([*argv, "-o", str(tmp_path / "a.las")]) == 0
+    with_pandas = capsys.readouterr().out.strip().splitlines()[-1]
+    monkeypatch.setitem(sys.modules, "pandas", None)  # import pandas fails
+    assert main([*argv, "-o", str(tmp_path / "b.las")]) == 0
+    without = capsys.readouterr().out.strip().splitlines()[-1]
+    assert without.replace("b.las", "a.las") == with_pandas

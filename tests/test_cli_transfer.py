@@ -177,3 +177,20 @@ def test_evaluate_scores_the_model_train_fits_and_shows_every_prediction(
     plain = ["evaluate", str(folders / "target"), "--n-estimators", "5", "-q"]
     assert main(plain) == 2
     assert "for a transfer evaluation only" in capsys.readouterr().err
+
+
+def test_evaluate_transfer_never_tests_a_copy_of_a_training_segment(
+    folders, tmp_path, capsys
+):
+    import shutil
+
+    target = tmp_path / "target"
+    shutil.copytree(folders / "target", target)
+    src = next((folders / "source" / "car").glob("*.xyz"))
+    shutil.copy(src, target / "car" / "copied_from_source.xyz")
+    args = ["evaluate", str(folders / "source"), "--target", str(target)]
+    argv = [*args, "--method", "pooled", "--n-splits", "3", "--features", "shape"]
+    assert main(argv) == 0
+    out, err = capsys.readouterr()
+    assert "identical segments are never on both sides of a fold" in out + err
+    assert "(identical segments grouped: 1 extra copies)" in out

@@ -200,3 +200,54 @@ def test_report_macro_average_is_over_true_classes():
         f1_score(yt, yp, labels=["car", "tree"], average="macro")
     )
     assert rep.macro_f1 > f1_score(yt, yp, average="macro")
+
+
+def test_cross_val_report_pools_every_fold_of_repeated_splits():
+    from sklearn.metrics import accuracy_score
+    from sklearn.model_selection import RepeatedStratifiedKFold
+
+    X, y = make_classification(30, 4, random_state=0)
+    cv = RepeatedStratifiedKFold(n_splits=3, n_repeats=2, random_state=0)
+    rep = cross_val_report(DecisionTreeClassifier(random_state=0), X, y, cv=cv)
+    truth, pred = [], []
+    for train, test in cv.split(X, y):
+        clf = DecisionTreeClassifier(random_state=0).fit(X[train], y[train])
+        truth.append(y[test])
+        pred.append(clf.predict(X[test]))
+    assert rep.report.support.sum() == 60 == rep.report.n_samples
+    assert rep.report.accuracy == pytest.approx(
+        accuracy_score(np.concatenate(truth), np.concatenate(pred))
+    )
+
+
+def test_accuracy_is_over_every_sample_when_labels_leave_classes_out():
+    from sklearn.metrics import accuracy_score
+
+    yt = ["a", "a", "b", "c", "c", "c"]
+    yp = ["a", "b", "b", "a", "a", "a"]
+    rep = classification_report(yt, yp, labels=["a", "b"])
+    assert rep.accuracy == pytest.approx(accuracy_score(yt, yp))
+    assert rep.rows()[-1][4:] == [6, 2]
+    w = [1.0, 2.0, 1.0, 1.0, 1.0, 3.0]
+    rep = classification_report(yt, yp, labels=["a", "b"], sample_weight=w)
+    assert rep.accuracy == pytest.approx(accuracy_score(yt, yp, sample_weight=w))
+
+
+def test_cross_val_report_of_number_classes_with_a_text_unknown():
+    from sklearn.dummy import DummyClassifier
+
+    class Unsure(DummyClassifier):
+        def predict(self, X):
+            return np.where(X[:, 0] > 0, "unknown", super().predict(X).astype(object))
+
+    X, y = make_classification(30, 4, random_state=0)
+    rep = cross_val_report(Unsure(strategy="most_frequent"), X, y, cv=3)
+    assert rep.report.labels.tolist() == ["0", "1", "unknown"]
+    assert rep.report.n_samples == 30
+
+
+def test_per_class_bars_refuse_no_report():
+    from sklearn_mls.metrics import plot_per_class_bars
+
+    with pytest.raises(ValueError, match="reports is empty"):
+        plot_per_class_bars({})

@@ -430,3 +430,48 @@ def test_duplicate_groups_bad_input_names_the_segment():
         duplicate_groups([np.zeros((3, 3)), np.zeros((3, 2))])
     with pytest.raises(ValueError, match="n_columns"):
         duplicate_groups([np.zeros((3, 3))], n_columns=0)
+
+
+def test_group_target_folds_keep_every_copy_of_a_tested_sample_out_of_training():
+    from sklearn_mls.model_selection import StratifiedGroupTargetKFold
+
+    X, y, sd = _domains(n_source=20, n_target=30, n_unlabelled=4, seed=3)
+    groups = np.arange(len(y))
+    src, tgt = np.flatnonzero(sd > 0), np.flatnonzero((sd < 0) & (y != UNLABELED))
+    groups[tgt[:5]] = groups[src[:5]]  # targets copied from the source
+    groups[tgt[5:10]] = groups[tgt[10:15]]  # and targets repeated
+    y[tgt[5:10]] = y[tgt[10:15]]
+    cv = StratifiedGroupTargetKFold(3, shuffle=True, random_state=0)
+    tested = []
+    for train, test in cv.split(X, y, groups, sample_domain=sd):
+        assert (sd[test] < 0).all() and (y[test] != UNLABELED).all()
+        assert not np.isin(groups[train], groups[test]).any()
+        # everything else stays in training: the other source samples too
+        rest = np.setdiff1d(np.arange(len(y)), test)
+        assert np.array_equal(train, rest[~np.isin(groups[rest], groups[test])])
+        tested.append(test)
+    assert np.array_equal(np.sort(np.concatenate(tested)), tgt)
+    with pytest.raises(ValueError, match="needs groups"):
+        next(cv.split(X, y, sample_domain=sd))
+    # with routing on, GridSearchCV-style callers route groups to it
+    assert cv.get_metadata_routing().split.requests == {
+        "groups": True,
+        "sample_domain": True,
+    }
+
+
+def test_target_scorer_takes_a_scorer_whatever_its_parameter_names():
+    X, y, sd = _domains(seed=4)
+    clf = LogisticRegression().fit(X, y)
+    target = sd < 0
+
+    def my_scorer(est, X, y):
+        return accuracy_score(y, est.predict(X))
+
+    expected = accuracy_score(y[target], clf.predict(X[target]))
+    for func in (my_scorer, lambda e, X, y: accuracy_score(y, e.predict(X))):
+        scorer = make_target_scorer(func)
+        assert scorer(clf, X, y, sample_domain=sd) == pytest.approx(expected)
+    # a metric with other names stays a metric
+    scorer = make_target_scorer(lambda a, b: accuracy_score(a, b))
+    assert scorer(clf, X, y, sample_domain=sd) == pytest.approx(expected)

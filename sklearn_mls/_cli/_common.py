@@ -10,6 +10,7 @@ classified LAS/LAZ scan, and the model pipelines the command line builds.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 import time
@@ -35,6 +36,7 @@ __all__ = [
     "build_transfer_model",
     "build_scene_segmenter",
     "load_labelled",
+    "check_output_args",
     "output_files",
     "read_scan",
     "replaceable_folder",
@@ -320,13 +322,36 @@ def out_of_core_error(exc, scheduler, prefix=""):
     return CLIError(f"{'' if isinstance(exc, ImportError) else prefix}{exc}{hint}")
 
 
+def regular_input(path):
+    """Refuse an input that exists but is neither a file nor a folder (a
+    pipe would block the read forever, a device never ends)."""
+    path = Path(path)
+    if path.exists() and not (path.is_file() or path.is_dir()):
+        raise CLIError(
+            f"{path} is not a regular file (a pipe, device or socket); name a file"
+        )
+    return path
+
+
+def laz_codec(path, kind=None, *, write=False):
+    """Refuse a ``.laz`` input or output when no LAZ codec is installed,
+    before any work."""
+    from ..datasets._io import check_laz_backend
+
+    try:
+        check_laz_backend(path, write=write)
+    except ImportError as exc:
+        raise CLIError(f"{kind + ' ' if kind else ''}{exc}") from None
+
+
 def scan_header(path):
     """The header of a LAS/LAZ scan; user errors become :class:`CLIError`."""
     from ..datasets._io import las_header
 
-    path = Path(path)
+    path = regular_input(path)
     if path.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"{path}: expected a .las or .laz file")
+    laz_codec(path)
     try:
         return las_header(path)
     except FileNotFoundError:
@@ -341,7 +366,7 @@ def read_model_file(reader, path):
     :class:`CLIError`."""
     from .._persist import ModelFileError
 
-    if Path(path).is_dir():
+    if regular_input(path).is_dir():
         raise CLIError(f"{path} is a folder; name a model file (e.g. model.mls)")
     try:
         return reader(path)
@@ -520,6 +545,49 @@ class Progress:
 
 
 # ----------------------------------------------------------------- outputs
+def _writable_folder(path, kind):
+    """Refuse an output whose folder (its nearest existing one) cannot be
+    written, before the work."""
+    folder = Path(os.path.abspath(path)).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if folder.is_dir() and not os.access(folder, os.W_OK | os.X_OK):
+        raise CLIError(f"{kind} {path}: cannot write into the folder {folder}")
+
+
+def check_output_args(outputs, inputs=None, *, folders=(), models=()):
+    """The checks :func:`output_files` makes before any work, for a command
+    that wants them before a long computation; same parameters. Returns
+    ``outputs, inputs`` as dicts of :class:`~pathlib.Path` (``None`` dropped).
+    """
+    from ..utils._atomic import SameFileError, check_outputs
+
+    outputs = {k: Path(v) for k, v in outputs.items() if v is not None}
+    inputs = {k: Path(v) for k, v in (inputs or {}).items() if v is not None}
+    try:
+        check_outputs(outputs, inputs)
+    except SameFileError as exc:
+        raise CLIError(str(exc)) from None
+    for kind, path in outputs.items():
+        if path.name in ("", ".", ".."):
+            what = "a new folder" if kind in folders else "a file"
+            raise CLIError(f"{kind} {path}: name {what}, not {str(path)!r}")
+        if path.exists() and not (path.is_file() or path.is_dir()):
+            raise CLIError(
+                f"{kind} {path} is not a regular file (a pipe, device or socket); "
+                "name a file"
+            )
+        laz_codec(path, kind, write=True)
+        _writable_folder(path, kind)
+        if kind in folders and path.exists() and not path.is_dir():
+            raise CLIError(f"{kind} {path} is a file; the output is a folder")
+        if kind not in folders and path.is_dir():
+            raise CLIError(f"{kind} {path} is a folder; name the output file")
+        if kind not in folders:
+            replaceable_file(path, kind, model=kind in models)
+    return outputs, inputs
+
+
 @contextmanager
 def output_files(outputs, inputs=None, *, folders=(), models=()):
     """Temporary paths for a command's outputs, moved into place together.
@@ -552,21 +620,9 @@ def output_files(outputs, inputs=None, *, folders=(), models=()):
         For a refused output, or an ``OSError`` while creating, writing or
         moving the outputs (e.g. a full disk).
     """
-    from ..utils._atomic import OutputGroup, SameFileError, check_outputs
+    from ..utils._atomic import OutputGroup
 
-    outputs = {k: Path(v) for k, v in outputs.items() if v is not None}
-    inputs = {k: Path(v) for k, v in (inputs or {}).items() if v is not None}
-    try:
-        check_outputs(outputs, inputs)
-    except SameFileError as exc:
-        raise CLIError(str(exc)) from None
-    for kind, path in outputs.items():
-        if kind in folders and path.exists() and not path.is_dir():
-            raise CLIError(f"{kind} {path} is a file; the output is a folder")
-        if kind not in folders and path.is_dir():
-            raise CLIError(f"{kind} {path} is a folder; name the output file")
-        if kind not in folders:
-            replaceable_file(path, kind, model=kind in models)
+    outputs, inputs = check_output_args(outputs, inputs, folders=folders, models=models)
     try:
         with OutputGroup(inputs) as group:
             yield {
@@ -576,7 +632,24 @@ def output_files(outputs, inputs=None, *, folders=(), models=()):
     except BrokenPipeError:
         raise  # standard output closed (``| head``): not an output file's fault
     except OSError as exc:
-        raise CLIError(f"cannot write the outputs: {exc}") from None
+        raise CLIError(_output_error(exc, outputs)) from None
+
+
+def _output_error(exc, outputs):
+    """One line for an ``OSError`` while writing: the option and the path the
+    user gave (not the hidden temporary written first)."""
+    from ..utils._atomic import final_name
+
+    name = getattr(exc, "filename", None)
+    reason = exc.strerror or str(exc)
+    if name is None:
+        paths = ", ".join(f"{k} {p}" for k, p in outputs.items())
+        return f"cannot write {paths}: {reason}"
+    final = final_name(Path(os.fsdecode(name)))
+    for kind, path in outputs.items():
+        if final == path or path in final.parents or final in path.parents:
+            return f"cannot write {kind} {path}: {reason}"
+    return f"cannot write {final}: {reason}"
 
 
 def replaceable_file(path, kind, *, model=False):
@@ -594,9 +667,16 @@ def replaceable_file(path, kind, *, model=False):
     if model:
         from .._persist import MAGIC
 
-        with open(path, "rb") as fh:
-            if fh.read(len(MAGIC)) != MAGIC:
-                raise CLIError(f"{kind} {path} exists and is not a model file; {keep}")
+        try:
+            with open(path, "rb") as fh:
+                magic = fh.read(len(MAGIC))
+        except OSError as exc:
+            raise CLIError(
+                f"{kind} {path} exists and cannot be read to check that it is a "
+                f"model file ({exc.strerror or exc}); {keep}"
+            ) from None
+        if magic != MAGIC:
+            raise CLIError(f"{kind} {path} exists and is not a model file; {keep}")
         return
     if path.suffix.lower() not in (".las", ".laz"):
         return
@@ -657,9 +737,10 @@ def read_scan(path):
     :class:`CLIError`."""
     from ..datasets import read_scan as read_any
 
-    path = Path(path)
+    path = regular_input(path)
     if not path.exists():
         raise CLIError(f"no such scan: {path}")
+    laz_codec(path)
     try:
         scan = read_any(path)
     except ImportError as exc:  # a .feather sweep without pyarrow
@@ -731,7 +812,7 @@ def _with_option(exc, args):
 
 # -------------------------------------------------------- labelled data
 def _read_labels_csv(path):
-    path = Path(path)
+    path = regular_input(path)
     if not path.is_file():
         raise CLIError(f"no such label map: {path}")
     return path
@@ -790,7 +871,7 @@ def load_labelled(path, args, progress, n_jobs=None):
     """
     from .._segments import SegmentArray
 
-    path = Path(path)
+    path = regular_input(path)
     if not path.exists():
         raise CLIError(f"no such file or folder: {path}")
     if not path.is_dir() and getattr(args, "labels", None):
@@ -854,7 +935,7 @@ def load_labelled(path, args, progress, n_jobs=None):
 def load_unlabelled(path, args, progress, n_jobs=None):
     """Unlabelled segments (metres): an object folder's files, or a scan's
     segments (ground filter + connected components, as ``predict`` cuts it)."""
-    path = Path(path)
+    path = regular_input(path)
     if not path.exists():
         raise CLIError(f"no such file or folder: {path}")
     if path.is_dir():

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from . import CLIError
-from ._common import replaceable_file
+from ._common import check_output_args, output_files
 
 __all__ = [
     "DEMO_CLASSES",
@@ -101,7 +101,6 @@ def run_demo(
 
     from ..metrics import confusion_matrix_report, cross_val_report
     from ..pipeline import make_classifier, make_feature_steps
-    from ..utils._atomic import OutputGroup
 
     n = _DEFAULT_N if n_per_class is None else int(n_per_class)
     if n < 2:
@@ -110,9 +109,7 @@ def run_demo(
         out_dir = os.path.dirname(os.path.abspath(os.fspath(output)))
         if not os.path.isdir(out_dir):
             raise CLIError(f"cannot write {output}: folder {out_dir} does not exist.")
-        if os.path.isdir(os.fspath(output)):
-            raise CLIError(f"-o {output} is a folder; name the output file")
-        replaceable_file(output, "-o")  # never another program's scan
+        check_output_args({"-o": output})  # never a folder or another's scan
     n_splits = min(5, n)
     t_all = time.perf_counter()
 
@@ -182,7 +179,10 @@ def run_demo(
         else:
             text = pooled.to_string("text") + "\n" + report.summary("text")
         # written beside the final file, moved into place when complete
-        with OutputGroup() as out, open(out.path(path), "w", encoding="utf-8") as fh:
+        with (
+            output_files({"-o": path}) as tmp,
+            open(tmp["-o"], "w", encoding="utf-8") as fh,
+        ):
             fh.write(text)
         _say(f"report written to {path}", stream)
     done(t0, f" (total {time.perf_counter() - t_all:.1f} s)")

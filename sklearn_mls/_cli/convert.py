@@ -19,7 +19,7 @@ from .._persist import (
 )
 from ..utils._atomic import SameFileError, check_outputs
 from . import CLIError
-from ._common import add_file_command, replaceable_file
+from ._common import add_file_command, regular_input, replaceable_file
 
 
 def add_parser(sub):
@@ -46,6 +46,7 @@ def add_parser(sub):
 
 
 def run(args):
+    regular_input(args.model)
     try:
         check_outputs({"-o": args.output}, {"OLD": args.model})
         replaceable_file(args.output, "-o", model=True)

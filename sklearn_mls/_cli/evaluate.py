@@ -151,6 +151,18 @@ def run(args):
         return _evaluate(args, tmp.get("-o"))
 
 
+def _say_copies(prog, n_copies, rule):
+    verb = "segment repeats" if n_copies == 1 else "segments repeat"
+    prog.say(
+        f"      {n_copies} {verb} another one point for point: identical "
+        f"segments {rule}"
+    )
+
+
+def _copies_note(n_copies):
+    return f" (identical segments grouped: {n_copies} extra copies)" if n_copies else ""
+
+
 def _evaluate(args, tmp_output):
     """Cross-validate, print the report and write it to ``tmp_output``."""
     import sklearn
@@ -170,7 +182,10 @@ def _evaluate(args, tmp_output):
     if n_splits < args.n_splits:
         prog.say(f"      smallest class has {counts.min()} samples: {n_splits} folds")
     if transfer:
-        from ..model_selection import StratifiedTargetKFold
+        from ..model_selection import (
+            StratifiedGroupTargetKFold,
+            StratifiedTargetKFold,
+        )
 
         prog.step(f"reading labelled source data {args.source}")
         # --labels maps the files of DATA only; the source keeps its own
@@ -202,14 +217,26 @@ def _evaluate(args, tmp_output):
             what = f"multiclass TrAdaBoost ({rounds} rounds)"
         else:
             what = f"transfer method {args.method}"
-        cv = StratifiedTargetKFold(
-            n_splits, shuffle=True, random_state=args.random_state
-        )
         params = {"sample_domain": sd}
         split_params = {"sample_domain": sd}
+        groups = duplicate_groups(X)
+        n_copies = len(X) - int(groups.max(initial=-1)) - 1
+        if n_copies:
+            # a copy (in the source or the target) of a tested segment is
+            # left out of that fold's training set
+            cv = StratifiedGroupTargetKFold(
+                n_splits, shuffle=True, random_state=args.random_state
+            )
+            split_params["groups"] = groups
+            _say_copies(prog, n_copies, "are never on both sides of a fold")
+        else:
+            cv = StratifiedTargetKFold(
+                n_splits, shuffle=True, random_state=args.random_state
+            )
         title = (
             f"sklearn-mls evaluate: transfer {args.source} -> {args.data}, "
             f"{args.features} features, {what}, {n_splits} target folds"
+            + _copies_note(n_copies)
         )
     else:
         X, y = Xt, yt
@@ -223,21 +250,13 @@ def _evaluate(args, tmp_output):
                 n_splits, shuffle=True, random_state=args.random_state
             )
             split_params = {"groups": groups}
-            verb = "segment repeats" if n_copies == 1 else "segments repeat"
-            prog.say(
-                f"      {n_copies} {verb} another one point for point: identical "
-                "segments stay in one fold"
-            )
+            _say_copies(prog, n_copies, "stay in one fold")
         else:
             cv = StratifiedKFold(n_splits, shuffle=True, random_state=args.random_state)
         title = (
             f"sklearn-mls evaluate: {args.data}, {args.features} features, "
             f"{args.classifier} classifier, {n_splits}-fold stratified CV"
-            + (
-                f" (identical segments grouped: {n_copies} extra copies)"
-                if n_copies
-                else ""
-            )
+            + _copies_note(n_copies)
         )
     names = " -> ".join(name for name, _ in model.steps)
     prog.step(f"{n_splits}-fold cross-validation of {names}")

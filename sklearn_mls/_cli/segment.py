@@ -49,6 +49,7 @@ from ._common import (
     out_of_core_error,
     output_files,
     read_scan,
+    regular_input,
     replaceable_folder,
     resolve_unit,
     scan_header,
@@ -257,7 +258,7 @@ def _run_streamed(args, scan, work, copy, estimators):
 
 
 def run(args):
-    scan = Path(args.scan)
+    scan = regular_input(args.scan)
     if not scan.exists():
         raise CLIError(f"no such scan: {scan}")
     from ..datasets import SCAN_FORMATS

@@ -20,6 +20,7 @@ from ._common import (
     Progress,
     add_common_args,
     add_file_command,
+    check_output_args,
     output_files,
     replaceable_folder,
 )
@@ -141,11 +142,13 @@ def _scene(args, progress):
     out = Path(args.output)
     if out.suffix.lower() not in (".las", ".laz"):
         raise CLIError(f"a scene is written as .las or .laz, got {out.name!r}")
+    check_output_args({"-o": out})
     progress.step(f"simulating a {args.length:g} m street ({args.sensor or 'lynx'})")
     scene = _simulate(
         make_street_scene, args, length=args.length, sensor=args.sensor or "lynx"
     )
-    progress.done(f": {len(scene.points):,} points, {len(scene.objects)} objects")
+    n_objects = len(scene.objects["label"])  # a DataFrame, or a dict of columns
+    progress.done(f": {len(scene.points):,} points, {n_objects} objects")
     progress.step(f"writing {out}")
     with output_files({"-o": out}) as tmp:
         labels = np.asarray(scene.labels, dtype=str)
@@ -155,7 +158,7 @@ def _scene(args, progress):
         }
         write_las(tmp["-o"], scene.points, labels, scene.instance, attributes=pulses)
     progress.done()
-    print(f"{out}: {len(scene.points):,} points, {len(scene.objects)} objects")
+    print(f"{out}: {len(scene.points):,} points, {n_objects} objects")
 
 
 def _objects(args, progress):
@@ -181,6 +184,8 @@ def _objects(args, progress):
             f"--n-other: the classes ({', '.join(classes)}) have no {OTHER!r}"
             + ("" if args.clutter else " (--no-clutter leaves it out)")
         )
+    check_output_args({"-o": out}, folders=("-o",))
+    replaceable_folder(out, "-o", _is_object_folder)
     progress.step(f"simulating {args.n_per_class} objects per class ({sensor})")
     X, y = _simulate(make_street_objects, args, counts, sensor=sensor)
     progress.done(f": {len(X)} objects, {X.n_points:,} points")

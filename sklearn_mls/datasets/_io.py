@@ -114,6 +114,26 @@ def _laspy():
     return laspy
 
 
+def check_laz_backend(path, *, write=False):
+    """Raise ``ImportError`` naming the ``laz`` extra when ``path`` is a
+    ``.laz`` file and no LAZ codec is installed (writing needs lazrs, which
+    the streamed writer calls directly; reading, any codec laspy knows).
+
+    Called before the work, so a run does not fail at its last step.
+    """
+    if os.fspath(path).lower().endswith(".laz"):
+        import importlib.util
+
+        if importlib.util.find_spec("lazrs") is not None:
+            return
+        if not write and _laspy().LazBackend.detect_available():
+            return
+        raise ImportError(
+            f"{'writing' if write else 'reading'} LAZ ({os.fspath(path)}) needs "
+            "lazrs: pip install 'sklearn-mls[laz]' (or write .las)"
+        )
+
+
 _PASS_THROUGH = (MemoryError, FileNotFoundError, PermissionError, IsADirectoryError)
 
 

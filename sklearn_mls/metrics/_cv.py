@@ -11,7 +11,7 @@ from sklearn.model_selection import check_cv
 
 from ..utils._progress import progress
 from ..utils._sklearn import _safe_indexing
-from ._report import _count, classification_report, format_table
+from ._report import classification_report, format_table
 
 __all__ = ["CrossValReport", "cross_val_report"]
 
@@ -58,7 +58,7 @@ class CrossValReport:
                 r.macro_f1,
                 r.weighted_f1,
                 r.accuracy,
-                _count(r.support.sum()),
+                r.n_samples,
             ]
             for i, r in enumerate(self.fold_reports)
         ]
@@ -157,27 +157,36 @@ def cross_val_report(
     for (_, test), pred in zip(splits, preds):
         y_pred[test] = pred
         test_mask[test] = True
-    # the predictions keep their own type: cast to ``y``'s, a '<U4' of
-    # "car" / "pole" would cut "unknown" to "unkn"
-    pooled_pred = np.asarray(list(y_pred[test_mask]))
+    # every fold's predictions pooled (a sample tested in several folds, as
+    # with repeated or shuffled splits, counts each time); they keep their
+    # own type: cast to ``y``'s, a '<U4' of "car" / "pole" would cut
+    # "unknown" to "unkn"
+    tested = [y[test] for _, test in splits]
+    preds = [np.asarray(list(pred)) for pred in preds]
+    pooled_true = np.concatenate(tested) if tested else y[:0]
+    pooled_pred = np.asarray([p for pred in preds for p in pred])
     if labels is None:
-        labels = _tested_labels(y[test_mask], pooled_pred, y)
+        labels = _tested_labels(pooled_true, pooled_pred)
+        if labels is None:  # numbers and strings: reported as text
+            tested = [t.astype(str) for t in tested]
+            preds = [p.astype(str) for p in preds]
+            pooled_true, pooled_pred = pooled_true.astype(str), pooled_pred.astype(str)
+            labels = _tested_labels(pooled_true, pooled_pred)
     folds = [
-        classification_report(y[test], pred, labels=labels)
-        for (_, test), pred in zip(splits, preds)
+        classification_report(t, pred, labels=labels) for t, pred in zip(tested, preds)
     ]
-    pooled = classification_report(y[test_mask], pooled_pred, labels=labels)
+    pooled = classification_report(pooled_true, pooled_pred, labels=labels)
     return CrossValReport(folds, pooled, y_pred, test_mask)
 
 
-def _tested_labels(y_true, y_pred, y):
+def _tested_labels(y_true, y_pred):
     """The classes of the tested samples and every predicted label (an
     ``unknown`` of an open-set model, a class only the training folds
-    have), sorted; the classes of ``y`` when the two kinds do not sort
-    together (numbers and strings)."""
+    have), sorted; ``None`` when the two kinds do not sort together (numbers
+    and strings: the caller reports them as text)."""
     from sklearn.utils.multiclass import unique_labels
 
     try:
         return unique_labels(y_true, y_pred)
     except (TypeError, ValueError):
-        return np.unique(y)
+        return None

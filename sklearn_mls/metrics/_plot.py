@@ -102,6 +102,8 @@ def plot_per_class_bars(reports, *, metric="recall", ax=None):
     if metric not in ("recall", "precision", "f1"):
         raise ValueError(f"metric must be recall, precision or f1, got {metric!r}")
     names = list(reports)
+    if not names:
+        raise ValueError("reports is empty: give at least one {name: report}.")
     # the classes of every report, in the first one's order then the others'
     # (an open-set model's 'unknown'); each bar is matched by its class name
     labels = []

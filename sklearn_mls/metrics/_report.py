@@ -110,9 +110,24 @@ class ClassificationReport:
         agree when every predicted class has true samples.
     confusion : ndarray of shape (n_classes, n_classes)
         Rows are true classes, columns predicted classes.
+    n_samples, n_correct : int or float
+        The samples reported on and those predicted right (weight sums with
+        weights). ``accuracy`` is their ratio: over every sample, also those
+        of classes left out of ``labels`` (scikit-learn's
+        :func:`~sklearn.metrics.accuracy_score`).
     """
 
-    def __init__(self, labels, precision, recall, f1, support, confusion):
+    def __init__(
+        self,
+        labels,
+        precision,
+        recall,
+        f1,
+        support,
+        confusion,
+        n_samples=None,
+        n_correct=None,
+    ):
         self.labels = np.asarray(labels)
         self.precision = np.asarray(precision, dtype=float)
         self.recall = np.asarray(recall, dtype=float)
@@ -131,7 +146,11 @@ class ClassificationReport:
         self.weighted_precision = float(np.sum(w * self.precision))
         self.weighted_recall = float(np.sum(w * self.recall))
         self.weighted_f1 = float(np.sum(w * self.f1))
-        self.accuracy = float(self.correct.sum() / total) if total else 0.0
+        self.n_samples = _count(total if n_samples is None else n_samples)
+        self.n_correct = _count(self.correct.sum() if n_correct is None else n_correct)
+        self.accuracy = (
+            float(self.n_correct / self.n_samples) if self.n_samples else 0.0
+        )
 
     _COLUMNS = ("class", "precision", "recall", "f1", "support", "correct")
 
@@ -167,7 +186,7 @@ class ClassificationReport:
             ]
         )
         out.append(
-            ["accuracy", np.nan, np.nan, self.accuracy, n, _count(self.correct.sum())]
+            ["accuracy", np.nan, np.nan, self.accuracy, self.n_samples, self.n_correct]
         )
         return out
 
@@ -270,7 +289,13 @@ def classification_report(y_true, y_pred, *, labels=None, sample_weight=None):
         y_true, y_pred, labels=labels, sample_weight=sample_weight, zero_division=0
     )
     cm = confusion_matrix(y_true, y_pred, labels=labels, sample_weight=sample_weight)
-    return ClassificationReport(labels, p, r, f, s, cm)
+    w = np.ones(len(y_true)) if sample_weight is None else np.asarray(sample_weight)
+    right = np.asarray(y_true == y_pred, dtype=bool)
+    if right.shape != (len(y_true),):  # kinds numpy does not compare
+        right = np.array([a == b for a, b in zip(y_true, y_pred)], dtype=bool)
+    return ClassificationReport(
+        labels, p, r, f, s, cm, n_samples=w.sum(), n_correct=w[right].sum()
+    )
 
 
 def confusion_matrix_report(y_true, y_pred, *, labels=None, normalize=None, fmt="text"):

@@ -133,7 +133,10 @@ def make_target_scorer(
     score_func : callable, str or scorer
         A metric ``score_func(y_true, y_pred, **kwargs)`` (as for
         :func:`sklearn.metrics.make_scorer`), the name of a scikit-learn
-        scorer (``"f1_macro"``), or a scorer ``scorer(estimator, X, y)``.
+        scorer (``"f1_macro"``), or a scorer ``scorer(estimator, X, y)``
+        (told apart by its first parameter, ``estimator`` / ``clf`` /
+        ``model`` against ``y_true``, or else by its three required
+        positional parameters against a metric's two).
     response_method : str or list of str, default="predict"
         Estimator method giving the metric's input (metrics only).
     greater_is_better : bool, default=True
@@ -186,11 +189,21 @@ def make_target_scorer(
 
 
 def _is_scorer_callable(func):
-    """A scorer's first parameter is ``estimator`` (a metric's is ``y_true``)."""
+    """Whether ``func`` is a scorer ``(estimator, X, y)`` rather than a metric
+    ``(y_true, y_pred)``: by its first parameter's name where it is a known
+    one, else by its count of required positional parameters (3 or more)."""
     import inspect
 
     try:
-        params = list(inspect.signature(func).parameters)
+        params = list(inspect.signature(func).parameters.values())
     except (TypeError, ValueError):
         return False
-    return bool(params) and params[0] in {"estimator", "clf", "model"}
+    if not params:
+        return False
+    if params[0].name in {"estimator", "clf", "model"}:
+        return True
+    if params[0].name in {"y_true", "y", "labels_true", "y_test"}:
+        return False
+    positional = (params[0].POSITIONAL_ONLY, params[0].POSITIONAL_OR_KEYWORD)
+    required = [p for p in params if p.kind in positional and p.default is p.empty]
+    return len(required) >= 3

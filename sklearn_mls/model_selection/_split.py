@@ -25,6 +25,7 @@ from sklearn.model_selection import (
     BaseCrossValidator,
     KFold,
     ShuffleSplit,
+    StratifiedGroupKFold,
     StratifiedKFold,
     StratifiedShuffleSplit,
 )
@@ -35,6 +36,7 @@ from ..utils._sklearn import _num_samples
 
 __all__ = [
     "PredefinedTargetSplit",
+    "StratifiedGroupTargetKFold",
     "StratifiedTargetKFold",
     "StratifiedTargetShuffleSplit",
     "TargetKFold",
@@ -187,6 +189,79 @@ class StratifiedTargetKFold(TargetKFold):
             self.n_splits, shuffle=self.shuffle, random_state=self.random_state
         )
         return cv.split(foldable, y_target)
+
+
+class StratifiedGroupTargetKFold(StratifiedTargetKFold):
+    """Stratified K-fold over the target samples that keeps groups apart.
+
+    As :class:`StratifiedTargetKFold`, with ``groups`` (e.g.
+    :func:`~sklearn_mls.model_selection.duplicate_groups`: one id for
+    segments identical point for point): the target samples are folded with
+    scikit-learn's :class:`~sklearn.model_selection.StratifiedGroupKFold`, so
+    a group is tested in one fold only, and a training set holds no sample
+    (source or target) of a group its test fold holds. No test fold is scored
+    on a copy of a training sample, a source copy included.
+
+    Parameters
+    ----------
+    n_splits : int, default=5
+        Number of folds of the target samples (at least 2).
+    shuffle : bool, default=False
+        Shuffle the groups before folding.
+    random_state : int, RandomState instance or None, default=None
+        Used when ``shuffle=True``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn_mls.model_selection import StratifiedGroupTargetKFold
+    >>> X, y = np.zeros((6, 1)), [0, 1, 0, 1, 0, 1]
+    >>> sample_domain = [1, 1, -1, -1, -1, -1]
+    >>> groups = [0, 1, 0, 2, 3, 4]  # sample 2 is a copy of source sample 0
+    >>> cv = StratifiedGroupTargetKFold(2)
+    >>> for train, test in cv.split(X, y, groups, sample_domain=sample_domain):
+    ...     print(train, test)
+    [1 3 4] [2 5]
+    [0 1 2 5] [3 4]
+    """
+
+    __metadata_request__split = {"sample_domain": True, "groups": True}
+
+    def split(self, X, y=None, groups=None, sample_domain=None):
+        """Generate train/test indices; test folds hold target samples only.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training data (only its length is used; any sample container).
+        y : array-like of shape (n_samples,)
+            Labels.
+        groups : array-like of shape (n_samples,)
+            Group of each sample; samples of one group are never split
+            between a training set and its test fold.
+        sample_domain : array-like of int of shape (n_samples,), default=None
+            Positive = source, negative = target. ``None`` means all target.
+
+        Yields
+        ------
+        train, test : ndarray
+        """
+        X, y, groups = indexable(X, y, groups)
+        if groups is None:
+            raise ValueError(f"{type(self).__name__}.split needs groups.")
+        if y is None:
+            raise ValueError(f"{type(self).__name__}.split needs y.")
+        groups = np.asarray(groups)
+        always, foldable = self._partition(X, y, sample_domain)
+        cv = StratifiedGroupKFold(
+            self.n_splits, shuffle=self.shuffle, random_state=self.random_state
+        )
+        y_t = np.asarray(y)[foldable]
+        for train, test in cv.split(foldable, y_t, groups[foldable]):
+            test_idx = foldable[test]
+            train_idx = np.sort(np.concatenate([always, foldable[train]]))
+            train_idx = train_idx[~np.isin(groups[train_idx], groups[test_idx])]
+            yield train_idx, test_idx
 
 
 class TargetShuffleSplit(_BaseTargetSplitter):

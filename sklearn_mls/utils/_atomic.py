@@ -32,6 +32,7 @@ __all__ = [
     "commit_or_abort",
     "final_name",
     "partial_name",
+    "refuse_special",
     "remove_stale_partials",
     "temporary_for",
 ]
@@ -140,7 +141,21 @@ def temporary_for(path):
     True
     """
     path = Path(path)
-    return path if final_name(path) != path else partial_name(path)
+    if final_name(path) != path:
+        return path
+    refuse_special(path)
+    return partial_name(path)
+
+
+def refuse_special(path):
+    """Raise ``ValueError`` when ``path`` is a pipe, device or socket: moving
+    a finished file onto it would replace that node (``/dev/null`` too)."""
+    path = Path(path)
+    if path.exists() and not (path.is_file() or path.is_dir()):
+        raise ValueError(
+            f"{path} is not a regular file (a pipe, device or socket); refusing "
+            "to replace it"
+        )
 
 
 def final_name(path):
@@ -293,6 +308,7 @@ class OutputGroup:
             {kind: final, **{f"output {f}": f for _, f in self._pending}},
             self.inputs,
         )
+        refuse_special(final)
         self._folder(final.parent)
         tmp = partial_name(final)
         if folder:
