@@ -144,6 +144,12 @@ def _fit_candidate(method, params, base, d, seed):
         return _weighted_fit(est, X[idx], y[idx], w, rng)
     if method in ("align", "coral"):
         tgt_all = np.r_[d.tgt, d.unl]
+        if not len(tgt_all):
+            raise ValueError(
+                f"DomainAdaptiveClassifier: {method} needs target samples "
+                "(sample_domain < 0, labelled or not) to align the source to; "
+                "none were given."
+            )
         to_t = _scaler(X[tgt_all])
         Zs = _scaler(X[d.src]).transform(X[d.src])
         if method == "coral":

@@ -106,7 +106,9 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
         the coarse estimator.
     fine_estimators : dict, default=None
         ``{coarse_label: classifier}`` overrides of ``fine_estimator`` for
-        individual groups.
+        individual groups. A key that is no group is an error with given
+        ``groups`` and a warning with learned ones (the data decide which
+        groups form).
     cv : int, cross-validation generator or iterable, default=5
         Folds of the one-step model when ``groups=None``. An integer gives a
         shuffled :class:`~sklearn.model_selection.StratifiedKFold` (reduced
@@ -286,7 +288,7 @@ class TwoStepHierarchicalClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEst
             raise ValueError(msg + ".")
         # learned groups: a name the data did not form is not the user's error
         warnings.warn(
-            msg + "; the learned groups use fine_estimator.", UserWarning, stacklevel=3
+            msg + "; the learned groups use fine_estimator.", UserWarning, stacklevel=4
         )
 
     def _check_groups(self, classes):

@@ -289,10 +289,17 @@ def estimate_normals(
         ``flipNormalTowardsViewpoint``); ``orient`` is then ignored.
     orient : {"outward", "up", None}, default="outward"
         Orientation without a viewpoint. ``"outward"``: away from the
-        segment's centroid ``c``, ``n . (p - c) >= 0`` (exact ties upward);
-        it rotates with the segment, so descriptors built on it are rotation
-        invariant. ``"up"``: ``n_z >= 0`` (exact ties outward), consistent on
+        segment's centroid ``c``, ``n . (p - c) >= 0`` (ties upward); it
+        rotates with the segment, so descriptors built on it are rotation
+        invariant. ``"up"``: ``n_z >= 0`` (ties outward), consistent on
         near-horizontal surfaces. ``None``: the eigensolver's arbitrary sign.
+        A tie is a product below ``1e-9`` of the lengths (a flat
+        neighbourhood level with the centroid, whose sign is round-off); the
+        last tie-break is the segment's own smallest principal axis, signed
+        so that its largest component is positive, so the normals of an
+        exactly flat segment all take one side. That side does not turn with
+        the segment (a flat vertical wall has no side to turn with), so
+        exactly flat segments are the exception to the rotation invariance.
     return_curvature : bool, default=False
         Also return the surface variation ``l0 / (l0 + l1 + l2)`` of the
         covariance eigenvalues (PCL's curvature).

@@ -308,6 +308,55 @@ def _final_step(model):
     return model.steps[-1][1] if hasattr(model, "steps") else model
 
 
+#: features stacked (bytes) before the classifier is called on them: one
+#: call per few thousand segments costs its per-call overhead (a forest's
+#: per-tree dispatch) again and again
+_BLOCK_BYTES = 64 << 20
+
+
+def _feature_blocks(model, final, segments, batch_size):
+    """The input of the final step, segment batch by batch, stacked into
+    blocks of up to :data:`_BLOCK_BYTES` (a model that is no pipeline:
+    the segment batches themselves)."""
+    if final is model:
+        for start in range(0, len(segments), batch_size):
+            yield segments[start : start + batch_size]
+        return
+    head = model[:-1]
+    pending, size = [], 0
+    for start in range(0, len(segments), batch_size):
+        features = head.transform(segments[start : start + batch_size])
+        if not isinstance(features, np.ndarray) or features.ndim != 2:
+            if pending:  # grids, sparse or lazy forms: one batch at a time
+                yield np.concatenate(pending)
+                pending, size = [], 0
+            yield features
+            continue
+        pending.append(features)
+        size += features.nbytes
+        if size >= _BLOCK_BYTES:
+            yield np.concatenate(pending)
+            pending, size = [], 0
+    if pending:
+        yield np.concatenate(pending)
+
+
+def _classify_block(model, final, block):
+    """``(labels, probability, rule)`` of one block from
+    :func:`_feature_blocks`."""
+    # an OpenSetClassifier, or a model that delegates to one (the transfer
+    # guard's refit candidate)
+    if hasattr(final, "predict_with_rule"):
+        return final.predict_with_rule(block)
+    if hasattr(model, "predict_proba") and hasattr(final, "classes_"):
+        proba = np.asarray(final.predict_proba(block))
+        best = proba.argmax(axis=1)
+        lab = np.asarray(final.classes_)[best]
+        return lab, proba[np.arange(len(best)), best], np.full(len(best), RULES[0])
+    lab = np.asarray(final.predict(block))
+    return lab, np.full(len(lab), np.nan), np.full(len(lab), RULES[0])
+
+
 def classify_segments(model, segments, *, batch_size=2048, min_probability=None):
     """Class, probability and deciding rule of every segment, in batches.
 
@@ -319,8 +368,9 @@ def classify_segments(model, segments, *, batch_size=2048, min_probability=None)
         segments get its ``unknown_label_`` and the rule that fired.
     segments : SegmentArray
     batch_size : int, default=2048
-        Segments featurised and classified at a time (bounds the memory of
-        the feature matrices).
+        Segments featurised at a time (bounds the memory of the
+        featurisation); the feature rows of consecutive batches are
+        classified together, up to 64 MiB of them.
     min_probability : float in [0, 1], default=None
         Segments the classifier decided with a highest probability below this
         get :data:`UNKNOWN` and rule ``"min_probability"`` (on top of the
@@ -348,26 +398,9 @@ def classify_segments(model, segments, *, batch_size=2048, min_probability=None)
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}.")
     final = _final_step(model)
-    # an OpenSetClassifier, or a model that delegates to one (the transfer
-    # guard's refit candidate)
-    open_set = hasattr(final, "predict_with_rule")
-    has_proba = hasattr(model, "predict_proba") and hasattr(final, "classes_")
     labels, probs, rules = [], [], []
-    for start in range(0, len(segments), batch_size):
-        part = segments[start : start + batch_size]
-        if open_set:
-            features = model[:-1].transform(part) if final is not model else part
-            lab, top, rule = final.predict_with_rule(features)
-        elif has_proba:
-            proba = np.asarray(model.predict_proba(part))
-            best = proba.argmax(axis=1)
-            lab = np.asarray(final.classes_)[best]
-            top = proba[np.arange(len(best)), best]
-            rule = np.full(len(best), RULES[0])
-        else:
-            lab = np.asarray(model.predict(part))
-            top = np.full(len(lab), np.nan)
-            rule = np.full(len(lab), RULES[0])
+    for block in _feature_blocks(model, final, segments, batch_size):
+        lab, top, rule = _classify_block(model, final, block)
         labels.append(np.asarray(lab).astype(str))
         probs.append(np.asarray(top, dtype=np.float64))
         rules.append(np.asarray(rule).astype(str))

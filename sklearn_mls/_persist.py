@@ -721,6 +721,8 @@ def save_model(model, path, *, metadata=None, compress=3):
     ------
     ModelFileError
         The model holds a type a model file does not load (named).
+    ValueError
+        ``path`` is a pipe, device or socket (it is not replaced).
 
     Examples
     --------

@@ -67,6 +67,7 @@ from ._jit import njit
 from .utils._atomic import OutputGroup, check_outputs
 from .utils._dask import local_map, make_mapper
 from .utils._progress import progress
+from .utils._unique import unique_sorted
 
 __all__ = [
     "segment_las",
@@ -607,12 +608,12 @@ def _rules(seg, comps):
     over = np.zeros(n1, dtype=bool)
     if n1 == 0:
         return final, over, 0
-    roots = np.unique(coarse.root)
+    roots = unique_sorted(coarse.root)
     stats = (coarse.count[roots], coarse.width[roots], coarse.first[roots])
     fine = froots = None
     if seg.refine:
         part = comps[1]
-        froots = np.unique(part.root) if part.n else np.empty(0, dtype=np.int64)
+        froots = unique_sorted(part.root) if part.n else np.empty(0, dtype=np.int64)
         # a refined part lies inside one coarse component (a link at the
         # refined distance is a link at max_distance)
         parent = np.searchsorted(roots, _coarse_of_first(coarse, part, froots))

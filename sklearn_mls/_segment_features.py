@@ -18,6 +18,7 @@ from ._shape import _FEATURES as _SHAPE_FEATURES
 from ._shape import _shape_features
 from .base import SegmentInputMixin
 from .utils._sklearn import N_JOBS, Interval, StrOptions, _fit_context
+from .utils._unique import unique_sorted
 
 __all__ = ["SegmentFeatures"]
 
@@ -149,11 +150,11 @@ def _occupancy(xyz, zmin, height, offsets, cell):
     span = int(max(np.abs(iuv).max(initial=0), iz.max(initial=0))) + 1
     w = 2 * span + 1
     foot_key = (ids * w + iuv[:, 0] + span) * w + iuv[:, 1] + span
-    cells = np.unique(foot_key)
+    cells = unique_sorted(foot_key)
     n_cells = np.bincount(cells // (w * w), minlength=n)
-    vox = np.unique(foot_key * w + iz)
+    vox = unique_sorted(foot_key * w + iz)
     n_vox = np.bincount(vox // (w**3), minlength=n)
-    levels = np.unique(ids * w + iz)
+    levels = unique_sorted(ids * w + iz)
     n_levels = np.bincount(levels // w, minlength=n)
     area = n_cells * cell**2
     volume = n_vox * cell**3

@@ -543,11 +543,27 @@ def _bad_segment_error(input_name, i, problem, estimator):
 
 
 def check_finite_columns(seg, columns, what, *, estimator=None, input_name="X"):
-    """Raise, naming the first segment and point, where one of ``columns``
-    (column indices of ``seg``, a SegmentArray) holds NaN or infinity.
+    """Refuse NaN or infinity in further columns of validated segments.
 
     :func:`check_segments` checks ``x, y, z``; a stage that reads further
     columns (given normals, sensor positions) checks them with this.
+
+    Parameters
+    ----------
+    seg : SegmentArray
+    columns : sequence of int
+        Column indices of ``seg`` to check.
+    what : str
+        What the columns hold, for the message (``"normals"``).
+    estimator : estimator, default=None
+        Named in the message.
+    input_name : str, default="X"
+
+    Raises
+    ------
+    ValueError
+        Naming the input, the first bad segment and its point, and the
+        columns.
     """
     cols = np.asarray(columns, dtype=np.int64)
     if cols.size == 0 or not len(seg):

@@ -350,7 +350,14 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         # samples left out: zero weight, and unlabelled targets
         keep = sample_weight > 0
         if given_domain:
-            keep &= ~(unlabeled_mask(y) & ~is_source)
+            unlabelled = unlabeled_mask(y)
+            bad = np.flatnonzero(unlabelled & is_source)
+            if bad.size:
+                raise ValueError(
+                    f"y[{bad[0]}] is the unlabelled marker but sample {bad[0]} is "
+                    "a source sample; source samples must be labelled."
+                )
+            keep &= ~unlabelled
         if not keep.all():
             idx = np.flatnonzero(keep)
             X, y = X[idx], y[idx]
@@ -540,6 +547,7 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
             )
             if sample_weight is None:  # no better than chance: dropped, stop
                 self.source_weight_share_[iboost] = np.nan
+                self.source_errors_[iboost] = np.nan
                 if not (self.estimators_ or n_source):
                     raise ValueError(
                         "BaseClassifier in MultiClassTrAdaBoostClassifier ensemble "
@@ -720,6 +728,10 @@ class MultiClassTrAdaBoostClassifier(DomainAwareMixin, ClassifierMixin, BaseEnse
         """
         check_is_fitted(self)
         X = self._check_X(X)
+        if self.n_classes_ == 1:  # as decision_function, once per round
+            for _ in self.estimators_:
+                yield np.zeros((X.shape[0], 1))
+            return
         classes = self.classes_[:, np.newaxis]
         pred, norm = None, 0.0
         for w, est in zip(self.estimator_weights_, self.estimators_):

@@ -240,7 +240,7 @@ def test_predict_csv_into_a_missing_folder(work, capsys):
     bad = root / "afile" / "objects.csv"
     assert _predict(work, root / "other.las", "--csv", str(bad)) == 2
     err = capsys.readouterr().err
-    assert f"cannot write --csv {bad}: File exists" in err
+    assert f"--csv {bad}: {root / 'afile'} is a file, not a folder" in err
     assert _snapshot(root) == before and not _partials(root)
 
 
@@ -476,7 +476,7 @@ def test_laz_without_a_codec_is_refused_before_the_work(work, capsys, monkeypatc
 
 
 def test_write_errors_name_the_option_and_the_users_path(tmp_path):
-    from sklearn_mls._cli._common import _output_error
+    from sklearn_mls._cli._files import _output_error
     from sklearn_mls.utils._atomic import partial_name
 
     out = tmp_path / "m.skmls"
@@ -502,3 +502,15 @@ def test_save_model_into_a_temporary_makes_no_second_one(tmp_path, monkeypatch):
     monkeypatch.setattr(_atomic, "partial_name", lambda p: made.append(p) or real(p))
     save_model(DummyClassifier().fit([[0], [1]], [0, 1]), tmp)
     assert made == [] and load_model(tmp)[0].classes_.tolist() == [0, 1]
+
+
+def test_write_errors_inside_a_folder_output_name_the_folder(tmp_path):
+    from sklearn_mls._cli._files import _output_error
+    from sklearn_mls.utils._atomic import partial_name
+
+    seg = tmp_path / "seg"
+    name = partial_name(seg) / "segment_0001.las"
+    exc = OSError(errno.ENOSPC, "No space left on device", str(name))
+    assert _output_error(exc, {"-o": seg}) == (
+        f"cannot write -o {seg}: No space left on device"
+    )

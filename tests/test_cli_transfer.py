@@ -179,7 +179,7 @@ def test_evaluate_scores_the_model_train_fits_and_shows_every_prediction(
     assert "for a transfer evaluation only" in capsys.readouterr().err
 
 
-def test_evaluate_transfer_never_tests_a_copy_of_a_training_segment(
+def test_evaluate_transfer_groups_a_target_copy_of_a_source_segment(
     folders, tmp_path, capsys
 ):
     import shutil

@@ -233,6 +233,19 @@ def test_no_labelled_target_sample_learns_from_the_source(methods):
         _small(methods=["target_only"]).fit(X, y, sample_domain=sd)
 
 
+@pytest.mark.parametrize("method", ["align", "coral"])
+def test_alignment_without_any_target_sample_is_refused(method):
+    # the target scaler was fitted on no sample (NaN) and every test sample
+    # got one class; the default methods still fall back to pooled
+    X, y, sd, Xte, yte = _domains(k=2)
+    src = sd > 0
+    with pytest.raises(ValueError, match=f"{method} needs target samples"):
+        _small(methods=[method]).fit(X[src], y[src], sample_domain=sd[src])
+    with pytest.warns(TransferLearningWarning):
+        clf = _small().fit(X[src], y[src], sample_domain=sd[src])
+    assert clf.best_method_ == "pooled"
+
+
 def test_differing_label_sets_predict_the_union():
     """The target brings 'other' (absent from the source), the source brings
     'fence' (absent from the target): both can be predicted."""

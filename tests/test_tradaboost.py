@@ -23,6 +23,7 @@ from sklearn_mls import (
     TransferLearningWarning,
 )
 from sklearn_mls.model_selection import StratifiedTargetKFold, make_target_scorer
+from sklearn_mls.utils import unlabeled_mask
 
 
 def _data(n=150, n_classes=3, seed=0, n_features=6):
@@ -107,11 +108,15 @@ def test_all_target_equals_sklearn_on_sparse_input():
 # (plain check_estimator, all target, runs in tests/test_common.py)
 class _MadeUpDomains(MultiClassTrAdaBoostClassifier):
     """Assigns domains from the row content, so check_estimator's data has a
-    source part (duplicated rows keep their domain)."""
+    source part (duplicated rows keep their domain). With domains, -1 is the
+    unlabelled marker (refused on source samples): check_estimator's data
+    sets whose classes include -1 are fit without domains."""
 
     def fit(self, X, y, sample_weight=None):
         from sklearn.utils.validation import check_array
 
+        if np.any(unlabeled_mask(np.asarray(y))):
+            return super().fit(X, y, sample_weight=sample_weight)
         A = check_array(X, accept_sparse="csr", dtype=np.float64)
         col = A[:, 0].toarray().ravel() if sp.issparse(A) else A[:, 0]
         sd = np.where(np.floor(np.abs(col) * 1000) % 3 == 0, 1, -1)
@@ -497,3 +502,27 @@ def test_one_class_fit_still_validates_input():
         clf.predict_proba(X[:2, :2])
     d = clf.decision_function(sp.csr_matrix(X[:2]))
     assert d.dtype == np.float64 and d.shape == (2, 1)
+    # the staged methods answer as the others (they divided by K - 1 = 0)
+    staged = list(clf.staged_predict_proba(X[:2]))
+    assert len(staged) == len(clf.estimators_)
+    np.testing.assert_array_equal(staged[-1], np.ones((2, 1)))
+    np.testing.assert_array_equal(list(clf.staged_predict(X[:2]))[-1], [0, 0])
+    assert list(clf.staged_score(X, np.zeros(20, int)))[-1] == 1.0
+
+
+def test_unlabelled_marker_on_a_source_sample_is_refused():
+    X, y, sd, _, _ = _collapse_data(2)
+    y = y.copy()
+    y[3] = UNLABELED
+    with pytest.raises(ValueError, match=r"y\[3\] is the unlabelled marker"):
+        MultiClassTrAdaBoostClassifier(n_estimators=3).fit(X, y, sample_domain=sd)
+
+
+def test_a_dropped_round_has_no_source_error():
+    X, y, sd, _, _ = _collapse_data(2)
+    clf = MultiClassTrAdaBoostClassifier(on_chance="stop", random_state=0)
+    with pytest.warns(TransferLearningWarning):
+        clf.fit(X, y, sample_domain=sd)
+    kept = len(clf.estimators_)
+    assert np.isfinite(clf.source_errors_[:kept]).all()
+    assert np.isnan(clf.source_errors_[kept:]).all()

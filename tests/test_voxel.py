@@ -172,9 +172,9 @@ def test_free_space_refuses_non_finite_sensor_positions():
 
 
 def test_half_precision_points_give_the_float32_grids():
-    segs = _random_segments(3, seed=4)
-    half = [s.astype(np.float16) for s in segs]
-    same = [s.astype(np.float32) for s in half]
+    segs = SegmentArray.from_list(_random_segments(3, seed=4))
+    half = segs.astype(np.float16)  # a SegmentArray keeps its type
+    same = half.astype(np.float32)
     vt = VoxelGridTransformer(8, "fit")
     np.testing.assert_array_equal(
         vt.fit(half).transform(half), vt.fit(same).transform(same)

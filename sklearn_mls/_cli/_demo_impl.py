@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from . import CLIError
-from ._common import check_output_args, output_files
+from ._files import check_output_args, output_files
 
 __all__ = [
     "DEMO_CLASSES",

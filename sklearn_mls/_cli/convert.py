@@ -17,9 +17,9 @@ from .._persist import (
     read_model_header,
     save_model,
 )
-from ..utils._atomic import SameFileError, check_outputs
 from . import CLIError
-from ._common import add_file_command, regular_input, replaceable_file
+from ._common import add_file_command
+from ._files import check_output_args, regular_input
 
 
 def add_parser(sub):
@@ -47,13 +47,12 @@ def add_parser(sub):
 
 def run(args):
     regular_input(args.model)
+    check_output_args({"-o": args.output}, {"OLD": args.model}, models=("-o",))
     try:
-        check_outputs({"-o": args.output}, {"OLD": args.model})
-        replaceable_file(args.output, "-o", model=True)
         header = read_model_header(args.model)
     except FileNotFoundError:
         raise CLIError(f"no such model file: {args.model}") from None
-    except (ModelFileError, SameFileError, OSError) as exc:
+    except (ModelFileError, OSError) as exc:
         raise CLIError(str(exc)) from None
     version = header["format_version"]
     if version != PICKLE_FORMAT_VERSION:
@@ -77,7 +76,7 @@ def run(args):
     metadata.setdefault("created_as_pickle", old["created"])
     try:
         save_model(model, args.output, metadata=metadata)
-    except (ModelFileError, OSError) as exc:
+    except (ModelFileError, ValueError, OSError) as exc:
         raise CLIError(f"cannot write {args.output}: {exc}") from None
     print(f"converted {args.model} (pickle) to {args.output} (format {FORMAT_VERSION})")
     return 0

@@ -27,10 +27,10 @@ from ._common import (
     check_classes,
     class_counts_text,
     load_labelled,
-    output_files,
     refuse_scan_options_for_folders,
     refuse_unused_options,
 )
+from ._files import output_files
 
 
 def add_parser(sub):
@@ -44,8 +44,8 @@ def add_parser(sub):
             "precision, recall and F1 with macro and weighted F1, per fold and "
             "pooled, and the confusion matrix. With --source (or DATA as the "
             "source and --target), evaluate transfer learning (--method): the "
-            "source data is always in training, only the target is folded and "
-            "scored."
+            "source data is in training (but for copies of the fold's tested "
+            "segments), only the target is folded and scored."
         ),
     )
     p.add_argument("data", help="labelled target data: object folder or LAS/LAZ")
@@ -220,7 +220,11 @@ def _evaluate(args, tmp_output):
         params = {"sample_domain": sd}
         split_params = {"sample_domain": sd}
         groups = duplicate_groups(X)
-        n_copies = len(X) - int(groups.max(initial=-1)) - 1
+        # copies that can meet a test fold: groups holding a target segment
+        # (copies within the source alone never do)
+        ids, counts = np.unique(groups, return_counts=True)
+        tested = np.isin(ids, groups[sd < 0])
+        n_copies = int((counts[tested] - 1).sum())
         if n_copies:
             # a copy (in the source or the target) of a tested segment is
             # left out of that fold's training set

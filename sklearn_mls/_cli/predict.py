@@ -55,7 +55,6 @@ from ._common import (
     build_scene_segmenter,
     header_density,
     out_of_core_error,
-    output_files,
     read_model_file,
     read_object_folder,
     read_scan,
@@ -65,6 +64,7 @@ from ._common import (
     segment_scan,
     use_stream,
 )
+from ._files import output_files
 
 CSV_COLUMNS = (
     "id",

@@ -47,14 +47,12 @@ from ._common import (
     header_density,
     n_jobs_arg,
     out_of_core_error,
-    output_files,
     read_scan,
-    regular_input,
-    replaceable_folder,
     resolve_unit,
     scan_header,
     use_stream,
 )
+from ._files import output_files, regular_input, replaceable_folder
 
 _ATTRS = ("intensity", "return_number", "number_of_returns", "gps_time")
 

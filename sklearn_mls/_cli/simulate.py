@@ -16,14 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from . import CLIError
-from ._common import (
-    Progress,
-    add_common_args,
-    add_file_command,
-    check_output_args,
-    output_files,
-    replaceable_folder,
-)
+from ._common import Progress, add_common_args, add_file_command
+from ._files import check_output_args, output_files, replaceable_folder
 
 
 def add_parser(sub):

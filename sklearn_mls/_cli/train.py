@@ -32,10 +32,10 @@ from ._common import (
     class_counts_text,
     load_labelled,
     load_unlabelled,
-    output_files,
     refuse_scan_options_for_folders,
     refuse_unused_options,
 )
+from ._files import output_files
 
 
 def add_parser(sub):

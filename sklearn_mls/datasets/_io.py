@@ -68,6 +68,7 @@ from ._las_classes import (
 from ._las_layout import (
     LasLayout,
     carried_dimensions,
+    crs_wkt,
     geokey_unit,
     linear_unit,
     template_header,
@@ -112,26 +113,6 @@ def _laspy():
     except ImportError as exc:  # pragma: no cover - laspy is a requirement
         raise ImportError("reading LAS/LAZ needs laspy (pip install laspy).") from exc
     return laspy
-
-
-def check_laz_backend(path, *, write=False):
-    """Raise ``ImportError`` naming the ``laz`` extra when ``path`` is a
-    ``.laz`` file and no LAZ codec is installed (writing needs lazrs, which
-    the streamed writer calls directly; reading, any codec laspy knows).
-
-    Called before the work, so a run does not fail at its last step.
-    """
-    if os.fspath(path).lower().endswith(".laz"):
-        import importlib.util
-
-        if importlib.util.find_spec("lazrs") is not None:
-            return
-        if not write and _laspy().LazBackend.detect_available():
-            return
-        raise ImportError(
-            f"{'writing' if write else 'reading'} LAZ ({os.fspath(path)}) needs "
-            "lazrs: pip install 'sklearn-mls[laz]' (or write .las)"
-        )
 
 
 _PASS_THROUGH = (MemoryError, FileNotFoundError, PermissionError, IsADirectoryError)
@@ -473,40 +454,6 @@ _RGB = ("red", "green", "blue")
 _RESERVED = ("x", "y", "z", "X", "Y", "Z", "classification", "segment_id")
 
 
-#: first keywords of OGC WKT (1 and 2) coordinate systems
-_WKT_KEYWORDS = (
-    "PROJCS", "GEOGCS", "GEOCCS", "COMPD_CS", "VERT_CS", "LOCAL_CS", "FITTED_CS",
-    "PROJCRS", "GEOGCRS", "GEODCRS", "GEOCCRS", "COMPOUNDCRS", "VERTCRS",
-    "VERTICALCRS", "ENGCRS", "ENGINEERINGCRS", "BOUNDCRS", "DERIVEDPROJCRS",
-    "PROJECTEDCRS", "GEOGRAPHICCRS",
-)  # fmt: skip
-
-
-def _crs_wkt(crs):
-    """OGC WKT of ``crs`` (WKT text, anything pyproj reads, or a pyproj CRS).
-
-    A file's CRS record must hold WKT: a bare code such as ``"EPSG:2994"``
-    stored as text reads back as no CRS (and metres), so it is converted
-    with pyproj, or refused when pyproj is not installed.
-    """
-    if not isinstance(crs, str):
-        return crs.to_wkt()
-    text = crs.strip()
-    if text.upper().startswith(_WKT_KEYWORDS):
-        return text
-    try:
-        import pyproj
-    except ImportError:
-        raise ValueError(
-            f"crs={crs!r} is not OGC WKT; pass the WKT text or a pyproj.CRS "
-            "(install pyproj to give an authority code such as 'EPSG:2994')."
-        ) from None
-    try:
-        return pyproj.CRS.from_user_input(text).to_wkt()
-    except pyproj.exceptions.CRSError as exc:
-        raise ValueError(f"crs={crs!r} is not a coordinate system: {exc}") from None
-
-
 class LasWriter:
     """Write a LAS/LAZ file chunk by chunk (scans larger than memory).
 
@@ -737,7 +684,7 @@ class LasWriter:
         wkt = None
         if self.crs is not None:
             layout.drop_crs(header)
-            wkt = _crs_wkt(self.crs)
+            wkt = crs_wkt(self.crs)
         elif self._template is not None and not layout.has_wkt(header):
             wkt = layout.template_wkt() if layout.point_format >= 6 else None
         if wkt is not None:

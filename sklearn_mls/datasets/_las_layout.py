@@ -29,7 +29,16 @@ import numpy as np
 from ..exceptions import LasFormatWarning
 from ..utils._atomic import final_name
 
-__all__ = ["carried_dimensions", "LasLayout", "linear_unit"]
+__all__ = [
+    "carried_dimensions",
+    "check_laz_backend",
+    "crs_wkt",
+    "LasLayout",
+    "linear_unit",
+]
+
+# a WKT 1 or 2 coordinate system opens with its keyword and a bracket
+_WKT_START = re.compile(r"^[A-Z][A-Z0-9_]*\s*\[")
 
 # formats 0-5 -> the LAS 1.4 format holding the same fields
 LAS14_FORMAT = {0: 6, 1: 6, 2: 7, 3: 7, 4: 9, 5: 10}
@@ -326,3 +335,81 @@ def _carry_no_data(template, header):
             continue
         if source.data_type == struct.data_type:
             struct.no_data = source.no_data
+
+
+def crs_wkt(crs):
+    """OGC WKT of ``crs``: WKT text, anything pyproj reads, or a pyproj CRS.
+
+    A file's CRS record must hold WKT: a bare code such as ``"EPSG:2994"``
+    stored as text reads back as no CRS (and metres), so it is converted
+    with pyproj, or refused when pyproj is not installed.
+
+    Parameters
+    ----------
+    crs : str or pyproj.CRS
+
+    Returns
+    -------
+    wkt : str
+
+    Raises
+    ------
+    ValueError
+        For text that is not WKT when pyproj is missing or cannot read it.
+
+    Examples
+    --------
+    >>> crs_wkt('LOCAL_CS["test"]')
+    'LOCAL_CS["test"]'
+    """
+    if not isinstance(crs, str):
+        return crs.to_wkt()
+    text = crs.strip()
+    if _WKT_START.match(text):  # a keyword and its bracket, as WKT 1 and 2 open
+        return text
+    try:
+        import pyproj
+    except ImportError:
+        raise ValueError(
+            f"crs={crs!r} is not OGC WKT; pass the WKT text or a pyproj.CRS "
+            "(install pyproj to give an authority code such as 'EPSG:2994')."
+        ) from None
+    try:
+        return pyproj.CRS.from_user_input(text).to_wkt()
+    except pyproj.exceptions.CRSError as exc:
+        raise ValueError(f"crs={crs!r} is not a coordinate system: {exc}") from None
+
+
+def check_laz_backend(path, *, write=False):
+    """Refuse a ``.laz`` path when no LAZ codec is installed, before the work.
+
+    Writing needs lazrs (the streamed writer calls it directly); reading,
+    any codec laspy knows. Other paths pass.
+
+    Parameters
+    ----------
+    path : str or path-like
+    write : bool, default=False
+
+    Raises
+    ------
+    ImportError
+        Naming the path and the ``laz`` extra to install.
+    """
+    if os.fspath(path).lower().endswith(".laz"):
+        import importlib.util
+
+        if importlib.util.find_spec("lazrs") is not None:
+            return
+        if write:
+            raise ImportError(
+                f"writing LAZ ({os.fspath(path)}) needs lazrs: pip install "
+                "'sklearn-mls[laz]' (or write .las)"
+            )
+        import laspy
+
+        if not laspy.LazBackend.detect_available():
+            raise ImportError(
+                f"reading LAZ ({os.fspath(path)}) needs a LAZ codec: pip install "
+                "'sklearn-mls[laz]'"
+            )

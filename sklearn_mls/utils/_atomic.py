@@ -148,8 +148,20 @@ def temporary_for(path):
 
 
 def refuse_special(path):
-    """Raise ``ValueError`` when ``path`` is a pipe, device or socket: moving
-    a finished file onto it would replace that node (``/dev/null`` too)."""
+    """Refuse to write over a pipe, device or socket.
+
+    Moving a finished file onto such a path would replace that node
+    (``/dev/null`` too); a missing path, a file or a folder passes.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Raises
+    ------
+    ValueError
+        Naming the path.
+    """
     path = Path(path)
     if path.exists() and not (path.is_file() or path.is_dir()):
         raise ValueError(

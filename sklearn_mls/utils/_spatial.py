@@ -190,7 +190,9 @@ def validate_scan_points(estimator, X, *, reset=True):
             "GroundFilter)."
         )
     xyz = X[:, :3]
-    if not np.isfinite(xyz).all():  # fast global test; locate only on failure
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = xyz.sum()  # no temporary; inf or NaN when any value is one
+    if not np.isfinite(total) and not np.isfinite(xyz).all():  # locate it
         row = int(np.flatnonzero(~np.isfinite(xyz).all(axis=1))[0])
         raise ValueError(
             f"{type(estimator).__name__}: X has NaN or infinity in its "
