@@ -318,7 +318,7 @@ def _feature_blocks(model, final, segments, batch_size):
     """The input of the final step, segment batch by batch, stacked into
     blocks of up to :data:`_BLOCK_BYTES` (a model that is no pipeline:
     the segment batches themselves)."""
-    if final is model:
+    if final is model or len(model.steps) == 1:  # no step before the last
         for start in range(0, len(segments), batch_size):
             yield segments[start : start + batch_size]
         return

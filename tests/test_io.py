@@ -895,7 +895,9 @@ def test_crs_that_is_not_wkt_is_refused_without_pyproj(tmp_path):
     else:
         write_las(path, pts, crs="EPSG:2994")
         assert read_las(path).header["unit"] == pytest.approx(0.3048, rel=1e-3)
-    # WKT text is stored as given, leading blanks aside
+    # WKT text (keywords of any case) is stored as given, leading blanks aside
     wkt = 'PROJCS["x",GEOGCS["g",UNIT["degree",0.0174]],UNIT["foot",0.3048]]'
     write_las(path, pts, crs="  " + wkt)
     assert read_las(path).header["crs"] == wkt
+    write_las(path, pts, crs='local_cs["x"]')
+    assert read_las(path).header["crs"] == 'local_cs["x"]'

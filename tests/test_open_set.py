@@ -158,6 +158,13 @@ def test_classify_segments_plain_models():
     assert np.isnan(proba).all() and set(rule) == {"classifier"}
     with pytest.raises(ValueError, match="batch_size"):
         classify_segments(model, X, batch_size=0)
+    # a pipeline of one step (here a whole pipeline nested) takes segments
+    from sklearn.pipeline import Pipeline
+
+    _, _, inner = _segments_model(OpenSetClassifier(random_state=0))
+    outer = Pipeline([("model", inner)])
+    for a, b in zip(classify_segments(outer, X), classify_segments(inner, X)):
+        np.testing.assert_array_equal(a, b)
 
 
 def _facade_and_fence(seed=0):

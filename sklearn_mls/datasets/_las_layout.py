@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 # a WKT 1 or 2 coordinate system opens with its keyword and a bracket
-_WKT_START = re.compile(r"^[A-Z][A-Z0-9_]*\s*\[")
+_WKT_START = re.compile(r"^[A-Za-z][A-Za-z0-9_]*\s*\[")  # keywords: any case
 
 # formats 0-5 -> the LAS 1.4 format holding the same fields
 LAS14_FORMAT = {0: 6, 1: 6, 2: 7, 3: 7, 4: 9, 5: 10}
