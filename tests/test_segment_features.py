@@ -5,6 +5,16 @@ import pytest
 
 from sklearn_mls import GlobalShapeFeatures, SegmentArray, SegmentFeatures
 
+# every part but the local descriptors switched off
+NO_GLOBAL_PART = dict(
+    shape=False,
+    surface_k=0,
+    height_quantiles=False,
+    height_bins=0,
+    n_slices=0,
+    occupancy=False,
+)
+
 
 @pytest.fixture(scope="module")
 def objects():
@@ -113,12 +123,7 @@ def test_each_part_on_its_own(objects, params, width):
 def test_local_part_on_its_own(objects):
     X, _ = objects
     est = SegmentFeatures(
-        shape=False,
-        surface_k=0,
-        height_quantiles=False,
-        height_bins=0,
-        n_slices=0,
-        occupancy=False,
+        **NO_GLOBAL_PART,
         local="pfh",
         radii=(0.3, 0.6),
         n_words=3,
@@ -361,14 +366,7 @@ def test_bad_input_names_the_segment():
 def test_bad_parameters():
     X = [np.random.default_rng(0).normal(size=(20, 3))]
     with pytest.raises(ValueError, match="every part is switched off"):
-        SegmentFeatures(
-            shape=False,
-            surface_k=0,
-            height_quantiles=False,
-            height_bins=0,
-            n_slices=0,
-            occupancy=False,
-        ).fit(X)
+        SegmentFeatures(**NO_GLOBAL_PART).fit(X)
     with pytest.raises(ValueError, match="radii"):
         SegmentFeatures(local="fpfh", radii=(0.2, -1.0)).fit(X)
     with pytest.raises(ValueError, match="cell_size"):
@@ -427,12 +425,7 @@ def test_local_words_are_zero_under_three_points():
     ]
     for assignment in ("soft", "hard"):
         est = SegmentFeatures(
-            shape=False,
-            surface_k=0,
-            height_quantiles=False,
-            height_bins=0,
-            n_slices=0,
-            occupancy=False,
+            **NO_GLOBAL_PART,
             local="fpfh",
             radii=(0.5,),
             n_words=4,
