@@ -91,6 +91,8 @@ def integer_index(key, n, noun):
     IndexError
         For an integer out of bounds.
     """
+    if isinstance(key, np.ndarray) and key.ndim == 0 and key.dtype.kind in "iu":
+        key = key.item()  # a 0-d integer array indexes like its integer
     if not isinstance(key, numbers.Integral) or isinstance(key, bool):
         return None
     i = int(key)
@@ -130,14 +132,20 @@ def array_indices(key, n, noun, owner):
                 f"boolean index of shape {key.shape} does not match {n} {noun}."
             )
         return np.flatnonzero(key)
-    if key.size == 0:
-        return np.empty(0, dtype=np.int64)
+    if key.size == 0 and key.dtype == np.float64 and key.ndim == 1:
+        return np.empty(0, dtype=np.int64)  # ``[]``, as NumPy takes it
     if not np.issubdtype(key.dtype, np.integer):
         raise IndexError(
             f"{type(owner).__name__} indices must be integers, slices or boolean "
             f"masks, got dtype {key.dtype}."
         )
-    key = key.astype(np.int64, copy=False).ravel()
+    if key.ndim != 1:
+        raise IndexError(
+            f"{type(owner).__name__} indices must be 1-D, got shape {key.shape}."
+        )
+    if key.size == 0:
+        return np.empty(0, dtype=np.int64)
+    key = key.astype(np.int64, copy=False)
     if key.min() < -n or key.max() >= n:
         raise IndexError(f"an index is out of bounds for {n} {noun}.")
     return np.where(key < 0, key + n, key)
@@ -170,7 +178,7 @@ class RaggedArray:
         if data.ndim != 2:
             raise ValueError(f"data must be 2-D, got an array of shape {data.shape}.")
         self._data = data
-        self._offsets = _as_offsets(offsets, data.shape[0])
+        self._offsets = _frozen(_as_offsets(offsets, data.shape[0]))
         self._columns = self._resolve_columns(columns, data.shape[1])
 
     # ------------------------------------------------------------------ basics
@@ -182,6 +190,10 @@ class RaggedArray:
     def _resolve_columns(cls, columns, n_columns):
         if columns is None:
             return cls._default_columns(n_columns)
+        if isinstance(columns, str):
+            raise TypeError(
+                f"columns must be a sequence of names, got the string {columns!r}."
+            )
         columns = tuple(str(c) for c in columns)
         if len(columns) != n_columns:
             raise ValueError(
@@ -270,7 +282,7 @@ class RaggedArray:
     def _new(self, data, offsets):
         obj = object.__new__(type(self))
         obj._data = data
-        obj._offsets = np.ascontiguousarray(offsets, dtype=np.int64)
+        obj._offsets = _frozen(np.ascontiguousarray(offsets, dtype=np.int64))
         obj._columns = self._columns
         return obj
 
@@ -317,13 +329,14 @@ class RaggedArray:
             return cls(np.empty((0, d), dtype=dtype or np.float64), [0], columns)
         widths = {a.shape[1] for a in arrays if a.shape[0]} or {arrays[0].shape[1]}
         if len(widths) > 1:
-            first = arrays[0].shape[1]
+            ref = next(i for i, a in enumerate(arrays) if a.shape[0])
+            first = arrays[ref].shape[1]
             bad = next(
                 i for i, a in enumerate(arrays) if a.shape[0] and a.shape[1] != first
             )
             raise ValueError(
-                f"segment {bad} has {arrays[bad].shape[1]} columns, segment 0 has "
-                f"{first}: all segments must have the same columns."
+                f"segment {bad} has {arrays[bad].shape[1]} columns, segment {ref} "
+                f"has {first}: all segments must have the same columns."
             )
         d = widths.pop()
         arrays = [a if a.shape[0] else a.reshape(0, d) for a in arrays]
@@ -349,19 +362,23 @@ class RaggedArray:
         parts = list(parts)
         if not parts:
             raise ValueError("need at least one container to concatenate.")
-        cols = parts[0].columns
+        # a part without rows (an empty start of an accumulation) decides
+        # neither the columns nor the type
+        full = [p for p in parts if p.n_rows] or parts[:1]
+        ref = parts.index(full[0])
+        cols = full[0].columns
         for k, p in enumerate(parts):
-            if p.columns != cols:
+            if p.columns != cols and p.n_rows:
                 raise ValueError(
-                    f"part {k} has columns {p.columns}, part 0 has {cols}."
+                    f"part {k} has columns {p.columns}, part {ref} has {cols}."
                 )
-        data = np.concatenate([p.data for p in parts], axis=0)
+        data = np.concatenate([p.data for p in full], axis=0)
         offs = [parts[0].offsets]
         base = parts[0].offsets[-1]
         for p in parts[1:]:
             offs.append(p.offsets[1:] + base)
             base += p.offsets[-1]
-        return type(parts[0])(data, np.concatenate(offs), cols)
+        return type(full[0])(data, np.concatenate(offs), cols)
 
     def with_data(self, data, columns=None):
         """A container with the same offsets and new row data.
@@ -407,6 +424,9 @@ class RaggedArray:
         return NotImplemented
 
     __hash__ = None
+    # NumPy does not broadcast a comparison into the blocks (``seg == arr``
+    # is False, as for any two unrelated objects)
+    __array_ufunc__ = None
 
     def equals(self, other):
         """True when ``other`` has the same type, offsets, columns and data."""
@@ -414,14 +434,24 @@ class RaggedArray:
             type(other) is type(self)
             and self._columns == other._columns
             and np.array_equal(self._offsets, other._offsets)
-            and np.array_equal(self._data, other._data, equal_nan=True)
+            and np.array_equal(
+                self._data, other._data, equal_nan=self._data.dtype.kind in "fc"
+            )
         )
+
+
+def _frozen(offsets):
+    """A read-only view of ``offsets``: containers share them (slices,
+    casts), so no one may write through one of them."""
+    view = offsets.view()
+    view.flags.writeable = False
+    return view
 
 
 def _rebuild(cls, data, offsets, columns):
     obj = object.__new__(cls)
     obj._data = data
-    obj._offsets = offsets
+    obj._offsets = _frozen(np.asarray(offsets, dtype=np.int64))
     obj._columns = columns
     return obj
 
@@ -492,6 +522,12 @@ class SegmentArray(RaggedArray):
     def xyz(self):
         """The ``(n_points, 3)`` coordinate view."""
         return self._data[:, :3]
+
+    def astype(self, dtype, copy=True):
+        """A container with the points cast to the floating ``dtype``."""
+        if not np.issubdtype(np.dtype(dtype), np.floating):
+            raise TypeError(f"points are floating point; got dtype {dtype!r}.")
+        return super().astype(dtype, copy=copy)
 
 
 def _numeric_block(block, i, input_name, dtype=float):
@@ -630,15 +666,25 @@ def check_segments(
         ...
     ValueError: X: segment 0 is empty (0 points).
     """
+    if dtype is not None and not np.issubdtype(np.dtype(dtype), np.floating):
+        raise TypeError(f"dtype must be a floating dtype, got {dtype!r}.")
     if isinstance(X, SegmentArray):
         seg = X
     elif isinstance(X, RaggedArray):
         seg = SegmentArray(X.data, X.offsets)
-    elif isinstance(X, np.ndarray) and X.dtype != object:
+    elif (isinstance(X, np.ndarray) and X.dtype != object) or (
+        hasattr(X, "iloc") and getattr(X, "ndim", 1) == 2
+    ):
         raise TypeError(
             f"{input_name} must be a collection of segments (SegmentArray, list of "
-            f"(n_points, d) arrays or 1-D object array), got a numeric array of "
+            f"(n_points, d) arrays or 1-D object array), got a "
+            f"{'DataFrame' if hasattr(X, 'iloc') else 'numeric array'} of "
             f"shape {X.shape}. Wrap a single point cloud as [points]."
+        )
+    elif isinstance(X, (str, bytes, dict)):
+        raise TypeError(
+            f"{input_name} must be a SegmentArray or a list of (n_points, d) arrays, "
+            f"got {type(X).__name__}."
         )
     elif isinstance(X, (Sequence, np.ndarray)) or (
         isinstance(X, Iterable) and not isinstance(X, (str, bytes, dict))
@@ -671,6 +717,14 @@ def check_segments(
             f"got {type(X).__name__}."
         )
 
+    # cast first: the checks below see the values the caller gets (1e39 is
+    # finite in float64, not in float32)
+    if dtype is not None and seg.dtype != np.dtype(dtype):
+        seg = seg.astype(dtype)
+    elif dtype is None and seg.dtype not in (np.float32, np.float64):
+        seg = seg.astype(np.float64)  # float16: as a list of blocks becomes
+    elif copy and isinstance(X, RaggedArray):
+        seg = seg.copy()
     n = len(seg)
     if n == 0 and not allow_empty_collection:
         raise ValueError(f"{input_name}: found 0 segments; at least 1 is required.")
@@ -701,10 +755,6 @@ def check_segments(
             raise _bad_segment_error(
                 input_name, i, f"has non-finite coordinates (point {row})", estimator
             )
-    if dtype is not None and seg.dtype != np.dtype(dtype):
-        seg = seg.astype(dtype)
-    elif copy:
-        seg = seg.copy()
     return seg
 
 

@@ -469,12 +469,6 @@ class VoxelGridTransformer(SegmentInputMixin, TransformerMixin, BaseEstimator):
         self.n_jobs = n_jobs
         self.dtype = dtype
 
-    def _validate_segments(self, X, *, dtype=None, input_name="X"):
-        seg = super()._validate_segments(X, dtype=dtype, input_name=input_name)
-        if seg.dtype not in (np.float32, np.float64):  # the kernels' two types
-            seg = seg.astype(np.float32 if seg.dtype == np.float16 else np.float64)
-        return seg
-
     def _fitted_segments(self, X):
         """Validate ``X`` against the fit: its columns and sensor positions."""
         check_is_fitted(self)

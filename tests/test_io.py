@@ -901,3 +901,24 @@ def test_crs_that_is_not_wkt_is_refused_without_pyproj(tmp_path):
     assert read_las(path).header["crs"] == wkt
     write_las(path, pts, crs='local_cs["x"]')
     assert read_las(path).header["crs"] == 'local_cs["x"]'
+
+
+@pytest.mark.parametrize("x", [2**31 - 1, -(2**31)])
+def test_a_file_at_the_int32_limits_is_written_back_like_itself(tmp_path, x):
+    laspy = pytest.importorskip("laspy")
+    h = laspy.LasHeader(point_format=6, version="1.4")
+    h.scales = np.array([0.25, 0.01, 0.01])
+    h.offsets = np.array([0.0, 0.0, 0.0])
+    las = laspy.LasData(h)
+    las.points = laspy.ScaleAwarePointRecord.zeros(2, header=h)
+    las.points.array["X"] = [0, x]
+    src, out = tmp_path / "lim.las", tmp_path / "out.las"
+    las.write(src)
+    scan = read_las(src)
+    write_las(out, scan.points, like=scan.header)
+    assert laspy.read(out).points.array["X"].tolist() == [0, x]
+    # one step beyond is refused
+    beyond = scan.points.copy()
+    beyond[1, 0] += 0.25 if x > 0 else -0.25
+    with pytest.raises(ValueError, match="span too far"):
+        write_las(out, beyond, like=scan.header)

@@ -229,3 +229,55 @@ def test_segment_geometry_matches_per_segment_numpy():
     for offsets, i in [([0, 2, 4, 4], 2), ([0, 2, 2, 4], 1)]:
         with pytest.raises(ValueError, match=f"segment {i} is empty"):
             segment_geometry(SegmentArray(pts, offsets))
+
+
+def test_check_segments_checks_the_cast_values_and_refuses_non_collections():
+    import importlib.util
+
+    big = SegmentArray.from_list([np.full((3, 3), 1e39)])
+    with pytest.raises(ValueError, match="segment 0 has non-finite"):
+        check_segments(big, dtype=np.float32)  # finite in float64 only
+    half = SegmentArray.from_list([np.ones((3, 3))]).astype(np.float16)
+    assert check_segments(half).dtype == np.float64  # as a list of blocks
+    with pytest.raises(TypeError, match="floating dtype"):
+        check_segments(half, dtype=int)
+    bad = ["abc", b"abc"]
+    if importlib.util.find_spec("pandas") is not None:
+        import pandas as pd
+
+        bad.append(pd.DataFrame(np.zeros((5, 3)), columns=list("xyz")))
+    for X in bad:
+        with pytest.raises(TypeError):
+            check_segments(X)
+
+
+def test_containers_share_read_only_offsets_and_keep_float_points():
+    seg = SegmentArray.from_list([np.zeros((3, 3)), np.ones((2, 3))])
+    out = check_segments(seg, dtype=np.float32)
+    with pytest.raises(ValueError, match="read-only"):
+        out.offsets[1] = 1
+    assert seg.lengths.tolist() == [3, 2]
+    mine = np.array([0, 3, 5])
+    SegmentArray(np.zeros((5, 3)), mine)
+    assert mine.flags.writeable  # the caller's array keeps its flags
+    with pytest.raises(TypeError, match="floating point"):
+        seg.astype(np.int32)
+    with pytest.raises(TypeError, match="string"):
+        SegmentArray(np.zeros((5, 3)), [0, 5], columns="xyz")
+
+
+def test_indexing_and_building_edge_cases():
+    seg = SegmentArray.from_list([np.zeros((3, 3)), np.ones((2, 3)), np.ones((1, 3))])
+    assert seg[np.array(1)].shape == (2, 3)  # a 0-d integer array is an integer
+    with pytest.raises(IndexError, match="1-D"):
+        seg[[[0, 1], [1, 0]]]
+    with pytest.raises(ValueError, match="segment 2 has 4 columns, segment 1 has 3"):
+        RaggedArray.from_list([np.zeros((0, 5)), np.zeros((2, 3)), np.zeros((2, 4))])
+    # an empty start of an accumulation decides neither columns nor type
+    acc = RaggedArray.from_list([])
+    part = RaggedArray.from_list([np.zeros((2, 7), np.float32)])
+    both = RaggedArray.concatenate([acc, part])
+    assert both.n_columns == 7 and both.dtype == np.float32 and len(both) == 1
+    text = RaggedArray(np.array([["a"], ["b"]]), [0, 2])
+    assert text.equals(text.copy())
+    assert (seg == np.zeros(2)) is False

@@ -171,10 +171,10 @@ def test_free_space_refuses_non_finite_sensor_positions():
         vt.voxelize([bad])
 
 
-def test_half_precision_points_give_the_float32_grids():
+def test_half_precision_points_give_the_float64_grids():
     segs = SegmentArray.from_list(_random_segments(3, seed=4))
     half = segs.astype(np.float16)  # a SegmentArray keeps its type
-    same = half.astype(np.float32)
+    same = half.astype(np.float64)  # what check_segments makes of it
     vt = VoxelGridTransformer(8, "fit")
     np.testing.assert_array_equal(
         vt.fit(half).transform(half), vt.fit(same).transform(same)

@@ -834,8 +834,11 @@ class LasWriter:
             scale, offset = self._header.scales, self._header.offsets
         else:
             scale, offset = self._scale_offset(bounds)
-        span = np.maximum(np.abs(bounds[0] - offset), np.abs(bounds[1] - offset))
-        if (span / scale).max() >= 2**31 - 1:
+        # the stored integers, by the writer's arithmetic: int32 holds
+        # -2**31 .. 2**31 - 1 (a file's own extremes fit, both ends)
+        lo = np.round((np.asarray(bounds[0]) - offset) / scale)
+        hi = np.round((np.asarray(bounds[1]) - offset) / scale)
+        if lo.min() < -(2**31) or hi.max() > 2**31 - 1:
             raise ValueError(
                 f"coordinates span too far for scale {np.asarray(scale).tolist()} "
                 f"and offset {np.asarray(offset).tolist()}: use a coarser scale "

@@ -62,7 +62,9 @@ def carried_dimensions(header):
     Every dimension of ``header`` (a dict from :func:`read_las`,
     :func:`las_header` or :func:`iter_las_chunks`), extra dimensions included,
     except the coordinates and those a writer sets itself
-    (``classification``, ``segment_id``).
+    (``classification``, ``segment_id``). A scaled extra dimension travels
+    as its real value (float64), so a 64-bit one keeps its stored integers
+    up to 2**53 only.
 
     Examples
     --------
