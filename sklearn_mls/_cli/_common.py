@@ -100,7 +100,8 @@ def add_common_args(p, *, n_jobs=True, random_state=True):
             type=n_jobs_arg,
             default=None,
             metavar="N",
-            help="parallel jobs or threads (-1 = all cores); default: each stage's own",
+            help="parallel jobs or threads (-1 = all cores); default: each stage's "
+            "own (predict: the feature steps on every core)",
         )
     if random_state:
         p.add_argument(
@@ -197,7 +198,11 @@ def add_segmentation_args(p):
     g.add_argument("--max-distance", type=float, default=None, help="link distance")
     g.add_argument("--min-points", type=int, default=None, help="smallest segment")
     g.add_argument(
-        "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
+        "--max-extent",
+        type=float,
+        default=None,
+        help="widest segment kept, metres (default: the preset's, 30 mobile, 60 "
+        "airborne; 0: all)",
     )
     g.add_argument("--cell-size", type=float, default=0.5, help="ground raster cell")
     g.add_argument(
@@ -382,7 +387,8 @@ def add_model_args(p):
         action="store_false",
         help=(
             "force every object into a trained class (default: objects far "
-            "from every training object in feature space get 'unknown')"
+            "from every training object in feature space, or whose top class "
+            "probability is below 0.25, get 'unknown')"
         ),
     )
     g.add_argument(
@@ -390,8 +396,9 @@ def add_model_args(p):
         choices=FEATURES,
         default="auto",
         help=(
-            "auto (default): SegmentFeatures, global shape features (the "
-            "measured best on real mobile lidar, robust across scanners); "
+            "auto (default): SegmentFeatures, its global shape and surface "
+            "parts (within 0.01 of the best set on real mobile lidar, and the "
+            "best from simulated objects to real street frames); "
             "pfh: the thesis' Chapter 3 path, PFH k=6 + bag of features; shape: "
             "global shape features only; voxnet: occupancy grids + VoxNet "
             "features (torch)"

@@ -120,7 +120,11 @@ def add_parser(sub):
         kind = type(default)
         s.add_argument(flag, type=kind, default=default, help=f"{what} ({default:g})")
     s.add_argument(
-        "--max-extent", type=float, default=None, help="widest segment kept (0: all)"
+        "--max-extent",
+        type=float,
+        default=None,
+        help="widest segment kept, metres (default: the preset's, 30 mobile, 60 "
+        "airborne; 0: all)",
     )
     s.add_argument(
         "--tile-size",
@@ -138,7 +142,8 @@ def add_parser(sub):
         "--per-segment",
         choices=("none", "las", "xyz"),
         default="none",
-        help="also write one file per segment into OUT/segments/",
+        help="also write one file per segment into OUT/segments/ (not with "
+        "--stream, on by default above 30 million points)",
     )
     add_stream_args(p)
     add_scheduler_arg(p)

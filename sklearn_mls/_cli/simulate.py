@@ -52,9 +52,9 @@ def add_parser(sub):
         type=int,
         default=120,
         help="objects per class (default 120: a default model trained on "
-        "simulated HDL-64E objects scored a per-point vehicle F1 of 0.77 on a "
-        "real SemanticKITTI frame with 20 per class and 0.91 with 120, mean "
-        "of 3 seeds; 200 and 300 did no better)",
+        "simulated HDL-64E objects scored a per-point vehicle F1 of 0.80 on a "
+        "real SemanticKITTI frame with 20 per class and 0.92 with 120, mean "
+        "of 5 seeds; 200 and 300 did no better)",
     )
     p.add_argument(
         "--classes",
