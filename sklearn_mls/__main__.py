@@ -1,6 +1,6 @@
 """``python -m sklearn_mls`` runs the command line."""
 
-from ._cli import main
+from ._cli import run
 
 if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())
+    run()

@@ -514,3 +514,24 @@ def test_write_errors_inside_a_folder_output_name_the_folder(tmp_path):
     assert _output_error(exc, {"-o": seg}) == (
         f"cannot write -o {seg}: No space left on device"
     )
+
+
+def test_a_closed_pipe_leaves_the_callers_descriptors_alone(work, monkeypatch):
+    from sklearn_mls._cli import info
+
+    def closed(args):
+        raise BrokenPipeError
+
+    monkeypatch.setattr(info, "run", closed)
+    before = os.fstat(1).st_ino, sorted(os.listdir("/proc/self/fd"))
+    assert main(["info", str(work["model"])]) == 141
+    assert (os.fstat(1).st_ino, sorted(os.listdir("/proc/self/fd"))) == before
+
+
+def test_a_quiet_segment_run_leaves_no_thread_behind(work, tmp_path):
+    import threading
+
+    before = {t.name for t in threading.enumerate()}
+    out = tmp_path / "seg"
+    assert main(["segment", str(work["scan"]), "-o", str(out), "-q"]) == 0
+    assert {t.name for t in threading.enumerate()} <= before

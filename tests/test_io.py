@@ -922,3 +922,22 @@ def test_a_file_at_the_int32_limits_is_written_back_like_itself(tmp_path, x):
     beyond[1, 0] += 0.25 if x > 0 else -0.25
     with pytest.raises(ValueError, match="span too far"):
         write_las(out, beyond, like=scan.header)
+
+
+def test_a_damaged_record_count_is_refused_before_laspy_reads_it(tmp_path):
+    # laspy reads empty records past the end for as long as the count says:
+    # memory grew without limit and the reader never returned
+    import struct
+
+    from sklearn_mls.datasets import PointCloudFileError
+    from sklearn_mls.datasets._io import las_header
+
+    pytest.importorskip("laspy")
+    path = tmp_path / "scan.las"
+    write_las(path, np.random.default_rng(0).uniform(0, 10, (100, 3)))
+    raw = bytearray(path.read_bytes())
+    raw[100:104] = struct.pack("<I", 0xFFFFFFFF)
+    path.write_bytes(bytes(raw))
+    for read in (read_las, las_header):
+        with pytest.raises(PointCloudFileError, match="4294967295 variable-length"):
+            read(path)

@@ -15,7 +15,7 @@ from importlib import import_module
 
 from .._version import __version__
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "run", "build_parser"]
 
 
 class CLIError(Exception):
@@ -67,9 +67,26 @@ def main(argv=None):
     except KeyboardInterrupt:  # pragma: no cover
         print("interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # pragma: no cover - e.g. `sklearn-mls ... | head`
+    except BrokenPipeError:  # e.g. `sklearn-mls ... | head`: the reader left
+        return BROKEN_PIPE
+
+
+#: exit code of a command whose standard output was closed (128 + SIGPIPE)
+BROKEN_PIPE = 141
+
+
+def run():
+    """The ``sklearn-mls`` program: :func:`main`, then exit with its code.
+
+    After a closed standard output (``| head``), standard output is pointed
+    at the null device before the interpreter's final flush, which would
+    raise again; :func:`main` itself leaves the caller's descriptors alone.
+    """
+    code = main()
+    if code == BROKEN_PIPE:  # pragma: no cover - needs a closed pipe
         import os
 
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-        return 141
+        os.close(devnull)
+    sys.exit(code)

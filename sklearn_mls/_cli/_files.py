@@ -213,6 +213,9 @@ def replaceable_file(path, kind, *, model=False):
     try:
         import laspy
 
+        from ..datasets._las_layout import check_las_records
+
+        check_las_records(path)
         with laspy.open(path) as reader:
             software = reader.header.generating_software.strip("\0 ")
     except Exception:  # noqa: BLE001 - any unreadable file is not ours

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..utils._progress import progress
 from . import CLIError
 from ._common import (
     add_file_command,
@@ -316,13 +317,37 @@ def run(args):
 def _run_memory(args, scan, work, copy, estimators):
     """Segment in memory; write everything into the folder ``work``;
     ``estimators(points)`` builds the ground filter and segmenter."""
-    from tqdm.auto import tqdm
+    quiet = args.quiet
+    steps = ["read", "ground + segments", "write segments", "write scan"]
+    if quiet:  # no bar at all: even a disabled one starts tqdm's monitor thread
+        bar = _NoBar()
+    else:
+        from tqdm.auto import tqdm
 
+        bar = tqdm(total=len(steps), file=sys.stderr, unit="step")
+    try:
+        return _run_memory_steps(args, scan, work, copy, estimators, bar)
+    finally:
+        bar.close()
+
+
+class _NoBar:
+    """The step bar of a quiet run: does nothing."""
+
+    def update(self, n=1):
+        pass
+
+    def set_description(self, desc=None):
+        pass
+
+    def close(self):
+        pass
+
+
+def _run_memory_steps(args, scan, work, copy, estimators, bar):
     from .._scene import SceneSegmenter
 
     quiet = args.quiet
-    steps = ["read", "ground + segments", "write segments", "write scan"]
-    bar = tqdm(total=len(steps), disable=quiet, file=sys.stderr, unit="step")
     t0 = time.perf_counter()
     bar.set_description("read")
     # any format read_scan reads; user errors (and an empty scan) are CLIErrors
@@ -354,13 +379,7 @@ def _run_memory(args, scan, work, copy, estimators):
     if args.per_segment != "none":
         folder = work / "segments"
         folder.mkdir()
-        for i in tqdm(
-            range(len(segments)),
-            disable=quiet,
-            file=sys.stderr,
-            desc="segments",
-            leave=False,
-        ):
+        for i in progress(range(len(segments)), verbose=not quiet, desc="segments"):
             name = folder / f"segment_{i:06d}.{args.per_segment}"
             if args.per_segment == "xyz":
                 # coordinates to 0.1 mm, the attributes exactly (GPS time)

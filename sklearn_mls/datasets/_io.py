@@ -68,6 +68,8 @@ from ._las_classes import (
 from ._las_layout import (
     LasLayout,
     carried_dimensions,
+    check_las_records,
+    check_las_size,
     crs_wkt,
     geokey_unit,
     linear_unit,
@@ -197,21 +199,6 @@ def _resolve_attributes(attributes, dims, path):
     return [a for a in attributes if a not in xyz]
 
 
-def _check_las_size(path, header):
-    """Reject an uncompressed LAS whose point block is shorter than declared."""
-    if header.are_points_compressed:
-        return
-    need = header.offset_to_point_data + header.point_count * header.point_format.size
-    have = os.path.getsize(path)
-    if have < need:
-        n_have = max(0, have - header.offset_to_point_data) // header.point_format.size
-        raise PointCloudFileError(
-            path,
-            f"truncated: the header declares {header.point_count} points "
-            f"({need} bytes) but the file has {have} bytes (about {n_have} points)",
-        )
-
-
 def _points_of(pts, header):
     """Scaled ``(n, 3)`` float64 coordinates, filled column by column (no
     per-axis float temporaries, no stacking copy); one compiled pass for
@@ -257,6 +244,7 @@ def _open_checked(path, attributes):
     laspy = _laspy()
     if not os.path.exists(path):
         raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
+    check_las_records(path)
     try:
         reader = laspy.open(path)
     except Exception as exc:  # noqa: BLE001 - every parser failure is reported
@@ -264,7 +252,7 @@ def _open_checked(path, attributes):
     with reader:
         try:
             info = _header_info(reader.header, path)
-            _check_las_size(path, reader.header)
+            check_las_size(path, reader.header)
         except Exception as exc:  # noqa: BLE001
             raise _wrap(path, exc) from exc
         names = _resolve_attributes(attributes, info["dimensions"], path)
@@ -364,6 +352,7 @@ def las_header(path):
     if not os.path.exists(path):
         raise FileNotFoundError(f"No such LAS/LAZ file: {path!r}")
     try:
+        check_las_records(path)
         with laspy.open(path) as reader:
             return _header_info(reader.header, path)
     except PointCloudFileError:

@@ -28,9 +28,12 @@ import numpy as np
 
 from ..exceptions import LasFormatWarning
 from ..utils._atomic import final_name
+from ._errors import PointCloudFileError
 
 __all__ = [
     "carried_dimensions",
+    "check_las_records",
+    "check_las_size",
     "check_laz_backend",
     "crs_wkt",
     "LasLayout",
@@ -97,6 +100,7 @@ def template_header(like):
             return None
     if not isinstance(like, (str, os.PathLike)):
         raise TypeError(f"like= must be a path or a header dict, got {type(like)}.")
+    check_las_records(like)
     with laspy.open(os.fspath(like)) as reader:
         return reader.header
 
@@ -415,3 +419,68 @@ def check_laz_backend(path, *, write=False):
                 f"reading LAZ ({os.fspath(path)}) needs a LAZ codec: pip install "
                 "'sklearn-mls[laz]'"
             )
+
+
+# sizes of the record headers a LAS file lists (their payloads come on top)
+_VLR_HEADER_BYTES = 54
+_EVLR_HEADER_BYTES = 60
+
+
+def check_las_records(path):
+    """Refuse a LAS/LAZ file whose header lists more records than it holds.
+
+    laspy trusts the header's count of variable-length records and reads
+    empty records past the end of the file for as long as the count says
+    (4 billion for a damaged count: memory grows until the process is
+    killed). The count and the offsets are checked against the file's size
+    before laspy opens it; a file that is not LAS at all is left to laspy's
+    own message.
+
+    Parameters
+    ----------
+    path : str or path-like
+
+    Raises
+    ------
+    PointCloudFileError
+        Naming the file and the count that cannot fit.
+    """
+    import struct
+
+    path = os.fspath(path)
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        head = fh.read(375)
+    if len(head) < 104 or head[:4] != b"LASF":
+        return
+    header_size, to_points, n_vlrs = struct.unpack_from("<HII", head, 94)
+    if to_points > size or header_size + _VLR_HEADER_BYTES * n_vlrs > to_points:
+        raise PointCloudFileError(
+            path,
+            f"damaged header: {n_vlrs} variable-length records do not fit "
+            f"between the header ({header_size} bytes) and the points (at byte "
+            f"{to_points} of {size})",
+        )
+    if head[25] >= 4 and len(head) >= 247:  # LAS 1.4: extended records
+        start, n_evlrs = struct.unpack_from("<QI", head, 235)
+        if n_evlrs and start + _EVLR_HEADER_BYTES * n_evlrs > size:
+            raise PointCloudFileError(
+                path,
+                f"damaged header: {n_evlrs} extended records from byte {start} "
+                f"do not fit in the file ({size} bytes)",
+            )
+
+
+def check_las_size(path, header):
+    """Reject an uncompressed LAS whose point block is shorter than declared."""
+    if header.are_points_compressed:
+        return
+    need = header.offset_to_point_data + header.point_count * header.point_format.size
+    have = os.path.getsize(path)
+    if have < need:
+        n_have = max(0, have - header.offset_to_point_data) // header.point_format.size
+        raise PointCloudFileError(
+            path,
+            f"truncated: the header declares {header.point_count} points "
+            f"({need} bytes) but the file has {have} bytes (about {n_have} points)",
+        )
