@@ -17,6 +17,7 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
+from ..utils._atomic import is_special
 from . import CLIError
 
 __all__ = [
@@ -33,7 +34,7 @@ def regular_input(path):
     """Refuse an input that exists but is neither a file nor a folder (a
     pipe would block the read forever, a device never ends)."""
     path = Path(path)
-    if path.exists() and not (path.is_file() or path.is_dir()):
+    if is_special(path):
         raise CLIError(
             f"{path} is not a regular file (a pipe, device or socket); name a file"
         )
@@ -99,7 +100,7 @@ def check_output_args(outputs, inputs=None, *, folders=(), models=()):
         if path.name in ("", ".", ".."):
             what = "a new folder" if kind in folders else "a file"
             raise CLIError(f"{kind} {path}: name {what}, not {str(path)!r}")
-        if path.exists() and not (path.is_file() or path.is_dir()):
+        if is_special(path):
             raise CLIError(
                 f"{kind} {path} is not a regular file (a pipe, device or socket); "
                 "name a file"

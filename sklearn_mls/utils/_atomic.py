@@ -31,6 +31,7 @@ __all__ = [
     "check_outputs",
     "commit_or_abort",
     "final_name",
+    "is_special",
     "partial_name",
     "refuse_special",
     "remove_stale_partials",
@@ -147,6 +148,13 @@ def temporary_for(path):
     return partial_name(path)
 
 
+def is_special(path):
+    """Whether ``path`` exists and is neither a file nor a folder (a pipe,
+    device or socket)."""
+    path = Path(path)
+    return path.exists() and not (path.is_file() or path.is_dir())
+
+
 def refuse_special(path):
     """Refuse to write over a pipe, device or socket.
 
@@ -162,8 +170,7 @@ def refuse_special(path):
     ValueError
         Naming the path.
     """
-    path = Path(path)
-    if path.exists() and not (path.is_file() or path.is_dir()):
+    if is_special(path):
         raise ValueError(
             f"{path} is not a regular file (a pipe, device or socket); refusing "
             "to replace it"
